@@ -1,0 +1,6 @@
+foreach(b projector_bench solver_bench render_bench)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${b}.cpp)
+    add_executable(${b} ${b}.cpp)
+    target_link_libraries(${b} PRIVATE nebula3d_core benchmark::benchmark)
+  endif()
+endforeach()

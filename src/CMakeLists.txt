@@ -1,0 +1,31 @@
+file(GLOB NEB_CORE_SOURCES CONFIGURE_DEPENDS
+  nebula3d/core/*.cpp nebula3d/geometry/*.cpp nebula3d/projectors/*.cpp nebula3d/solvers/*.cpp
+  nebula3d/symmetry/*.cpp nebula3d/io/*.cpp nebula3d/render/*.cpp nebula3d/phantoms/*.cpp
+  nebula3d/distributed/*.cpp nebula3d/pipeline/*.cpp)
+
+add_library(nebula3d_core STATIC ${NEB_CORE_SOURCES})
+target_include_directories(nebula3d_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(nebula3d_core
+  PUBLIC neb_flags OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json fmt::fmt
+  PRIVATE PNG::PNG JPEG::JPEG TIFF::TIFF PkgConfig::CFITSIO PkgConfig::TOMLPP z)
+if(NEB_HAVE_OPENVDB)
+  target_compile_definitions(nebula3d_core PRIVATE NEB_HAVE_OPENVDB)
+  target_include_directories(nebula3d_core PRIVATE ${OPENVDB_INCLUDE_DIR})
+  target_link_libraries(nebula3d_core PRIVATE ${OPENVDB_LIBRARY} TBB::tbb)
+endif()
+if(NEB_HAVE_MPI)
+  target_compile_definitions(nebula3d_core PUBLIC NEB_HAVE_MPI)
+  target_link_libraries(nebula3d_core PUBLIC MPI::MPI_CXX)
+endif()
+if(NEB_HAVE_CUDA)
+  add_library(nebula3d_gpu STATIC nebula3d/gpu/projector_cuda.cu)
+  target_include_directories(nebula3d_gpu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  find_package(CUDAToolkit REQUIRED)
+  target_link_libraries(nebula3d_gpu PUBLIC CUDA::cudart)
+  target_compile_definitions(nebula3d_core PUBLIC NEB_HAVE_CUDA)
+  target_link_libraries(nebula3d_core PUBLIC nebula3d_gpu)
+endif()
+
+file(GLOB NEB_CMD_SOURCES CONFIGURE_DEPENDS nebula3d/cmd/*.cpp)
+add_executable(nebula3d ${NEB_CMD_SOURCES})
+target_link_libraries(nebula3d PRIVATE nebula3d_core CLI11::CLI11 PkgConfig::TOMLPP)

@@ -1,0 +1,51 @@
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "nebula3d/cmd/commands.h"
+#include "nebula3d/core/error.h"
+#include "nebula3d/geometry/view.h"
+#include "nebula3d/io/image.h"
+#include "nebula3d/io/volume_io.h"
+#include "nebula3d/projectors/projector.h"
+
+namespace neb::cmd {
+
+void add_project(CLI::App& app) {
+  struct Options {
+    std::string volume, views_file, out_dir;
+  };
+  auto opt = std::make_shared<Options>();
+  CLI::App* sub = app.add_subcommand("project", "Project a volume into the views of a views file (FITS images)");
+  sub->add_option("volume", opt->volume, "input volume (.nrrd or .fits)")->required();
+  sub->add_option("--views-file", opt->views_file, "views file (JSON, CONTRACT §4)")->required();
+  sub->add_option("--out-dir", opt->out_dir, "folder for the FITS images named by each view's 'image'")->required();
+  sub->callback([opt] {
+    const ViewSet set = read_views_file(opt->views_file);
+    const Volume vol = read_volume(opt->volume);
+    require(vol.geometry.size == set.volume.size,
+            "volume '" + opt->volume + "' does not have the size given in the views file");
+    std::error_code ec;
+    std::filesystem::create_directories(opt->out_dir, ec);
+    require(std::filesystem::is_directory(opt->out_dir), "cannot create output folder '" + opt->out_dir + "'");
+    VolumeGeometry g = set.volume;
+    Field x(g, Box3::whole(g));
+    for (int c = 0; c < vol.channels; ++c) {
+      x.from_dense(vol.channel(c).data());
+      Projector a(g, Box3::whole(g), set.views);
+      std::vector<float> images(std::size_t(a.range_size()));
+      a.forward(x, images.data());
+      for (std::size_t k = 0; k < set.views.size(); ++k) {
+        const View& v = set.views[k];
+        Image img(v.width, v.height, 1);
+        std::copy_n(images.data() + a.image_offset(int(k)), v.pixel_count(), img.data.data());
+        std::string name = v.image;
+        if (vol.channels > 1) name = std::filesystem::path(name).stem().string() + "_c" + std::to_string(c) +
+                                     std::filesystem::path(name).extension().string();
+        write_fits_image((std::filesystem::path(opt->out_dir) / name).string(), img);
+      }
+    }
+  });
+}
+
+}  // namespace neb::cmd

@@ -1,0 +1,122 @@
+#include "nebula3d/geometry/view.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "nebula3d/core/error.h"
+#include "nebula3d/io/atomic_file.h"
+
+namespace neb {
+
+View earth_view(int width, int height, double pixel_size) {
+  View v;
+  v.width = width;
+  v.height = height;
+  v.pixel_size = pixel_size;
+  return v;
+}
+
+void validate_view(View& v, const std::string& where) {
+  auto finite = [](Vec3 a) { return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z); };
+  require(finite(v.direction) && norm(v.direction) > 1e-12, where + ": direction is zero or not finite");
+  require(finite(v.up) && norm(v.up) > 1e-12, where + ": up is zero or not finite");
+  v.direction = normalized(v.direction);
+  Vec3 up = normalized(v.up);
+  require(std::abs(dot(up, v.direction)) < 1.0 - 1e-9, where + ": up is parallel to direction");
+  // Keep the in-plane part of up so that w ⟂ d holds exactly.
+  v.up = normalized(up - dot(up, v.direction) * v.direction);
+  require(v.width > 0 && v.height > 0, where + ": image size must be positive");
+  require(std::isfinite(v.pixel_size) && v.pixel_size > 0, where + ": pixel_size must be positive");
+  require(finite(v.offset), where + ": offset is not finite");
+}
+
+namespace {
+
+using nlohmann::json;
+
+Vec3 read_vec3(const json& j, const char* key, const std::string& where) {
+  require(j.contains(key), where + ": missing field '" + key + "'");
+  const json& a = j.at(key);
+  require(a.is_array() && a.size() == 3 && a[0].is_number() && a[1].is_number() && a[2].is_number(),
+          where + ": field '" + key + "' must be an array of 3 numbers");
+  return {a[0].get<double>(), a[1].get<double>(), a[2].get<double>()};
+}
+
+json vec3_json(Vec3 v) { return json::array({v.x, v.y, v.z}); }
+
+}  // namespace
+
+ViewSet read_views_file(const std::string& path) {
+  std::ifstream in(path);
+  require(bool(in), "cannot open views file '" + path + "'");
+  json doc;
+  try {
+    doc = json::parse(in);
+  } catch (const json::exception& e) {
+    fail("views file '" + path + "' is not valid JSON: " + std::string(e.what()));
+  }
+  ViewSet set;
+  try {
+    require(doc.is_object() && doc.contains("volume"), path + ": missing field 'volume'");
+    const json& vol = doc.at("volume");
+    require(vol.contains("size") && vol["size"].is_array() && vol["size"].size() == 3,
+            path + ": volume.size must be an array of 3 integers");
+    for (int a = 0; a < 3; ++a) {
+      require(vol["size"][a].is_number_integer(), path + ": volume.size must be integers");
+      set.volume.size[a] = vol["size"][a].get<int>();
+      require(set.volume.size[a] > 0, path + ": volume.size must be positive");
+    }
+    set.volume.voxel_size = vol.value("voxel_size", 1.0);
+    require(set.volume.voxel_size > 0, path + ": volume.voxel_size must be positive");
+    require(doc.contains("views") && doc["views"].is_array(), path + ": missing array 'views'");
+    require(!doc["views"].empty(), path + ": 'views' is empty (at least 1 view is needed)");
+    int n = 0;
+    for (const json& jv : doc["views"]) {
+      const std::string where = path + ": view " + std::to_string(n++);
+      View v;
+      require(jv.contains("image") && jv["image"].is_string(), where + ": missing field 'image'");
+      v.image = jv["image"].get<std::string>();
+      v.direction = read_vec3(jv, "direction", where);
+      v.up = read_vec3(jv, "up", where);
+      v.pixel_size = jv.value("pixel_size", set.volume.voxel_size);
+      if (jv.contains("offset")) v.offset = read_vec3(jv, "offset", where);
+      v.constraint = jv.value("constraint", false);
+      // Image size comes from the image; views files may carry it for `project`.
+      v.width = jv.value("width", set.volume.size.x);
+      v.height = jv.value("height", set.volume.size.y);
+      validate_view(v, where);
+      set.views.push_back(v);
+    }
+  } catch (const json::exception& e) {
+    fail(path + ": bad field type: " + std::string(e.what()));
+  }
+  return set;
+}
+
+void write_views_file(const std::string& path, const ViewSet& set) {
+  json doc;
+  doc["volume"] = {{"size", {set.volume.size.x, set.volume.size.y, set.volume.size.z}},
+                   {"voxel_size", set.volume.voxel_size}};
+  json views = json::array();
+  for (const View& v : set.views) {
+    json jv = {{"image", v.image},         {"direction", vec3_json(v.direction)},
+               {"up", vec3_json(v.up)},    {"pixel_size", v.pixel_size},
+               {"offset", vec3_json(v.offset)}, {"constraint", v.constraint},
+               {"width", v.width},         {"height", v.height}};
+    views.push_back(jv);
+  }
+  doc["views"] = views;
+  const std::string text = doc.dump(1) + "\n";
+  write_file_atomically(path, text.data(), text.size());
+}
+
+std::string resolve_image_path(const std::string& views_file, const std::string& image) {
+  std::filesystem::path p(image);
+  if (p.is_absolute()) return image;
+  return (std::filesystem::path(views_file).parent_path() / p).string();
+}
+
+}  // namespace neb

@@ -1,0 +1,50 @@
+// Orthographic views (virtual cameras), CONTRACT §2. Views are plain data:
+// symmetry setups generate them, the views file stores them, the projector
+// consumes them (ASTRA's GeometryUtil3D).
+#pragma once
+#include <string>
+#include <vector>
+
+#include "nebula3d/core/vec3.h"
+#include "nebula3d/geometry/grid.h"
+
+namespace neb {
+
+struct View {
+  Vec3 direction{0, 0, -1};  // unit; light travels along it toward the image plane
+  Vec3 up{0, 1, 0};          // unit, perpendicular to direction
+  int width = 1, height = 1;
+  double pixel_size = 1.0;   // world units
+  Vec3 offset{0, 0, 0};      // in-plane offset of the projection centre
+  bool constraint = false;   // enforced by Bx = c when inner iterations are asked for
+  std::string image;         // file name (views files); empty for generated views
+
+  Vec3 right() const { return cross(direction, up); }
+  std::int64_t pixel_count() const { return std::int64_t(width) * height; }
+  // Start point (t = 0) of pixel (c, r)'s ray, CONTRACT §2.
+  Vec3 ray_origin(double c, double r) const {
+    return ((c - (width - 1) * 0.5) * pixel_size) * right() +
+           (((height - 1) * 0.5 - r) * pixel_size) * up + offset;
+  }
+};
+
+// The Earth view for an image of w×h pixels of size s.
+View earth_view(int width, int height, double pixel_size);
+
+// Throws InputError when the view is not usable: zero or non-finite direction,
+// up parallel to the direction, non-positive sizes. Normalises direction and
+// re-orthogonalises up (within 1e-6 of perpendicular is accepted as given).
+void validate_view(View& v, const std::string& where);
+
+struct ViewSet {
+  VolumeGeometry volume;
+  std::vector<View> views;
+};
+
+// Views file (CONTRACT §4). Paths in "image" stay as written; resolve them
+// against the file's folder with resolve_image_path.
+ViewSet read_views_file(const std::string& path);
+void write_views_file(const std::string& path, const ViewSet& set);
+std::string resolve_image_path(const std::string& views_file, const std::string& image);
+
+}  // namespace neb

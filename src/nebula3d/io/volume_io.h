@@ -1,0 +1,33 @@
+// Volume files (CONTRACT §5): NRRD (always), FITS cubes, VTK image data (.vti)
+// and OpenVDB (.vdb, when built with OpenVDB). All share the orientation of
+// CONTRACT §1: x fastest, voxel (0,0,0) at the world position -(N-1)/2·h.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "nebula3d/geometry/grid.h"
+
+namespace neb {
+
+struct Volume {
+  VolumeGeometry geometry;
+  int channels = 1;         // 1, or 3 for RGB
+  std::vector<float> data;  // channel fastest, then x, y, z
+
+  std::vector<float> channel(int c) const;
+  void set_channel(int c, const std::vector<float>& values);
+};
+
+struct VolumeWriteOptions {
+  std::vector<std::string> fits_cards;  // extra FITS header cards (WCS of the input)
+};
+
+// Chooses the format by extension: .nrrd, .fits/.fit, .vti, .vdb. Atomic.
+void write_volume(const std::string& path, const Volume& v, const VolumeWriteOptions& options = {});
+// Reads .nrrd (raw or gzip, little or big endian, common scalar types) and
+// FITS cubes. Throws InputError naming the problem.
+Volume read_volume(const std::string& path);
+
+bool openvdb_available();
+
+}  // namespace neb

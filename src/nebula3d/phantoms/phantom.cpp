@@ -1,0 +1,65 @@
+#include "nebula3d/phantoms/phantom.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "nebula3d/core/error.h"
+#include "nebula3d/core/parallel.h"
+
+namespace neb {
+
+namespace {
+
+// Marschner & Lobb (1994), "An evaluation of reconstruction filters for volume
+// rendering", with f_M = 6 and α = 0.25, its axis turned to +y.
+double marschner_lobb(double x, double y, double z) {
+  constexpr double fm = 6.0, alpha = 0.25, pi = 3.14159265358979323846;
+  const double r = std::sqrt(x * x + z * z);
+  const double rho_r = std::cos(2 * pi * fm * std::cos(pi * r / 2));
+  return (1 - std::sin(pi * y / 2) + alpha * (1 + rho_r)) / (2 * (1 + alpha));
+}
+
+// A smooth bump of unit height and given half-width around 0.
+double bump(double s, double width) {
+  const double q = s / width;
+  return q * q >= 1 ? 0.0 : (1 - q * q) * (1 - q * q);
+}
+
+}  // namespace
+
+std::vector<std::string> phantom_names() { return {"marschner-lobb", "ball", "box", "shell", "bipolar", "torus"}; }
+
+double phantom_density(const std::string& name, double x, double y, double z) {
+  const double r = std::sqrt(x * x + y * y + z * z);
+  if (name == "marschner-lobb") return marschner_lobb(x, y, z);
+  if (name == "ball") return r <= 0.6 ? 1.0 : 0.0;
+  if (name == "box") return (std::abs(x) <= 0.5 && std::abs(y) <= 0.3 && std::abs(z) <= 0.4) ? 1.0 : 0.0;
+  // A spherical shell (spherically symmetric: for the spherical setup).
+  if (name == "shell") return bump(r - 0.55, 0.15) + 0.3 * bump(r, 0.2);
+  // Two lobes along +y plus a waist ring (axisymmetric about +y: axial setup).
+  if (name == "bipolar") {
+    const double rho = std::sqrt(x * x + z * z);
+    const double lobe = bump(std::hypot(rho / 0.45, (std::abs(y) - 0.42) / 0.42) - 0.85, 0.2);
+    return lobe + 0.8 * bump(std::hypot(rho - 0.25, y), 0.1);
+  }
+  if (name == "torus") return bump(std::hypot(std::sqrt(x * x + z * z) - 0.5, y), 0.2);
+  fail("unknown phantom '" + name + "' (known: marschner-lobb, ball, box, shell, bipolar, torus)");
+}
+
+std::vector<float> make_phantom(const std::string& name, const VolumeGeometry& g) {
+  phantom_density(name, 0, 0, 0);  // rejects unknown names before allocating
+  std::vector<float> out(std::size_t(g.voxel_count()));
+  const int n = std::max({g.size.x, g.size.y, g.size.z});
+  const double half = std::max(1.0, (n - 1) * 0.5);
+  parallel_for(std::int64_t(g.size.z) * g.size.y, [&](std::int64_t row) {
+    const int k = int(row / g.size.y), j = int(row % g.size.y);
+    for (int i = 0; i < g.size.x; ++i) {
+      const Vec3 p = g.voxel_position(i, j, k);
+      const double h = g.voxel_size * half;
+      out[(std::size_t(k) * g.size.y + j) * g.size.x + i] = float(phantom_density(name, p.x / h, p.y / h, p.z / h));
+    }
+  }, 8);
+  return out;
+}
+
+}  // namespace neb

@@ -1,0 +1,95 @@
+#include "nebula3d/projectors/projector.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "nebula3d/core/parallel.h"
+
+namespace neb {
+
+ViewRays make_view_rays(const VolumeGeometry& g, const View& v) {
+  ViewRays r{};
+  const Vec3 o = g.to_grid(v.ray_origin(0, 0));
+  const Vec3 du = (v.pixel_size / g.voxel_size) * v.right();
+  const Vec3 dv = (-v.pixel_size / g.voxel_size) * v.up;
+  for (int a = 0; a < 3; ++a) {
+    r.origin[a] = float(o[a]);
+    r.du[a] = float(du[a]);
+    r.dv[a] = float(dv[a]);
+    r.dir[a] = float(v.direction[a]);
+  }
+  r.width = v.width;
+  r.height = v.height;
+  r.scale = float(g.voxel_size);
+  return r;
+}
+
+RayGrid ray_grid(const Field& f) {
+  RayGrid g{};
+  g.stride[0] = 1;
+  g.stride[1] = f.stride_y();
+  g.stride[2] = f.stride_z();
+  const Box3& b = f.box();
+  for (int a = 0; a < 3; ++a) {
+    g.origin[a] = b.lo[a] - 1;
+    g.cell_lo[a] = b.lo[a] - 1;
+    g.cell_hi[a] = b.hi[a];
+  }
+  return g;
+}
+
+Projector::Projector(const VolumeGeometry& g, const Box3& brick, std::vector<View> views)
+    : geometry_(g), brick_(brick), views_(std::move(views)) {
+  offsets_.push_back(0);
+  for (const View& v : views_) {
+    rays_.push_back(make_view_rays(g, v));
+    offsets_.push_back(offsets_.back() + v.pixel_count());
+  }
+}
+
+void Projector::forward(const Field& x, float* images) const {
+  const RayGrid grid = ray_grid(x);
+  // One task per image row of every view: rays write disjoint pixels.
+  std::vector<std::int64_t> first{0};
+  for (const View& v : views_) first.push_back(first.back() + v.height);
+  const float* field = x.data();
+  parallel_for(first.back(), [&](std::int64_t i) {
+    const int k = int(std::upper_bound(first.begin(), first.end(), i) - first.begin()) - 1;
+    const int r = int(i - first[k]);
+    const ViewRays& vr = rays_[k];
+    float* out = images + offsets_[k] + std::int64_t(r) * vr.width;
+    for (int c = 0; c < vr.width; ++c) out[c] = project_pixel(grid, field, vr, c, r);
+  }, 2);
+}
+
+void Projector::backward(const float* images, Field& x) const {
+  std::memset(x.data(), 0, x.storage_size() * sizeof(float));
+  const RayGrid whole = ray_grid(x);
+  const int cells_z = whole.cell_hi[2] - whole.cell_lo[2];
+  // Slabs of z-cells; slab s writes sample planes [z_s, z_{s+1}], so slabs of
+  // one parity never share a plane.
+  const int slabs = std::max(1, std::min(2 * thread_count(), cells_z / 2));
+  std::vector<int> bounds(slabs + 1);
+  for (int s = 0; s <= slabs; ++s) bounds[s] = whole.cell_lo[2] + int(std::int64_t(cells_z) * s / slabs);
+  float* field = x.data();
+  for (int k = 0; k < int(views_.size()); ++k) {
+    const ViewRays& vr = rays_[k];
+    const float* img = images + offsets_[k];
+    for (int parity = 0; parity < 2; ++parity) {
+      parallel_for((slabs + 1 - parity) / 2, [&](std::int64_t task) {
+        const int s = 2 * int(task) + parity;
+        RayGrid g = whole;
+        g.cell_lo[2] = bounds[s];
+        g.cell_hi[2] = bounds[s + 1];
+        for (int r = 0; r < vr.height; ++r)
+          for (int c = 0; c < vr.width; ++c) {
+            const float value = img[std::int64_t(r) * vr.width + c];
+            if (value != 0.0f) backproject_pixel(g, field, vr, c, r, value);
+          }
+      });
+    }
+  }
+  x.zero_halo();
+}
+
+}  // namespace neb

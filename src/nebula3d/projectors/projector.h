@@ -1,0 +1,76 @@
+// The projection operator A of a view set restricted to one brick: forward
+// (exact line integrals of the trilinear field, paper §5) and its exact
+// transpose. Images of all views are stored one after another, view k at
+// image_offset(k), rows top to bottom (CONTRACT §2).
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "nebula3d/geometry/grid.h"
+#include "nebula3d/geometry/view.h"
+#include "nebula3d/projectors/ray_walk.h"
+
+namespace neb {
+
+// Per-view ray parameters in grid coordinates, ready for the kernels.
+struct ViewRays {
+  float origin[3];  // start of pixel (0, 0)'s ray
+  float du[3];      // step to the next column
+  float dv[3];      // step to the next row (down)
+  float dir[3];     // unit direction (grid units: world length / h)
+  int width, height;
+  float scale;      // h: grid-unit integrals to world units
+};
+ViewRays make_view_rays(const VolumeGeometry& g, const View& v);
+
+// RayGrid over all cells that touch a field's samples (its halo included).
+RayGrid ray_grid(const Field& f);
+
+class Projector {
+ public:
+  Projector(const VolumeGeometry& g, const Box3& brick, std::vector<View> views);
+
+  const std::vector<View>& views() const { return views_; }
+  const std::vector<ViewRays>& view_rays() const { return rays_; }
+  const Box3& brick() const { return brick_; }
+  const VolumeGeometry& geometry() const { return geometry_; }
+  std::int64_t range_size() const { return offsets_.back(); }
+  std::int64_t image_offset(int k) const { return offsets_[k]; }
+
+  // images = A x: the brick's (partial) projection into every view.
+  void forward(const Field& x, float* images) const;
+  // x = Aᵀ images over the brick; the halo is left at zero. Race-free without
+  // atomics: per view, z-slabs of cells are processed in two phases (even, then
+  // odd slabs) so that no two threads ever touch the same sample plane.
+  void backward(const float* images, Field& x) const;
+
+ private:
+  VolumeGeometry geometry_;
+  Box3 brick_;
+  std::vector<View> views_;
+  std::vector<ViewRays> rays_;
+  std::vector<std::int64_t> offsets_;
+};
+
+// One pixel's line integral (forward kernel, write-once for CPU and GPU).
+// Test: tests/projector_test.cpp.
+NEB_CPU_GPU inline float project_pixel(const RayGrid& g, const float* field, const ViewRays& r, int c, int row) {
+  float o[3];
+  for (int a = 0; a < 3; ++a) o[a] = r.origin[a] + float(c) * r.du[a] + float(row) * r.dv[a];
+  GatherCorners gather{field, g.stride[1], g.stride[2]};
+  walk_ray(g, o, r.dir, gather);
+  return gather.sum * r.scale;
+}
+
+// One pixel's transpose: scatters value·(weights) into the field (backward
+// kernel; the CPU caller guarantees exclusive access to g's cells, the GPU
+// uses atomic adds). Test: tests/projector_test.cpp.
+NEB_CPU_GPU inline void backproject_pixel(const RayGrid& g, float* field, const ViewRays& r, int c, int row,
+                                          float value) {
+  float o[3];
+  for (int a = 0; a < 3; ++a) o[a] = r.origin[a] + float(c) * r.du[a] + float(row) * r.dv[a];
+  ScatterCorners scatter{field, g.stride[1], g.stride[2], value * r.scale};
+  walk_ray(g, o, r.dir, scatter);
+}
+
+}  // namespace neb

@@ -1,0 +1,217 @@
+// Proves that the projector computes the exact line integral of the trilinear
+// field (CONTRACT §1–2) and that the back projector is its exact transpose:
+// chord lengths through a constant volume, linear fields integrated exactly, a
+// single voxel's footprint integrating to its tent's volume, random rays
+// against an independent quadrature, adjoint dot products ⟨Ax, y⟩ = ⟨x, Aᵀy⟩
+// on awkward geometries, and bricks whose projections sum to the whole.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "nebula3d/projectors/projector.h"
+#include "reference.h"
+
+namespace neb {
+namespace {
+
+View make_view(Vec3 d, Vec3 up, int w, int h, double s, Vec3 offset = {}) {
+  View v;
+  v.direction = d;
+  v.up = up;
+  v.width = w;
+  v.height = h;
+  v.pixel_size = s;
+  v.offset = offset;
+  validate_view(v, "test");
+  return v;
+}
+
+View random_view(std::mt19937& rng, int w, int h, double s) {
+  std::normal_distribution<double> n;
+  Vec3 d{n(rng), n(rng), n(rng)};
+  Vec3 up{n(rng), n(rng), n(rng)};
+  std::uniform_real_distribution<double> off(-2, 2);
+  return make_view(d, up, w, h, s, {off(rng), off(rng), off(rng)});
+}
+
+std::vector<float> project(const VolumeGeometry& g, const std::vector<float>& dense, const std::vector<View>& views) {
+  Field x(g, Box3::whole(g));
+  x.from_dense(dense.data());
+  Projector a(g, Box3::whole(g), views);
+  std::vector<float> out(std::size_t(a.range_size()));
+  a.forward(x, out.data());
+  return out;
+}
+
+TEST(Projector, ChordLengthsOfConstantVolume) {
+  // For v ≡ 1 the field is 1 on the hull of the centres and ramps to 0 over
+  // one voxel outside, so a ray crossing only the two z faces integrates to
+  // the chord through a slab of thickness N_z·h: N_z·h/|d_z|.
+  VolumeGeometry g{{20, 24, 28}, 0.5};
+  std::vector<float> ones(std::size_t(g.voxel_count()), 1.0f);
+  const std::vector<View> views = {
+      make_view({0, 0, -1}, {0, 1, 0}, 8, 8, 1.0),                   // axis-aligned, through centres
+      make_view({0, 0, 1}, {0, 1, 0}, 8, 8, 0.37, {0.11, 0.23, 0}),  // axis-aligned, off-centre
+      make_view({0.1, 0.2, -1}, {0, 1, 0}, 6, 6, 0.5),               // oblique
+      make_view({-0.15, 0.05, 1}, {1, 0, 0}, 6, 6, 0.5),
+  };
+  const auto img = project(g, ones, views);
+  std::size_t p = 0;
+  for (const View& v : views) {
+    const double expected = g.size.z * g.voxel_size / std::abs(v.direction.z);
+    for (int i = 0; i < v.pixel_count(); ++i, ++p) EXPECT_NEAR(img[p], expected, 2e-5 * expected) << "pixel " << i;
+  }
+  // Along x through a y,z-interior line: N_x·h.
+  const auto ix = project(g, ones, {make_view({1, 0, 0}, {0, 1, 0}, 4, 4, 0.9)});
+  for (float x : ix) EXPECT_NEAR(x, g.size.x * g.voxel_size, 1e-5 * g.size.x);
+}
+
+TEST(Projector, LinearFieldAlongAxesIsExact) {
+  // A linear field v = a + b i + c j + e k, projected along -z through the
+  // voxel columns: each tent integrates to 1 along the column, so a pixel over
+  // column (i, j) gets h·Σ_k v_ijk = h·(N_z (a + b i + c j) + e N_z (N_z-1)/2).
+  VolumeGeometry g{{9, 7, 11}, 1.5};
+  std::vector<float> v(std::size_t(g.voxel_count()));
+  const double a = 0.5, b = 0.25, c = -0.125, e = 0.375;
+  for (int k = 0; k < g.size.z; ++k)
+    for (int j = 0; j < g.size.y; ++j)
+      for (int i = 0; i < g.size.x; ++i) v[(std::size_t(k) * g.size.y + j) * g.size.x + i] = float(a + b * i + c * j + e * k);
+  const View view = make_view({0, 0, -1}, {0, 1, 0}, g.size.x, g.size.y, g.voxel_size);
+  const auto img = project(g, v, {view});
+  const int nz = g.size.z;
+  for (int r = 0; r < view.height; ++r)
+    for (int col = 0; col < view.width; ++col) {
+      const int i = col, j = g.size.y - 1 - r;  // row 0 is the top (+y)
+      const double expected = g.voxel_size * (nz * (a + b * i + c * j) + e * nz * (nz - 1) / 2.0);
+      EXPECT_NEAR(img[std::size_t(r) * view.width + col], expected, 1e-5 * std::abs(expected) + 1e-6);
+    }
+}
+
+TEST(Projector, RandomRaysMatchReferenceQuadrature) {
+  // Oblique rays through a linear field and through random samples, against
+  // composite Simpson on the tent-sum definition (error < 1e-7 here).
+  std::mt19937 rng(7);
+  VolumeGeometry g{{6, 5, 7}, 1.0};
+  std::uniform_real_distribution<float> u(0, 1);
+  std::vector<float> lin(std::size_t(g.voxel_count())), rnd(lin.size());
+  for (int k = 0; k < g.size.z; ++k)
+    for (int j = 0; j < g.size.y; ++j)
+      for (int i = 0; i < g.size.x; ++i) {
+        const std::size_t q = (std::size_t(k) * g.size.y + j) * g.size.x + i;
+        lin[q] = float(1 + 0.5 * i - 0.25 * j + 0.125 * k);
+        rnd[q] = u(rng);
+      }
+  for (int trial = 0; trial < 6; ++trial) {
+    const View view = random_view(rng, 5, 4, 0.8);
+    for (const auto* vol : {&lin, &rnd}) {
+      const auto img = project(g, *vol, {view});
+      for (int r = 0; r < view.height; ++r)
+        for (int c = 0; c < view.width; ++c) {
+          const double ref = test::line_integral(g, *vol, view.ray_origin(c, r), view.direction);
+          EXPECT_NEAR(img[std::size_t(r) * view.width + c], ref, 2e-5 * (1 + std::abs(ref)));
+        }
+    }
+  }
+}
+
+TEST(Projector, SingleVoxelFootprintIntegratesToTentVolume) {
+  // Σ_pixels image·s² is the integral of the footprint, which is ∫ tent dV =
+  // h³. Exact for axis-aligned views with s = h/m; a fine Riemann sum otherwise.
+  VolumeGeometry g{{5, 5, 5}, 2.0};
+  std::vector<float> v(std::size_t(g.voxel_count()), 0.0f);
+  v[(std::size_t(2) * 5 + 2) * 5 + 2] = 1.0f;
+  const double h3 = 8.0;
+  for (double s : {2.0, 1.0, 0.5}) {
+    const View view = make_view({0, 0, -1}, {0, 1, 0}, int(12 / s) + 1, int(12 / s) + 1, s);
+    const auto img = project(g, v, {view});
+    double sum = 0;
+    for (float x : img) sum += x;
+    EXPECT_NEAR(sum * s * s, h3, 1e-5 * h3) << "s = " << s;
+  }
+  const View oblique = make_view({1, 2, -2}, {0, 1, 0}, 121, 121, 0.1);
+  const auto img = project(g, v, {oblique});
+  double sum = 0;
+  for (float x : img) sum += x;
+  EXPECT_NEAR(sum * 0.01, h3, 2e-3 * h3);
+}
+
+double dot_double(const std::vector<float>& a, const std::vector<float>& b) {
+  double s = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) s += double(a[i]) * b[i];
+  return s;
+}
+
+TEST(Projector, AdjointDotProduct) {
+  // ⟨Ax, y⟩ = ⟨x, Aᵀy⟩ for random x, y over random, axis-parallel and 45°
+  // views, a non-cubic volume and pixel sizes ≠ h.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0, 1);
+  VolumeGeometry g{{13, 17, 11}, 0.8};
+  std::vector<View> views;
+  for (int i = 0; i < 5; ++i) views.push_back(random_view(rng, 19, 15, 0.7 + 0.2 * i));
+  views.push_back(make_view({0, 0, -1}, {0, 1, 0}, 16, 18, 0.8));
+  views.push_back(make_view({1, 0, 0}, {0, 0, 1}, 20, 14, 1.3));
+  views.push_back(make_view({0, -1, 0}, {1, 0, 0}, 15, 15, 0.5));
+  views.push_back(make_view({1, 0, -1}, {0, 1, 0}, 21, 17, 0.9));
+  views.push_back(make_view({1, 1, 0}, {0, 0, 1}, 21, 17, 1.1, {0.3, -0.2, 0.1}));
+  views.push_back(make_view({1, 1, 1}, {1, -1, 0}, 21, 17, 0.75));
+  Projector a(g, Box3::whole(g), views);
+  for (int trial = 0; trial < 3; ++trial) {
+    std::vector<float> xd(std::size_t(g.voxel_count())), y(std::size_t(a.range_size()));
+    for (float& q : xd) q = u(rng);
+    for (float& q : y) q = u(rng);
+    Field x(g, Box3::whole(g)), aty(g, Box3::whole(g));
+    x.from_dense(xd.data());
+    std::vector<float> ax(y.size());
+    a.forward(x, ax.data());
+    a.backward(y.data(), aty);
+    const double lhs = dot_double(ax, y), rhs = dot_double(xd, aty.to_dense());
+    EXPECT_LT(std::abs(lhs - rhs) / std::abs(lhs), 1e-5) << lhs << " vs " << rhs;
+  }
+}
+
+TEST(Projector, BricksSumToWhole) {
+  // Splitting the volume into bricks, each projected alone, and summing the
+  // partial images gives the whole projection; the bricks' back projections
+  // are the whole back projection's pieces.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(0, 1);
+  VolumeGeometry g{{12, 10, 15}, 1.0};
+  std::vector<View> views;
+  for (int i = 0; i < 4; ++i) views.push_back(random_view(rng, 18, 18, 1.0));
+  views.push_back(make_view({0, 0, -1}, {0, 1, 0}, 12, 10, 1.0));
+  std::vector<float> dense(std::size_t(g.voxel_count()));
+  for (float& q : dense) q = u(rng);
+  const auto whole = project(g, dense, views);
+  Projector full(g, Box3::whole(g), views);
+  std::vector<float> y(whole.size());
+  for (float& q : y) q = u(rng);
+  Field back(g, Box3::whole(g));
+  full.backward(y.data(), back);
+
+  const int cuts[] = {0, 4, 9, 15};  // uneven bricks along z, and one split in x
+  std::vector<float> sum(whole.size(), 0.0f);
+  for (int b = 0; b < 3; ++b)
+    for (int xs = 0; xs < 2; ++xs) {
+      Box3 box{{xs ? 5 : 0, 0, cuts[b]}, {xs ? 12 : 5, 10, cuts[b + 1]}};
+      Field part(g, box);
+      for (int k = box.lo.z; k < box.hi.z; ++k)
+        for (int j = box.lo.y; j < box.hi.y; ++j)
+          for (int i = box.lo.x; i < box.hi.x; ++i) part.at(i, j, k) = dense[(std::size_t(k) * 10 + j) * 12 + i];
+      Projector a(g, box, views);
+      std::vector<float> img(whole.size());
+      a.forward(part, img.data());
+      for (std::size_t i = 0; i < img.size(); ++i) sum[i] += img[i];
+      Field pb(g, box);
+      a.backward(y.data(), pb);
+      for (int k = box.lo.z; k < box.hi.z; ++k)
+        for (int j = box.lo.y; j < box.hi.y; ++j)
+          for (int i = box.lo.x; i < box.hi.x; ++i)
+            EXPECT_NEAR(pb.at(i, j, k), back.at(i, j, k), 1e-5 * (1 + std::abs(back.at(i, j, k))));
+    }
+  for (std::size_t i = 0; i < sum.size(); ++i) EXPECT_NEAR(sum[i], whole[i], 1e-5 * (1 + std::abs(whole[i])));
+}
+
+}  // namespace
+}  // namespace neb
