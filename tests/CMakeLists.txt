@@ -11,3 +11,4 @@ function(neb_add_test name)
 endfunction()
 
 neb_add_test(projector_test unit)
+neb_add_test(solver_test unit)

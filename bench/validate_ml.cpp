@@ -1,0 +1,46 @@
+// Validation of paper Fig. 12: Marschner–Lobb N³ from N views evenly spread
+// over 180° about the up axis, projections by the forward projector; prints
+// the relative squared error e = ‖x − x′‖²/‖x‖² after every iteration as CSV.
+// Usage: validate_ml [N] [iterations] [restart 0|1]
+#include <cstdio>
+#include <cstdlib>
+
+#include "bench_setup.h"
+#include "nebula3d/solvers/fista.h"
+
+int main(int argc, char** argv) {
+  using namespace neb;
+  const int n = argc > 1 ? std::atoi(argv[1]) : 128;
+  const int iters = argc > 2 ? std::atoi(argv[2]) : 100;
+  const bool restart = argc > 3 ? std::atoi(argv[3]) != 0 : true;
+  VolumeGeometry g{{n, n, n}, 1.0};
+  const auto truth = make_phantom("marschner-lobb", g);
+  ProjectionOperator a(Projector(g, Box3::whole(g), bench::turntable_views(n, n)));
+  Field xt(g, Box3::whole(g));
+  xt.from_dense(truth.data());
+  auto flat = std::make_shared<std::vector<float>>(std::size_t(a.range_size()));
+  a.apply(xt, flat->data());
+  ImageStack b;
+  b.offsets.push_back(0);
+  for (int k = 0; k < n; ++k) {
+    b.images.push_back(std::make_shared<std::vector<float>>(flat->begin() + a.projector().image_offset(k),
+                                                            flat->begin() + a.projector().image_offset(k + 1)));
+    b.offsets.push_back(a.projector().image_offset(k + 1));
+  }
+  double tn = 0;
+  for (float v : truth) tn += double(v) * v;
+  FistaOptions o;
+  o.iterations = iters;
+  o.restart = restart;
+  o.on_message = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
+  std::printf("iteration,relative_squared_error,objective,seconds\n");
+  o.on_iteration = [&](const IterationRecord& r, const Field& x) {
+    const auto d = x.to_dense();
+    double e = 0;
+    for (std::size_t i = 0; i < d.size(); ++i) e += (double(d[i]) - truth[i]) * (double(d[i]) - truth[i]);
+    std::printf("%d,%.6g,%.6g,%.3f\n", r.iteration, e / tn, r.objective, r.seconds);
+    std::fflush(stdout);
+  };
+  Field x;
+  fista(a, b, TauField{}, nullptr, x, o);
+}

@@ -1,0 +1,316 @@
+#include "nebula3d/solvers/fista.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+#include "nebula3d/core/error.h"
+#include "nebula3d/io/atomic_file.h"
+
+namespace neb {
+
+std::vector<float> ImageStack::flatten() const {
+  std::vector<float> out(std::size_t(this->size()), 0.0f);
+  for (std::size_t k = 0; k < images.size(); ++k)
+    std::copy(images[k]->begin(), images[k]->end(), out.begin() + offsets[k]);
+  return out;
+}
+
+namespace {
+
+double dot(const float* a, const float* b, std::int64_t n) {
+  double s = 0;
+#pragma omp parallel for reduction(+ : s) schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) s += double(a[i]) * b[i];
+  return s;
+}
+
+// Fields share one layout; their halos are zero, so storage-wide sums equal
+// interior sums.
+double dot(const LinearOperator& a, const Field& x, const Field& y) {
+  return a.sum_domain(dot(x.data(), y.data(), std::int64_t(x.storage_size())));
+}
+
+double residual_norm2(const float* ax, const ImageStack& b) {
+  double s = 0;
+  for (std::size_t k = 0; k < b.images.size(); ++k) {
+    const float* bk = b.images[k]->data();
+    const float* ak = ax + b.offsets[k];
+    const std::int64_t n = b.offsets[k + 1] - b.offsets[k];
+    double part = 0;
+#pragma omp parallel for reduction(+ : part) schedule(static)
+    for (std::int64_t i = 0; i < n; ++i) {
+      const double r = double(ak[i]) - bk[i];
+      part += r * r;
+    }
+    s += part;
+  }
+  return s;
+}
+
+// ---- Checkpoints: header, then x_i and x_{i−1} (interior storage) ----
+struct CheckpointHeader {
+  char magic[8] = {'N', 'E', 'B', 'C', 'K', 'P', 'T', '1'};
+  std::uint64_t problem_id = 0;
+  std::uint64_t floats = 0;
+  std::int32_t iteration = 0;
+  std::int32_t pad = 0;
+  double t = 1, lipschitz = 0, objective = 0;
+};
+
+void save_checkpoint(const std::string& path, const CheckpointHeader& h, const Field& x, const Field& xp) {
+  write_atomically(path, [&](const std::string& tmp) {
+    std::ofstream out(tmp, std::ios::binary);
+    out.write(reinterpret_cast<const char*>(&h), sizeof h);
+    out.write(reinterpret_cast<const char*>(x.data()), std::streamsize(x.storage_size() * sizeof(float)));
+    out.write(reinterpret_cast<const char*>(xp.data()), std::streamsize(xp.storage_size() * sizeof(float)));
+    out.close();
+    require(bool(out), "cannot write checkpoint '" + path + "'");
+  });
+}
+
+bool load_checkpoint(const std::string& path, std::uint64_t problem_id, CheckpointHeader& h, Field& x, Field& xp) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  in.read(reinterpret_cast<char*>(&h), sizeof h);
+  require(bool(in) && std::memcmp(h.magic, "NEBCKPT1", 8) == 0, "'" + path + "' is not a nebula3d checkpoint");
+  require(h.problem_id == problem_id && h.floats == x.storage_size(),
+          "checkpoint '" + path + "' belongs to a different problem (other input, views or parameters)");
+  in.read(reinterpret_cast<char*>(x.data()), std::streamsize(x.storage_size() * sizeof(float)));
+  in.read(reinterpret_cast<char*>(xp.data()), std::streamsize(xp.storage_size() * sizeof(float)));
+  require(bool(in), "checkpoint '" + path + "' is truncated");
+  return true;
+}
+
+}  // namespace
+
+std::uint64_t fista_memory_bytes(std::int64_t domain_floats, std::int64_t range_floats, std::int64_t data_floats,
+                                 std::int64_t constraint_floats) {
+  return 4ull * (3ull * domain_floats + 3ull * range_floats + data_floats + 3ull * constraint_floats);
+}
+
+double largest_eigenvalue(const LinearOperator& a, int max_iterations, double tolerance) {
+  Field v = a.make_domain(), w = a.make_domain();
+  // Deterministic positive start (every process, every run): AᵀA's top
+  // eigenvector is non-negative, so a positive start cannot be orthogonal to it.
+  std::uint64_t state = 0x9E3779B97F4A7C15ull;
+  const Box3 box = v.box();
+  for (int k = box.lo.z; k < box.hi.z; ++k)
+    for (int j = box.lo.y; j < box.hi.y; ++j)
+      for (int i = box.lo.x; i < box.hi.x; ++i) {
+        std::uint64_t h = state ^ (std::uint64_t(i) * 73856093u) ^ (std::uint64_t(j) * 19349663u) ^
+                          (std::uint64_t(k) * 83492791u);
+        h ^= h >> 33;
+        h *= 0xff51afd7ed558ccdull;
+        h ^= h >> 33;
+        v.at(i, j, k) = 0.5f + float(h % 1000) / 2000.0f;
+      }
+  std::vector<float> av(std::size_t(a.range_size()));
+  double lambda = 0;
+  double nv = std::sqrt(dot(a, v, v));
+  for (int it = 0; it < max_iterations; ++it) {
+    const float s = float(1.0 / nv);
+    for (std::size_t i = 0; i < v.storage_size(); ++i) v.data()[i] *= s;
+    a.apply(v, av.data());
+    a.adjoint(av.data(), w);
+    const double next = dot(a, v, w);  // Rayleigh quotient vᵀAᵀAv with ‖v‖ = 1
+    std::swap(v, w);
+    nv = std::sqrt(dot(a, v, v));
+    if (nv == 0) return 0;
+    const bool done = it > 2 && std::abs(next - lambda) <= tolerance * next;
+    lambda = next;
+    if (done) break;
+  }
+  return lambda;
+}
+
+double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, int inner, int cg_steps) {
+  const LinearOperator& bop = *con.op;
+  const std::int64_t n = bop.range_size();
+  const std::int64_t m = std::int64_t(x.storage_size());
+  std::vector<float> r(n), p(n), q(n), z(n);
+  const double cnorm = std::sqrt(dot(con.data.data(), con.data.data(), n));
+  if (cnorm == 0) return 0;
+  auto residual = [&] {
+    bop.apply(x, r.data());
+    for (std::int64_t i = 0; i < n; ++i) r[i] = con.data[i] - r[i];
+    return std::sqrt(dot(r.data(), r.data(), n)) / cnorm;
+  };
+  double rel = residual();
+  for (int it = 0; it < inner && rel > 0; ++it) {
+    // Projection onto {Bx = c} in the metric of D⁻¹, D = diag(x + ε):
+    //     x ← x + D Bᵀ z,   (B D Bᵀ) z = c − Bx,
+    // with z from a few conjugate-gradient steps in image space (B D Bᵀ is
+    // symmetric positive semi-definite). Weighting the correction by x keeps
+    // negative corrections where the emission is, so that the projection onto
+    // x ≥ 0 that follows undoes little of it; ε (a fraction of the mean of x)
+    // lets empty regions take emission. BBᵀ ≠ I for a real projector, hence CG
+    // rather than the paper's x + Bᵀ(c − Bx).
+    double sum = 0;
+    std::int64_t support = 0;
+    const float* xd = x.data();
+#pragma omp parallel for reduction(+ : sum, support) schedule(static)
+    for (std::int64_t i = 0; i < m; ++i) {
+      sum += xd[i];
+      support += xd[i] > 0;
+    }
+    const float eps = support ? float(0.1 * sum / support) : 1.0f;
+    auto apply_bdbt = [&](const std::vector<float>& in, std::vector<float>& out) {
+      bop.adjoint(in.data(), work);
+      float* w = work.data();
+#pragma omp parallel for schedule(static)
+      for (std::int64_t i = 0; i < m; ++i) w[i] *= xd[i] + eps;
+      work.zero_halo();
+      bop.apply(work, out.data());
+    };
+    std::fill(z.begin(), z.end(), 0.0f);
+    std::copy(r.begin(), r.end(), p.begin());
+    double rr = dot(r.data(), r.data(), n);
+    for (int s = 0; s < cg_steps && rr > 0; ++s) {
+      apply_bdbt(p, q);
+      const double pq = dot(p.data(), q.data(), n);
+      if (!(pq > 0)) break;
+      const float alpha = float(rr / pq);
+      for (std::int64_t i = 0; i < n; ++i) {
+        z[i] += alpha * p[i];
+        r[i] -= alpha * q[i];
+      }
+      const double rr_next = dot(r.data(), r.data(), n);
+      const float beta = float(rr_next / rr);
+      for (std::int64_t i = 0; i < n; ++i) p[i] = r[i] + beta * p[i];
+      rr = rr_next;
+    }
+    // x ← max(x + D Bᵀ z, 0): the projection onto the non-negative set.
+    bop.adjoint(z.data(), work);
+    float* xw = x.data();
+    const float* w = work.data();
+#pragma omp parallel for schedule(static)
+    for (std::int64_t i = 0; i < m; ++i) xw[i] = std::max(xw[i] + (xw[i] + eps) * w[i], 0.0f);
+    x.zero_halo();
+    rel = residual();
+  }
+  return rel;
+}
+
+FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& tau,
+                  const EqualityConstraint* constraint, Field& x, const FistaOptions& opt) {
+  using clock = std::chrono::steady_clock;
+  auto say = [&](const std::string& s) {
+    if (opt.on_message) opt.on_message(s);
+  };
+  require(b.size() == a.range_size(), "data and operator sizes differ");
+  FistaResult result;
+  const std::int64_t m = a.range_size();
+  Field xp = a.make_domain(), work = a.make_domain();
+  x = a.make_domain();
+  std::vector<float> ax(m, 0.0f), axp(m, 0.0f), r(m);
+
+  CheckpointHeader state;
+  state.problem_id = opt.problem_id;
+  state.floats = x.storage_size();
+  bool resumed = false;
+  if (opt.resume && !opt.checkpoint.empty() && std::filesystem::exists(opt.checkpoint)) {
+    resumed = load_checkpoint(opt.checkpoint, opt.problem_id, state, x, xp);
+  }
+  if (resumed) {
+    result.resumed_from = state.iteration;
+    result.lipschitz = state.lipschitz;
+    a.apply(x, ax.data());
+    a.apply(xp, axp.data());
+    say("resumed from checkpoint '" + opt.checkpoint + "' at iteration " + std::to_string(state.iteration));
+  } else {
+    const auto t0 = clock::now();
+    const double lambda = largest_eigenvalue(a, opt.power_iterations);
+    result.lipschitz = 2.0 * lambda * opt.lipschitz_margin;
+    state.lipschitz = result.lipschitz;
+    state.objective = residual_norm2(ax.data(), b);  // F(0)
+    say("Lipschitz constant L = 2·λmax(AᵀA)·" + std::to_string(opt.lipschitz_margin) + " = " +
+        std::to_string(result.lipschitz) + " (power iteration, " +
+        std::to_string(std::chrono::duration<double>(clock::now() - t0).count()) + " s)");
+  }
+  const double L = result.lipschitz;
+  if (!(L > 0)) {
+    say("the operator is zero on this volume: the solution is x = 0");
+    return result;
+  }
+  double t = state.t, f_prev = state.objective;
+  for (int it = state.iteration + 1; it <= opt.iterations; ++it) {
+    const auto t0 = clock::now();
+    // β from t_{i} → t_{i+1} (t = 1 after a restart gives β = 0).
+    const double t_next = 0.5 * (1.0 + std::sqrt(1.0 + 4.0 * t * t));
+    const double beta = (t - 1.0) / t_next;
+    // Residual of the extrapolated point, Ay − b, from the cached projections.
+    const float fb = float(beta), f1 = float(1.0 + beta);
+    for (std::size_t k = 0; k < b.images.size(); ++k) {
+      const float* bk = b.images[k]->data();
+      const std::int64_t o = b.offsets[k], n = b.offsets[k + 1] - o;
+#pragma omp parallel for schedule(static)
+      for (std::int64_t i = 0; i < n; ++i) r[o + i] = f1 * ax[o + i] - fb * axp[o + i] - bk[i];
+    }
+    a.adjoint(r.data(), work);  // work = Aᵀ(Ay − b)
+    // x_{i+1} = max(y − (2·work + τ)/L, 0) with y = x + β(x − x_prev), written
+    // over x_prev.
+    {
+      const std::int64_t n = std::int64_t(x.storage_size());
+      float* xn = xp.data();
+      const float* xc = x.data();
+      const float* g = work.data();
+      const float two_over_l = float(2.0 / L);
+#pragma omp parallel for schedule(static)
+      for (std::int64_t i = 0; i < n; ++i) xn[i] = xc[i] + fb * (xc[i] - xn[i]) - two_over_l * g[i];
+      prox_nonnegative_l1(xp, tau, 1.0 / L);
+      xp.zero_halo();
+    }
+    std::swap(x, xp);  // x = x_{i+1}, xp = x_i
+    IterationRecord rec;
+    rec.iteration = it;
+    if (constraint && opt.inner > 0)
+      rec.constraint_residual = enforce_constraint(*constraint, x, work, opt.inner, opt.cg_steps);
+    std::swap(ax, axp);  // axp = A x_i
+    a.apply(x, ax.data());
+    rec.data_term = residual_norm2(ax.data(), b);
+    rec.penalty = a.sum_domain(l1_penalty(x, tau));
+    rec.objective = rec.data_term + rec.penalty;
+    {
+      double dd = 0, nn = 0;
+      const std::int64_t n = std::int64_t(x.storage_size());
+      const float* p = x.data();
+      const float* q = xp.data();
+#pragma omp parallel for reduction(+ : dd, nn) schedule(static)
+      for (std::int64_t i = 0; i < n; ++i) {
+        const double d = double(p[i]) - q[i];
+        dd += d * d;
+        nn += double(p[i]) * p[i];
+      }
+      dd = a.sum_domain(dd);
+      nn = a.sum_domain(nn);
+      rec.relative_change = nn > 0 ? std::sqrt(dd / nn) : 0.0;
+    }
+    t = t_next;
+    if (opt.restart && rec.objective > f_prev) {
+      t = 1.0;  // momentum off for the next step
+      rec.restarted = true;
+    }
+    const double f_before = f_prev;
+    f_prev = rec.objective;
+    rec.seconds = std::chrono::duration<double>(clock::now() - t0).count();
+    result.log.push_back(rec);
+    if (opt.on_iteration) opt.on_iteration(rec, x);
+    const bool last = it == opt.iterations ||
+                      (opt.tolerance > 0 && rec.relative_change < opt.tolerance) ||
+                      (opt.objective_tolerance > 0 && std::abs(f_before - rec.objective) <
+                                                          opt.objective_tolerance * std::abs(rec.objective));
+    if (!opt.checkpoint.empty() && opt.checkpoint_every > 0 && (it % opt.checkpoint_every == 0) && !last) {
+      state.iteration = it;
+      state.t = t;
+      state.objective = f_prev;
+      save_checkpoint(opt.checkpoint, state, x, xp);
+    }
+    if (last) break;
+  }
+  return result;
+}
+
+}  // namespace neb

@@ -1,0 +1,93 @@
+// FISTA (Beck & Teboulle 2009, "A fast iterative shrinkage-thresholding
+// algorithm for linear inverse problems") for
+//     min F(x) = ‖Ax − b‖² + Σ τᵢ|xᵢ|   subject to x ≥ 0,
+// with the Earth-view equality constraint Bx = c of paper §4, adaptive
+// restart, checkpoints and a per-iteration log.
+//
+// The step. f(x) = ‖Ax − b‖² has ∇f = 2Aᵀ(Ax − b), which is Lipschitz with
+// L = 2·λmax(AᵀA). The proximal gradient step of FISTA is then
+//     x = argmin_x (L/2)‖x − (y − ∇f(y)/L)‖² + Σ τᵢxᵢ + ι(x ≥ 0)
+//       = max(y − (2Aᵀ(Ay − b) + τ)/L, 0).
+// Paper Fig. 3 and Eq. 4 write this with L and L² mixed (Eq. 4 divides by
+// L²/2, Fig. 3 by L/2 after defining L = 2λmax): both scale the step wrongly.
+// We use the derivation above, with L from power iteration times a safety
+// margin (power iteration approaches λmax from below).
+//
+// One A and one Aᵀ per iteration: with y = x_i + β(x_i − x_{i−1}),
+// Ay = (1+β)·Ax_i − β·Ax_{i−1} from the cached projections, so each iteration
+// costs Aᵀ(Ay − b) and the forward projection A x_{i+1}, which also gives
+// F(x_{i+1}) for the log and for the restart test.
+//
+// Restart (O'Donoghue & Candès 2015, "Adaptive restart for accelerated
+// gradient schemes"): when F increases, momentum is reset (t = 1). It costs
+// nothing here and removes FISTA's oscillations.
+//
+// Memory: three domain volumes (x_i, x_{i−1}, one work volume) and three
+// range stacks (A x_i, A x_{i−1}, the residual), plus b.
+#pragma once
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "nebula3d/solvers/operator.h"
+#include "nebula3d/solvers/regularization.h"
+
+namespace neb {
+
+struct IterationRecord {
+  int iteration = 0;
+  double objective = 0, data_term = 0, penalty = 0;
+  double relative_change = 0;
+  double constraint_residual = -1;  // ‖Bx − c‖/‖c‖ after the inner loop, −1 without constraint
+  double seconds = 0;               // wall time of this iteration
+  bool restarted = false;
+};
+
+struct FistaOptions {
+  int iterations = 40;          // n_outer
+  int inner = 0;                // n_inner: Earth-view constraint iterations per outer iteration
+  int cg_steps = 4;             // CG steps approximating (BBᵀ)⁻¹ in each inner iteration
+  double tolerance = 0;         // stop when the relative change of x falls below (0: off)
+  double objective_tolerance = 0;  // stop when |ΔF|/F falls below (0: off)
+  bool restart = true;          // adaptive restart on an increase of F
+  int power_iterations = 30;    // at most; stops at 1e-4 relative change
+  double lipschitz_margin = 1.05;
+  std::string checkpoint;       // path; empty: no checkpoints
+  int checkpoint_every = 5;
+  bool resume = false;          // continue from `checkpoint` if it exists
+  std::uint64_t problem_id = 0; // fingerprint of the problem, checked on resume
+  std::function<void(const IterationRecord&, const Field& x)> on_iteration;
+  std::function<void(const std::string&)> on_message;
+};
+
+struct FistaResult {
+  std::vector<IterationRecord> log;
+  double lipschitz = 0;
+  int resumed_from = 0;  // iteration of the checkpoint resumed from (0: fresh start)
+};
+
+// The constraint Bx = c: B is an operator (the projection into the constrained
+// views), c its data.
+struct EqualityConstraint {
+  const LinearOperator* op = nullptr;
+  std::vector<float> data;
+};
+
+// λmax(AᵀA) by power iteration from a fixed pseudo-random start.
+double largest_eigenvalue(const LinearOperator& a, int max_iterations, double tolerance = 1e-4);
+
+// Projects x (approximately) onto {Bx = c} and then onto {x ≥ 0}, `inner`
+// times; `work` is a scratch volume. Returns ‖Bx − c‖/‖c‖ after the last
+// projection. Test: tests/solver_test.cpp (ConstraintResidualFalls).
+double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, int inner, int cg_steps);
+
+// Minimises F from x = 0 (or the checkpoint); x receives the result.
+FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& tau,
+                  const EqualityConstraint* constraint, Field& x, const FistaOptions& options);
+
+// Bytes that fista() will hold for a domain of `domain_floats` and a range of
+// `range_floats` (plus the data), for the memory check before a run.
+std::uint64_t fista_memory_bytes(std::int64_t domain_floats, std::int64_t range_floats, std::int64_t data_floats,
+                                 std::int64_t constraint_floats);
+
+}  // namespace neb

@@ -1,0 +1,50 @@
+// What the solver sees (STYLE principle 4): a linear operator {apply,
+// adjoint} between a volume (a Field, possibly one brick of a distributed
+// volume) and a stack of images, and the reductions that make its vector
+// algebra global. Nothing here knows about projectors, views or MPI.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "nebula3d/geometry/grid.h"
+#include "nebula3d/projectors/projector.h"
+
+namespace neb {
+
+class LinearOperator {
+ public:
+  virtual ~LinearOperator() = default;
+  virtual std::int64_t range_size() const = 0;
+  virtual Field make_domain() const = 0;                      // a zero volume of the domain's layout
+  virtual void apply(const Field& x, float* y) const = 0;     // y = A x
+  virtual void adjoint(const float* y, Field& x) const = 0;   // x = Aᵀ y
+  // Sum of a per-process partial sum over the domain (identity in one process).
+  virtual double sum_domain(double local) const { return local; }
+};
+
+// A as the projector of a view set, on one process.
+class ProjectionOperator : public LinearOperator {
+ public:
+  explicit ProjectionOperator(Projector p) : p_(std::move(p)) {}
+  std::int64_t range_size() const override { return p_.range_size(); }
+  Field make_domain() const override { return Field(p_.geometry(), p_.brick()); }
+  void apply(const Field& x, float* y) const override { p_.forward(x, y); }
+  void adjoint(const float* y, Field& x) const override { p_.backward(y, x); }
+  const Projector& projector() const { return p_; }
+
+ private:
+  Projector p_;
+};
+
+// The data b: one image per view, where many views may share one image
+// buffer (the symmetric case stores the photograph once).
+struct ImageStack {
+  std::vector<std::shared_ptr<const std::vector<float>>> images;  // per view
+  std::vector<std::int64_t> offsets;                             // per view, plus the total
+  std::int64_t size() const { return offsets.empty() ? 0 : offsets.back(); }
+  // Copies into a flat range vector.
+  std::vector<float> flatten() const;
+};
+
+}  // namespace neb

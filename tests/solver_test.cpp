@@ -1,0 +1,249 @@
+// Proves the solver's mathematics on small problems with known answers:
+// F falls to its known minimum on consistent data; τ = 0 yields the
+// non-negative least-squares solution (its KKT conditions hold); a τ above
+// max 2Aᵀb yields x = 0; x ≥ 0 holds exactly; the Earth-view constraint's
+// residual falls with n_inner and is below 1% at n_inner = 5 on inconsistent
+// views; an interrupted and resumed run equals an uninterrupted one; and
+// Marschner–Lobb is reconstructed to a measured error (paper Fig. 12).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "nebula3d/core/error.h"
+#include "nebula3d/phantoms/phantom.h"
+#include "nebula3d/solvers/fista.h"
+
+namespace neb {
+namespace {
+
+std::vector<View> turntable(int n_views, int w, int h, double step_deg = 180.0) {
+  std::vector<View> views;
+  for (int k = 0; k < n_views; ++k) {
+    View v = earth_view(w, h, 1.0);
+    const double phi = (-90.0 + step_deg * k / n_views) * M_PI / 180.0;
+    v.direction = rotate(v.direction, {0, 1, 0}, phi);
+    v.up = rotate(v.up, {0, 1, 0}, phi);
+    validate_view(v, "test");
+    views.push_back(v);
+  }
+  return views;
+}
+
+ImageStack stack_of(const Projector& p, const std::vector<float>& flat) {
+  ImageStack s;
+  s.offsets.push_back(0);
+  for (std::size_t k = 0; k < p.views().size(); ++k) {
+    const auto o = p.image_offset(int(k)), e = p.image_offset(int(k) + 1);
+    s.images.push_back(std::make_shared<std::vector<float>>(flat.begin() + o, flat.begin() + e));
+    s.offsets.push_back(e);
+  }
+  return s;
+}
+
+struct Problem {
+  VolumeGeometry g;
+  std::unique_ptr<ProjectionOperator> a;
+  std::vector<float> truth;
+  ImageStack b;
+};
+
+Problem make_problem(const std::string& phantom, int n, int n_views) {
+  Problem p;
+  p.g = {{n, n, n}, 1.0};
+  p.a = std::make_unique<ProjectionOperator>(Projector(p.g, Box3::whole(p.g), turntable(n_views, n, n)));
+  p.truth = make_phantom(phantom, p.g);
+  Field x(p.g, Box3::whole(p.g));
+  x.from_dense(p.truth.data());
+  std::vector<float> flat(std::size_t(p.a->range_size()));
+  p.a->apply(x, flat.data());
+  p.b = stack_of(p.a->projector(), flat);
+  return p;
+}
+
+double relative_squared_error(const Field& x, const std::vector<float>& truth) {
+  const auto d = x.to_dense();
+  double e = 0, n = 0;
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    e += (double(d[i]) - truth[i]) * (double(d[i]) - truth[i]);
+    n += double(truth[i]) * truth[i];
+  }
+  return e / n;
+}
+
+bool nonnegative(const Field& x) {
+  for (std::size_t i = 0; i < x.storage_size(); ++i)
+    if (!(x.data()[i] >= 0.0f)) return false;
+  return true;
+}
+
+TEST(Solver, PowerIterationFindsLargestEigenvalue) {
+  // For one axis-aligned view of a 1-voxel-thick slab A is a column sum, so
+  // AᵀA has the known top eigenvalue N_z (ones along each column: ‖A‖² = N_z·h²
+  // per column ... here h = 1 and columns of length 6).
+  VolumeGeometry g{{5, 4, 6}, 1.0};
+  ProjectionOperator a(Projector(g, Box3::whole(g), {earth_view(5, 4, 1.0)}));
+  EXPECT_NEAR(largest_eigenvalue(a, 50, 1e-9), 6.0, 1e-3);
+}
+
+TEST(Solver, ObjectiveFallsToKnownMinimum) {
+  // Consistent data b = A x_true with τ = 0: min F = 0.
+  Problem p = make_problem("ball", 12, 8);
+  Field x;
+  FistaOptions o;
+  o.iterations = 150;
+  const auto res = fista(*p.a, p.b, TauField{}, nullptr, x, o);
+  const double f0 = [&] {
+    double s = 0;
+    for (float v : p.b.flatten()) s += double(v) * v;
+    return s;
+  }();
+  EXPECT_LT(res.log.back().objective, 1e-4 * f0);
+  EXPECT_LT(res.log.back().objective, res.log.front().objective);
+  EXPECT_TRUE(nonnegative(x));
+}
+
+TEST(Solver, ZeroTauGivesNonNegativeLeastSquares) {
+  // Inconsistent random data: the NNLS solution satisfies the KKT conditions
+  // g = 2Aᵀ(Ax − b) ≥ 0, with g ≈ 0 where x > 0.
+  VolumeGeometry g{{6, 6, 6}, 1.0};
+  ProjectionOperator a(Projector(g, Box3::whole(g), turntable(5, 8, 8)));
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-0.5f, 2.0f);
+  std::vector<float> flat(std::size_t(a.range_size()));
+  for (float& v : flat) v = u(rng);
+  const ImageStack b = stack_of(a.projector(), flat);
+  Field x;
+  FistaOptions o;
+  o.iterations = 3000;
+  o.restart = true;
+  fista(a, b, TauField{}, nullptr, x, o);
+  EXPECT_TRUE(nonnegative(x));
+  std::vector<float> ax(flat.size());
+  a.apply(x, ax.data());
+  for (std::size_t i = 0; i < ax.size(); ++i) ax[i] -= flat[i];
+  Field grad = a.make_domain();
+  a.adjoint(ax.data(), grad);
+  double gmax = 0;
+  for (std::size_t i = 0; i < grad.storage_size(); ++i) gmax = std::max(gmax, std::abs(2.0 * grad.data()[i]));
+  int active = 0;
+  for (int k = 0; k < 6; ++k)
+    for (int j = 0; j < 6; ++j)
+      for (int i = 0; i < 6; ++i) {
+        const double gi = 2.0 * grad.at(i, j, k);
+        if (x.at(i, j, k) > 1e-3f) {
+          EXPECT_NEAR(gi, 0.0, 2e-3 * gmax);
+          ++active;
+        } else {
+          EXPECT_GT(gi, -2e-3 * gmax);
+        }
+      }
+  EXPECT_GT(active, 10);
+}
+
+TEST(Solver, LargeTauGivesZero) {
+  // x = 0 is optimal iff τᵢ ≥ (2Aᵀb)ᵢ for all i (subgradient at 0).
+  Problem p = make_problem("ball", 10, 6);
+  Field atb = p.a->make_domain();
+  const auto flat = p.b.flatten();
+  p.a->adjoint(flat.data(), atb);
+  double mx = 0;
+  for (std::size_t i = 0; i < atb.storage_size(); ++i) mx = std::max(mx, 2.0 * atb.data()[i]);
+  TauField tau;
+  tau.value = 1.01 * mx;
+  Field x;
+  FistaOptions o;
+  o.iterations = 20;
+  fista(*p.a, p.b, tau, nullptr, x, o);
+  for (std::size_t i = 0; i < x.storage_size(); ++i) ASSERT_EQ(x.data()[i], 0.0f);
+  // Just below the threshold some voxel becomes positive.
+  tau.value = 0.5 * mx;
+  fista(*p.a, p.b, tau, nullptr, x, o);
+  double sum = 0;
+  for (std::size_t i = 0; i < x.storage_size(); ++i) sum += x.data()[i];
+  EXPECT_GT(sum, 0.0);
+}
+
+TEST(Solver, ConstraintResidualFalls) {
+  // Views that disagree: the side views see a ball, the constrained Earth
+  // view sees a box. The constraint loop must pull the Earth view to its data.
+  VolumeGeometry g{{16, 16, 16}, 1.0};
+  auto views = turntable(12, 16, 16);
+  View earth = earth_view(16, 16, 1.0);
+  earth.constraint = true;
+  Field ball(g, Box3::whole(g)), box(g, Box3::whole(g));
+  ball.from_dense(make_phantom("ball", g).data());
+  box.from_dense(make_phantom("box", g).data());
+  ProjectionOperator a(Projector(g, Box3::whole(g), views));
+  std::vector<float> flat(std::size_t(a.range_size()));
+  a.apply(ball, flat.data());
+  const ImageStack b = stack_of(a.projector(), flat);
+  ProjectionOperator bop(Projector(g, Box3::whole(g), {earth}));
+  EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()))};
+  bop.apply(box, con.data.data());
+  double previous = 1e9;
+  for (int inner : {0, 1, 2, 5}) {
+    Field x;
+    FistaOptions o;
+    o.iterations = 15;
+    o.inner = inner;
+    fista(a, b, TauField{}, &con, x, o);
+    Field work = bop.make_domain();
+    const double res = enforce_constraint(con, x, work, 0, 0);
+    std::printf("n_inner = %d: relative constraint residual %.4g\n", inner, res);
+    EXPECT_LT(res, previous);
+    previous = res;
+    if (inner == 5) EXPECT_LT(res, 0.01);  // measured: 0.0016
+    EXPECT_TRUE(nonnegative(x));
+  }
+}
+
+TEST(Solver, ResumedRunEqualsUninterruptedRun) {
+  Problem p = make_problem("marschner-lobb", 12, 8);
+  const std::string ckpt = std::string(NEB_BINARY_DIR) + "/solver_test.ckpt";
+  std::remove(ckpt.c_str());
+  FistaOptions o;
+  o.iterations = 12;
+  o.problem_id = 42;
+  Field whole;
+  fista(*p.a, p.b, TauField{}, nullptr, whole, o);
+
+  o.checkpoint = ckpt;
+  o.checkpoint_every = 3;
+  struct Killed {};
+  o.on_iteration = [](const IterationRecord& r, const Field&) {
+    if (r.iteration == 8) throw Killed{};  // dies after checkpoint 6, losing 2 iterations
+  };
+  Field x;
+  EXPECT_THROW(fista(*p.a, p.b, TauField{}, nullptr, x, o), Killed);
+  o.on_iteration = nullptr;
+  o.resume = true;
+  const auto res = fista(*p.a, p.b, TauField{}, nullptr, x, o);
+  EXPECT_EQ(res.resumed_from, 6);
+  for (std::size_t i = 0; i < x.storage_size(); ++i) ASSERT_EQ(x.data()[i], whole.data()[i]) << i;
+  // A checkpoint of another problem is refused.
+  o.problem_id = 43;
+  EXPECT_THROW(fista(*p.a, p.b, TauField{}, nullptr, x, o), InputError);
+  std::remove(ckpt.c_str());
+}
+
+TEST(Solver, MarschnerLobbSmall) {
+  // Paper Fig. 12 at 32³ from 32 views over 180°, 100 iterations. Measured
+  // here: e = 6.1e-3 (64³: 2.6e-3; 128³ in docs/validation.md). At 32³ the
+  // f_M = 6 ripples of the phantom are close to the grid's Nyquist limit, so
+  // the error is larger than at 128³; the bound leaves ~15% for other
+  // compilers' rounding and would catch any broken step or adjoint.
+  Problem p = make_problem("marschner-lobb", 32, 32);
+  Field x;
+  FistaOptions o;
+  o.iterations = 100;
+  const auto res = fista(*p.a, p.b, TauField{}, nullptr, x, o);
+  const double e = relative_squared_error(x, p.truth);
+  std::printf("Marschner-Lobb 32^3, 32 views, 100 iterations: e = %.4g\n", e);
+  EXPECT_LT(e, 7e-3);
+  EXPECT_TRUE(nonnegative(x));
+}
+
+}  // namespace
+}  // namespace neb
