@@ -1,4 +1,226 @@
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+
+#include <fmt/core.h>
+
 #include "nebula3d/cmd/commands.h"
+#include "nebula3d/core/error.h"
+#include "nebula3d/io/atomic_file.h"
+#include "nebula3d/io/image.h"
+#include "nebula3d/io/volume_io.h"
+#include "nebula3d/pipeline/prepare.h"
+#include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/symmetry/cameras.h"
+
 namespace neb::cmd {
-void add_reconstruct(CLI::App&) {}
+
+namespace {
+
+struct Options {
+  std::string image, out, views_file, save_views, log_json, checkpoint, config;
+  std::string symmetry = "axial", axis_angle = "0", distribution = "random", tau = "auto", channels = "auto";
+  std::string centre;
+  int views = 128, size = 128, iterations = 40, inner = 2, checkpoint_every = 5, cg_steps = 4;
+  double jitter = -1, tolerance = 0, tau_scale = 0.02;
+  std::uint64_t seed = 1;
+  bool remove_stars = false, srgb = false, no_background = false, resume = false, quiet = false;
+};
+
+// τ "auto": r·K with K chosen so that τ at the volume's edge (r = N/2) is
+// tau_scale · max(2Aᵀb): large enough to clear the streaks far from the
+// centre, small against the data term where the nebula is (paper Fig. 10).
+TauField automatic_tau(const ReconstructJob& job, bool axial, Vec3 axis, double tau_scale) {
+  ProjectionOperator a(Projector(job.geometry, Box3::whole(job.geometry), job.views));
+  std::vector<float> b;
+  for (const auto& img : job.channel_images[0]) b.insert(b.end(), img->begin(), img->end());
+  Field atb = a.make_domain();
+  a.adjoint(b.data(), atb);
+  double mx = 0;
+  for (std::size_t i = 0; i < atb.storage_size(); ++i) mx = std::max(mx, 2.0 * atb.data()[i]);
+  TauField t;
+  t.kind = axial ? TauField::Kind::axial : TauField::Kind::radial;
+  t.axis = axis;
+  t.value = tau_scale * mx / std::max(1.0, 0.5 * job.geometry.size.x);
+  return t;
 }
+
+Image prepare_image(const Options& o, double& axis_angle) {
+  Image img = read_image(o.image, {o.srgb});
+  if (!o.no_background) subtract_background(img, estimate_background(img));
+  if (o.remove_stars) remove_stars(img);
+  std::optional<std::pair<double, double>> centre;
+  if (!o.centre.empty()) {
+    double cx, cy;
+    char comma;
+    std::istringstream in(o.centre);
+    require(bool(in >> cx >> comma >> cy) && comma == ',', "--centre must be X,Y in pixels");
+    centre = std::make_pair(cx, cy);
+  }
+  if (o.axis_angle == "auto") {
+    axis_angle = estimate_axis_angle(img);
+    if (!centre) centre = intensity_centroid(img);
+  } else {
+    char* end = nullptr;
+    axis_angle = std::strtod(o.axis_angle.c_str(), &end);
+    require(end && *end == '\0' && std::isfinite(axis_angle), "--axis-angle must be a number of degrees or 'auto'");
+  }
+  Image sq = square_and_resample(img, o.size, centre);
+  if (o.channels == "luma" && sq.channels == 3) {
+    Image l(sq.width, sq.height, 1);
+    for (std::size_t i = 0; i < l.data.size(); ++i)
+      l.data[i] = 0.2126f * sq.data[3 * i] + 0.7152f * sq.data[3 * i + 1] + 0.0722f * sq.data[3 * i + 2];
+    return l;
+  }
+  return sq;
+}
+
+void run(const Options& o) {
+  require(!o.out.empty(), "-o OUT is required");
+  check_writable(o.out);
+  const std::string ext = lower_extension(o.out);
+  require(ext == ".nrrd" || ext == ".vti" || ext == ".vdb" || is_fits_path(o.out),
+          "unknown volume extension '" + ext + "' of '" + o.out + "' (use .nrrd, .fits, .vti or .vdb)");
+  require(ext != ".vdb" || openvdb_available(), "cannot write '" + o.out + "': this build has no OpenVDB");
+  require(o.iterations >= 1, "--iterations must be at least 1");
+  require(o.inner >= 0, "--inner must not be negative");
+  require(o.channels == "auto" || o.channels == "rgb" || o.channels == "luma", "--channels must be rgb or luma");
+  ReconstructJob job;
+  job.quiet = o.quiet;
+  job.log_json = o.log_json;
+  job.options.iterations = o.iterations;
+  job.options.inner = o.inner;
+  job.options.cg_steps = o.cg_steps;
+  job.options.tolerance = o.tolerance;
+  job.options.checkpoint = o.checkpoint;
+  job.options.checkpoint_every = o.checkpoint_every;
+  job.options.resume = o.resume;
+  bool axial = false;
+  Vec3 axis{0, 1, 0};
+  std::vector<std::string> fits_cards;
+  if (!o.views_file.empty()) {
+    require(o.image.empty(), "give either IMAGE or --views-file, not both");
+    ViewSet set = read_views_file(o.views_file);
+    job.geometry = set.volume;
+    std::map<std::string, std::shared_ptr<const std::vector<float>>> cache;
+    int channels = 0;
+    std::vector<std::vector<std::shared_ptr<const std::vector<float>>>> per_view;
+    for (View& v : set.views) {
+      const std::string path = resolve_image_path(o.views_file, v.image);
+      Image img = read_image(path);
+      v.width = img.width;
+      v.height = img.height;
+      if (channels == 0) channels = img.channels;
+      require(img.channels == channels, "'" + path + "': all images of a views file need the same channels");
+      std::vector<std::shared_ptr<const std::vector<float>>> chans;
+      for (int c = 0; c < channels; ++c) {
+        const std::string key = path + "#" + std::to_string(c);
+        if (!cache.count(key)) cache[key] = std::make_shared<const std::vector<float>>(img.channel(c).data);
+        chans.push_back(cache[key]);
+      }
+      per_view.push_back(chans);
+    }
+    if (o.channels == "luma") require(channels == 1, "--channels luma needs a single-channel views file");
+    job.views = set.views;
+    job.channel_images.resize(channels);
+    for (auto& pv : per_view)
+      for (int c = 0; c < channels; ++c) job.channel_images[c].push_back(pv[c]);
+  } else {
+    require(!o.image.empty(), "give an IMAGE or --views-file");
+    require(o.size > 0 && o.size <= 2048, "--size must be between 1 and 2048");
+    require(o.views >= 1, "--views must be at least 1");
+    const Symmetry sym = parse_symmetry(o.symmetry);
+    double axis_angle = 0;
+    Image img = prepare_image(o, axis_angle);
+    if (is_fits_path(o.image)) fits_cards = read_fits_wcs_cards(o.image);
+    CameraSetup cs;
+    cs.symmetry = sym;
+    cs.distribution = parse_distribution(o.distribution);
+    cs.axis_angle_deg = axis_angle;
+    cs.views = o.views;
+    cs.jitter = o.jitter >= 0 ? o.jitter : (sym == Symmetry::axial ? 4.0 : 0.0);
+    cs.seed = o.seed;
+    cs.width = cs.height = o.size;
+    job.geometry = {{o.size, o.size, o.size}, 1.0};
+    job.views = make_symmetry_views(cs);
+    axial = sym == Symmetry::axial;
+    axis = axial_axis(axis_angle);
+    if (!o.quiet)
+      std::fprintf(stderr, "%s symmetry, axis angle %.2f deg, %zu views (%s), jitter %g\n", o.symmetry.c_str(),
+                   axis_angle, job.views.size(), o.distribution.c_str(), cs.jitter);
+    job.channel_images.resize(img.channels);
+    for (int c = 0; c < img.channels; ++c) {
+      auto data = std::make_shared<const std::vector<float>>(img.channel(c).data);
+      job.channel_images[c].assign(job.views.size(), data);  // the photograph, stored once
+    }
+    if (!o.save_views.empty()) {
+      // The prepared image beside the views file, so that `reconstruct
+      // --views-file` reproduces this run exactly.
+      const std::filesystem::path vf(o.save_views);
+      const std::string name = vf.stem().string() + "_input.fits";
+      write_fits_image((vf.parent_path() / name).string(), img, fits_cards);
+      ViewSet set{job.geometry, job.views};
+      for (View& v : set.views) v.image = name;
+      write_views_file(o.save_views, set);
+    }
+  }
+  if (o.tau == "auto" || o.tau == "r*auto")
+    job.tau = automatic_tau(job, axial, axis, o.tau_scale);
+  else
+    job.tau = parse_tau(o.tau, job.geometry, axial, {0, 0, 0}, axis);
+  Volume vol = run_reconstruction(job);
+  VolumeWriteOptions wo;
+  wo.fits_cards = fits_cards;
+  write_volume(o.out, vol, wo);
+  // The result is safe on disk: the checkpoints are spent.
+  if (!o.checkpoint.empty()) {
+    std::filesystem::remove(o.checkpoint);
+    for (int c = 0; c < 3; ++c) std::filesystem::remove(o.checkpoint + ".c" + std::to_string(c));
+  }
+  if (!o.quiet) std::fprintf(stderr, "wrote %s\n", o.out.c_str());
+}
+
+}  // namespace
+
+void add_reconstruct(CLI::App& app) {
+  auto opt = std::make_shared<Options>();
+  CLI::App* sub = app.add_subcommand("reconstruct", "Reconstruct a 3D emission volume from one image (or a views file)");
+  sub->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+  sub->add_option("image", opt->image, "input image (.png, .jpg, .tif, .fits)");
+  sub->add_option("-o,--output", opt->out, "output volume (.nrrd, .fits, .vti, .vdb)");
+  sub->add_option("--config", opt->config, "TOML file with any of these options (flags override it)");
+  sub->add_option("--views-file", opt->views_file, "general tomography: views and images from a views file");
+  sub->add_option("--symmetry", opt->symmetry, "axial or spherical")->capture_default_str();
+  sub->add_option("--axis-angle", opt->axis_angle, "axial: degrees counter-clockwise from image up, or 'auto'")
+      ->capture_default_str();
+  sub->add_option("--views", opt->views, "number of virtual cameras")->capture_default_str();
+  sub->add_option("--size", opt->size, "volume edge N (N³ voxels)")->capture_default_str();
+  sub->add_option("--iterations", opt->iterations, "outer FISTA iterations")->capture_default_str();
+  sub->add_option("--inner", opt->inner, "Earth-view constraint iterations (0: none)")->capture_default_str();
+  sub->add_option("--cg-steps", opt->cg_steps, "CG steps per constraint iteration")->capture_default_str();
+  sub->add_option("--tau", opt->tau, "number, r*K, a volume file, or auto")->capture_default_str();
+  sub->add_option("--tau-scale", opt->tau_scale, "auto tau: tau at the edge as a fraction of max 2A'b")
+      ->capture_default_str();
+  sub->add_option("--jitter", opt->jitter, "axial: axis tilt in degrees (default 4); spherical: centre shift in voxels (default 0)");
+  sub->add_option("--distribution", opt->distribution, "random or uniform")->capture_default_str();
+  sub->add_option("--seed", opt->seed, "random seed")->capture_default_str();
+  sub->add_option("--save-views", opt->save_views, "write the virtual cameras as a views file");
+  sub->add_option("--centre,--center", opt->centre, "symmetry centre X,Y in input pixels (default: image centre)");
+  sub->add_option("--channels", opt->channels, "rgb (default for colour input) or luma")->capture_default_str();
+  sub->add_flag("--remove-stars", opt->remove_stars, "remove compact point sources before reconstructing");
+  sub->add_flag("--srgb", opt->srgb, "decode 8/16-bit sRGB values to linear light");
+  sub->add_flag("--no-background", opt->no_background, "keep the sky background");
+  sub->add_option("--tolerance", opt->tolerance, "stop when the relative change of x falls below")->capture_default_str();
+  sub->add_option("--log-json", opt->log_json, "write the per-iteration log as JSON");
+  sub->add_option("--checkpoint", opt->checkpoint, "checkpoint file (written atomically)");
+  sub->add_option("--checkpoint-every", opt->checkpoint_every, "iterations between checkpoints")->capture_default_str();
+  sub->add_flag("--resume", opt->resume, "continue from --checkpoint if it exists");
+  sub->add_flag("-q,--quiet", opt->quiet, "no progress output");
+  sub->callback([opt] { run(*opt); });
+}
+
+}  // namespace neb::cmd

@@ -1,4 +1,60 @@
+#include <cstdio>
+#include <memory>
+#include <string>
+
 #include "nebula3d/cmd/commands.h"
+#include "nebula3d/core/error.h"
+#include "nebula3d/io/atomic_file.h"
+#include "nebula3d/io/image.h"
+#include "nebula3d/io/volume_io.h"
+#include "nebula3d/render/render.h"
+
 namespace neb::cmd {
-void add_render(CLI::App&) {}
+
+void add_render(CLI::App& app) {
+  struct Options {
+    std::string volume, out, size;
+    RenderOptions render;
+    ToneMap tone;
+    int bits = 8;
+  };
+  auto opt = std::make_shared<Options>();
+  CLI::App* sub = app.add_subcommand("render", "Render a volume from any vantage point (PNG tone-mapped, FITS raw)");
+  sub->add_option("volume", opt->volume, "volume (.nrrd or .fits)")->required();
+  sub->add_option("-o,--output", opt->out, "image (.png or .fits)")->required();
+  sub->add_option("--azimuth", opt->render.camera.azimuth, "degrees about +y, toward +x");
+  sub->add_option("--elevation", opt->render.camera.elevation, "degrees toward +y (looking down)");
+  sub->add_option("--roll", opt->render.camera.roll, "degrees about the viewing direction");
+  sub->add_option("--size", opt->size, "WxH pixels (default: one pixel per voxel)");
+  sub->add_flag("--perspective", opt->render.camera.perspective, "perspective camera instead of orthographic");
+  sub->add_option("--fov", opt->render.camera.fov_deg, "perspective: vertical field of view, degrees");
+  sub->add_option("--distance", opt->render.camera.distance, "perspective: distance in volume radii");
+  sub->add_option("--zoom", opt->render.camera.zoom, "orthographic magnification");
+  sub->add_option("--absorption", opt->render.absorption, "emission-absorption: optical depth per unit emission");
+  sub->add_option("--exposure", opt->tone.exposure, "stops over the automatic exposure");
+  sub->add_option("--percentile", opt->tone.percentile, "automatic exposure: percentile mapped to white");
+  sub->add_option("--gamma", opt->tone.gamma, "display gamma");
+  sub->add_flag("--log", opt->tone.log, "logarithmic stretch");
+  sub->add_option("--bits", opt->bits, "PNG depth: 8 or 16");
+  sub->callback([opt] {
+    const std::string ext = lower_extension(opt->out);
+    require(ext == ".png" || is_fits_path(opt->out), "unknown image extension '" + ext + "' (use .png or .fits)");
+    check_writable(opt->out);
+    if (!opt->size.empty()) {
+      int w = 0, h = 0;
+      char x = 0;
+      require(std::sscanf(opt->size.c_str(), "%d%c%d", &w, &x, &h) == 3 && (x == 'x' || x == 'X') && w > 0 && h > 0,
+              "--size must be WxH with positive W and H");
+      opt->render.camera.width = w;
+      opt->render.camera.height = h;
+    }
+    const Volume v = read_volume(opt->volume);
+    const Image raw = render(v, opt->render);
+    if (is_fits_path(opt->out))
+      write_fits_image(opt->out, raw);
+    else
+      write_png(opt->out, tone_map(raw, opt->tone), opt->bits);
+  });
 }
+
+}  // namespace neb::cmd

@@ -1,6 +1,9 @@
 // The nebula3d program: each subcommand lives in its own file and only parses
 // options and calls the library (STYLE principle 11).
 #pragma once
+#include <string>
+#include <vector>
+
 #include <CLI/CLI.hpp>
 
 namespace neb::cmd {
@@ -9,5 +12,9 @@ void add_phantom(CLI::App& app);
 void add_project(CLI::App& app);
 void add_reconstruct(CLI::App& app);
 void add_render(CLI::App& app);
+
+// argv with the values of any `--config FILE` (TOML) inserted right after the
+// subcommand, before the user's flags, so that flags override the file.
+std::vector<std::string> expand_config(int argc, char** argv);
 
 }  // namespace neb::cmd

@@ -14,7 +14,9 @@ int main(int argc, char** argv) {
   neb::cmd::add_reconstruct(app);
   neb::cmd::add_render(app);
   try {
-    app.parse(argc, argv);
+    std::vector<std::string> args = neb::cmd::expand_config(argc, argv);
+    std::vector<std::string> rev(args.rbegin(), args.rend() - 1);  // CLI11 takes them reversed, without argv[0]
+    app.parse(rev);
   } catch (const CLI::CallForHelp& e) {
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {

@@ -208,7 +208,12 @@ Image read_fits(const std::string& path) {
     fail("'" + path + "' holds no 2D image");
   }
   const long w = naxes[0], h = naxes[1];
-  std::vector<float> plane(std::size_t(w) * h);
+  // A cube is read as its first plane, except nebula3d's own colour images
+  // (NAXIS3 = 3 with NEBRGB = T), which are read as RGB.
+  int rgb = 0, ks = 0;
+  fits_read_key(f, TLOGICAL, "NEBRGB", &rgb, nullptr, &ks);
+  const int channels = (ks == 0 && rgb && naxis == 3 && naxes[2] == 3) ? 3 : 1;
+  std::vector<float> plane(std::size_t(w) * h * channels);
   long first[3] = {1, 1, 1};
   int anynull = 0;
   float nullval = 0.0f;
@@ -217,12 +222,13 @@ Image read_fits(const std::string& path) {
   status = 0;
   fits_close_file(f, &status);
   require(read_status == 0, "'" + path + "' is a corrupt or truncated FITS file: " + fits_message(read_status));
-  Image img(int(w), int(h), 1);
-  for (long r = 0; r < h; ++r)  // FITS stores the bottom row first
-    for (long c = 0; c < w; ++c) {
-      const float v = plane[std::size_t(h - 1 - r) * w + c];
-      img.at(int(c), int(r)) = std::isfinite(v) ? v : 0.0f;
-    }
+  Image img(int(w), int(h), channels);
+  for (int ch = 0; ch < channels; ++ch)
+    for (long r = 0; r < h; ++r)  // FITS stores the bottom row first
+      for (long c = 0; c < w; ++c) {
+        const float v = plane[(std::size_t(ch) * h + (h - 1 - r)) * w + c];
+        img.at(int(c), int(r), ch) = std::isfinite(v) ? v : 0.0f;
+      }
   return img;
 }
 
@@ -277,6 +283,10 @@ void write_fits_image(const std::string& path, const Image& image, const std::ve
     long naxes[3] = {image.width, image.height, image.channels};
     fits_create_img(f, FLOAT_IMG, image.channels > 1 ? 3 : 2, naxes, &status);
     for (const std::string& card : header_cards) fits_write_record(f, card.c_str(), &status);
+    if (image.channels == 3) {
+      int yes = 1;
+      fits_write_key(f, TLOGICAL, "NEBRGB", &yes, "planes are R, G, B (nebula3d)", &status);
+    }
     // Planes of channels, bottom row first.
     std::vector<float> plane(std::size_t(image.width) * image.height * image.channels);
     for (int ch = 0; ch < image.channels; ++ch)

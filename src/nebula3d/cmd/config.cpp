@@ -1,0 +1,44 @@
+#include <fmt/core.h>
+#include <toml++/toml.h>
+
+#include "nebula3d/cmd/commands.h"
+#include "nebula3d/core/error.h"
+
+namespace neb::cmd {
+
+std::vector<std::string> expand_config(int argc, char** argv) {
+  std::vector<std::string> args(argv, argv + argc);
+  std::string path;
+  for (int i = 1; i + 1 < argc; ++i)
+    if (args[i] == "--config") path = args[i + 1];
+  if (path.empty() || argc < 2) return args;
+  toml::table t;
+  try {
+    t = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    fail("config '" + path + "': " + std::string(e.description()));
+  }
+  std::vector<std::string> extra;
+  for (const auto& [key, value] : t) {
+    const std::string k(key.str());
+    require(k != "config", "config '" + path + "' must not name another config");
+    if (value.is_boolean()) {
+      if (value.as_boolean()->get()) extra.push_back("--" + k);
+    } else if (value.is_string()) {
+      extra.push_back("--" + k);
+      extra.push_back(value.as_string()->get());
+    } else if (value.is_integer()) {
+      extra.push_back("--" + k);
+      extra.push_back(std::to_string(value.as_integer()->get()));
+    } else if (value.is_floating_point()) {
+      extra.push_back("--" + k);
+      extra.push_back(fmt::format("{}", value.as_floating_point()->get()));
+    } else {
+      fail("config '" + path + "': value of '" + k + "' must be a string, number or boolean");
+    }
+  }
+  args.insert(args.begin() + 2, extra.begin(), extra.end());
+  return args;
+}
+
+}  // namespace neb::cmd
