@@ -67,7 +67,10 @@ Image read_png(const std::string& path) {
   FilePtr f = open_for_reading(path);
   unsigned char sig[8] = {};
   require(std::fread(sig, 1, 8, f.get()) == 8 && png_sig_cmp(sig, 0, 8) == 0, "'" + path + "' is not a PNG file");
-  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  // Silent handlers: the error reaches the user as one line, from us.
+  png_structp png = png_create_read_struct(
+      PNG_LIBPNG_VER_STRING, nullptr, [](png_structp p, png_const_charp) { png_longjmp(p, 1); },
+      [](png_structp, png_const_charp) {});
   png_infop info = png_create_info_struct(png);
   std::vector<unsigned char> pixels;
   std::vector<png_bytep> rows;

@@ -84,15 +84,49 @@ int remove_stars(Image& img, double sigma, int window) {
   absr.reserve(resid.size());
   for (float x : resid) absr.push_back(std::abs(x));
   const double robust = std::max(1e-12, 1.4826 * median(absr));
-  std::vector<unsigned char> mask(resid.size(), 0);
-  for (int r = 0; r < ht; ++r)
-    for (int c = 0; c < w; ++c)
-      if (resid[std::size_t(r) * w + c] > sigma * robust)
-        for (int dr = -1; dr <= 1; ++dr)
+  // Candidates above the threshold, grouped into 8-connected components; only
+  // compact ones (at most a quarter of the filter window) are stars, broad
+  // ones are nebular structure that the median filter does not follow.
+  std::vector<unsigned char> hot(resid.size(), 0), mask(resid.size(), 0);
+  // A star also stands out by at least 10% over its local median: the
+  // curvature of a bright smooth peak leaves small residuals that noise would
+  // otherwise push over the threshold.
+  for (std::size_t i = 0; i < resid.size(); ++i)
+    hot[i] = resid[i] > sigma * robust && resid[i] > 0.1f * std::abs(med.data[i]);
+  const std::size_t max_star = std::size_t(window * window / 4);
+  std::vector<int> stack, comp;
+  std::vector<unsigned char> seen(resid.size(), 0);
+  for (std::size_t start = 0; start < hot.size(); ++start) {
+    if (!hot[start] || seen[start]) continue;
+    comp.clear();
+    stack.assign(1, int(start));
+    seen[start] = 1;
+    while (!stack.empty()) {
+      const int p = stack.back();
+      stack.pop_back();
+      comp.push_back(p);
+      const int pr = p / w, pc = p % w;
+      for (int dr = -1; dr <= 1; ++dr)
+        for (int dc = -1; dc <= 1; ++dc) {
+          const int rr = pr + dr, cc = pc + dc;
+          if (rr < 0 || rr >= ht || cc < 0 || cc >= w) continue;
+          const std::size_t q = std::size_t(rr) * w + cc;
+          if (hot[q] && !seen[q]) {
+            seen[q] = 1;
+            stack.push_back(int(q));
+          }
+        }
+    }
+    if (comp.size() > max_star) continue;
+    for (int p : comp) {
+      const int r = p / w, c = p % w;
+      for (int dr = -1; dr <= 1; ++dr)
           for (int dc = -1; dc <= 1; ++dc) {
             const int rr = r + dr, cc = c + dc;
             if (rr >= 0 && rr < ht && cc >= 0 && cc < w) mask[std::size_t(rr) * w + cc] = 1;
           }
+    }
+  }
   int replaced = 0;
   for (unsigned char m : mask) replaced += m;
   if (!replaced) return 0;

@@ -79,14 +79,19 @@ std::vector<View> make_symmetry_views(const CameraSetup& s) {
         if (k == 0) continue;
         phi = kPi * (rng.uniform() - 0.5);
       }
-      Vec3 axis = a;
+      // R_k = (rotation by φ about the tilted axis) · (the tilt T taking a to
+      // the tilted axis), so every camera is a front view perpendicular to
+      // its own axis, which lies within J of a.
+      Vec3 axis = a, d = d0, w = w0;
       if (s.jitter > 0) {
-        // Tilt by an angle of at most J about a random direction ⟂ a.
         const double psi = 2 * kPi * rng.uniform(), tilt = s.jitter * kPi / 180.0 * rng.uniform();
         const Vec3 e1 = any_perpendicular(a), e2 = cross(a, e1);
-        axis = normalized(rotate(a, std::cos(psi) * e1 + std::sin(psi) * e2, tilt));
+        const Vec3 about = std::cos(psi) * e1 + std::sin(psi) * e2;
+        axis = normalized(rotate(a, about, tilt));
+        d = rotate(d0, about, tilt);
+        w = rotate(w0, about, tilt);
       }
-      views.push_back(camera(s, {rotate(d0, axis, phi), rotate(w0, axis, phi)}, {}));
+      views.push_back(camera(s, {rotate(d, axis, phi), rotate(w, axis, phi)}, {}));
     }
   } else {
     const double golden = kPi * (3.0 - std::sqrt(5.0));

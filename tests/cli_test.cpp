@@ -1,0 +1,111 @@
+// Proves the command line of CONTRACT §6 end to end: phantom → project →
+// reconstruct --views-file round trip, reconstruct IMAGE with --save-views
+// reproduced exactly by reconstruct --views-file, and bad input answered by a
+// one-line message, a non-zero exit and no output file.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "nebula3d/geometry/view.h"
+#include "nebula3d/io/image.h"
+#include "nebula3d/io/volume_io.h"
+
+namespace neb {
+namespace {
+
+const std::string dir = std::string(NEB_BINARY_DIR) + "/cli_test_files";
+
+struct Result {
+  int status;
+  std::string err;
+};
+
+Result run(const std::string& args) {
+  std::filesystem::create_directories(dir);
+  const std::string errfile = dir + "/stderr.txt";
+  const int rc = std::system((std::string(NEB_EXE) + " " + args + " 2>" + errfile + " >/dev/null").c_str());
+  std::ifstream in(errfile);
+  return {WEXITSTATUS(rc), std::string((std::istreambuf_iterator<char>(in)), {})};
+}
+
+TEST(Cli, PhantomProjectReconstructRoundTrip) {
+  ASSERT_EQ(run("phantom ball --size 16 -o " + dir + "/ball.nrrd").status, 0);
+  ViewSet s;
+  s.volume = {{16, 16, 16}, 1.0};
+  for (int k = 0; k < 12; ++k) {
+    View v = earth_view(16, 16, 1.0);
+    const double phi = M_PI * (k - 6) / 12;
+    v.direction = rotate(v.direction, {0, 1, 0}, phi);
+    v.image = "p" + std::to_string(k) + ".fits";
+    v.constraint = k == 6;
+    s.views.push_back(v);
+  }
+  write_views_file(dir + "/views.json", s);
+  ASSERT_EQ(run("project " + dir + "/ball.nrrd --views-file " + dir + "/views.json --out-dir " + dir).status, 0);
+  ASSERT_TRUE(std::filesystem::exists(dir + "/p11.fits"));
+  const Result r = run("reconstruct --views-file " + dir + "/views.json -o " + dir + "/rec.nrrd --iterations 60 --inner 2 --tau 0 -q");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const Volume truth = read_volume(dir + "/ball.nrrd"), rec = read_volume(dir + "/rec.nrrd");
+  double e = 0, t = 0;
+  for (std::size_t i = 0; i < truth.data.size(); ++i) {
+    e += (rec.data[i] - truth.data[i]) * (rec.data[i] - truth.data[i]);
+    t += truth.data[i] * truth.data[i];
+  }
+  EXPECT_LT(e / t, 0.05);
+}
+
+TEST(Cli, SavedViewsReproduceTheRun) {
+  Image img(40, 30, 1);
+  for (int r = 0; r < 30; ++r)
+    for (int c = 0; c < 40; ++c) img.at(c, r) = float(std::exp(-((c - 20) * (c - 20) + (r - 15) * (r - 15)) / 40.0));
+  write_png(dir + "/blob.png", img, 16);
+  const std::string common = " --iterations 5 --inner 1 -q --tau 0.01";
+  ASSERT_EQ(run("reconstruct " + dir + "/blob.png -o " + dir + "/a.nrrd --symmetry axial --views 8 --size 16 --save-views " +
+                dir + "/saved.json" + common).status, 0);
+  ASSERT_EQ(run("reconstruct --views-file " + dir + "/saved.json -o " + dir + "/b.nrrd" + common).status, 0);
+  EXPECT_EQ(read_volume(dir + "/a.nrrd").data, read_volume(dir + "/b.nrrd").data);
+  // A TOML config supplies options; flags override it.
+  std::ofstream(dir + "/cfg.toml") << "symmetry = \"spherical\"\nviews = 6\nsize = 12\niterations = 3\nquiet = true\n";
+  ASSERT_EQ(run("reconstruct " + dir + "/blob.png -o " + dir + "/c.nrrd --config " + dir + "/cfg.toml --size 10").status, 0);
+  EXPECT_EQ(read_volume(dir + "/c.nrrd").geometry.size.x, 10);
+}
+
+TEST(Cli, BadInputOneLineErrorNoOutput) {
+  std::ofstream(dir + "/trunc.png") << "\x89PNG\r\n\x1a\n garbage";
+  const std::string out = dir + "/never.nrrd";
+  const char* cases[] = {
+      "reconstruct /no/such.png -o OUT --symmetry axial",
+      "reconstruct DIR/trunc.png -o OUT --symmetry axial",
+      "reconstruct DIR/blob.png -o DIR/never.xyz --symmetry axial",
+      "reconstruct DIR/blob.png -o OUT --symmetry axial --size 0",
+      "reconstruct DIR/blob.png -o OUT --symmetry axial --views 0",
+      "reconstruct DIR/blob.png -o OUT --symmetry cylindrical",
+      "reconstruct DIR/blob.png -o /no/such/dir/x.nrrd --symmetry axial",
+      "reconstruct DIR/blob.png -o OUT --symmetry axial --tau banana",
+      "reconstruct DIR/blob.png -o OUT --symmetry axial --bogus-flag",
+      "project DIR/ball.nrrd --views-file /no/views.json --out-dir DIR",
+      "render /no/vol.nrrd -o DIR/x.png",
+  };
+  for (std::string c : cases) {
+    for (std::size_t p; (p = c.find("OUT")) != std::string::npos;) c.replace(p, 3, out);
+    for (std::size_t p; (p = c.find("DIR")) != std::string::npos;) c.replace(p, 3, dir);
+    const Result r = run(c);
+    EXPECT_NE(r.status, 0) << c;
+    EXPECT_FALSE(r.err.empty()) << c;
+    // One error line, the last one (informational lines may precede it).
+    std::string last = r.err.substr(0, r.err.size() - 1);
+    last = last.substr(last.rfind('\n') == std::string::npos ? 0 : last.rfind('\n') + 1);
+    EXPECT_EQ(last.rfind("nebula3d: ", 0), 0u) << c << "\n" << r.err;
+    EXPECT_EQ(r.err.back(), '\n');
+    std::size_t errors = 0;
+    for (std::size_t p = 0; (p = r.err.find("nebula3d: ", p)) != std::string::npos; ++p) ++errors;
+    EXPECT_EQ(errors, 1u) << c << "\n" << r.err;
+    EXPECT_FALSE(std::filesystem::exists(out)) << c;
+  }
+}
+
+}  // namespace
+}  // namespace neb

@@ -1,0 +1,213 @@
+// Proves that every image and volume format round-trips with the orientation
+// and scale of CONTRACT §2 and §5: PNG/JPEG/TIFF rows top first, FITS rows
+// bottom first (checked against the raw FITS pixel (1,1)), integer scaling to
+// [0, 1], verbatim FITS values, NRRD/FITS cubes/VTI headers, atomic writes,
+// and one-line errors for missing, corrupt and truncated files.
+#include <gtest/gtest.h>
+
+#include <fitsio.h>
+#include <png.h>
+#include <tiffio.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "nebula3d/core/error.h"
+#include "nebula3d/geometry/view.h"
+#include "nebula3d/io/image.h"
+#include "nebula3d/io/volume_io.h"
+
+namespace neb {
+namespace {
+
+const std::string dir = std::string(NEB_BINARY_DIR) + "/io_test_files";
+
+struct Dir {
+  Dir() { std::filesystem::create_directories(dir); }
+} make_dir;
+
+Image ramp(int w, int h, int ch) {
+  Image img(w, h, ch);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c)
+      for (int k = 0; k < ch; ++k) img.at(c, r, k) = float((r * w + c) * ch + k) / float(w * h * ch);
+  return img;
+}
+
+TEST(ImageIO, FitsKeepsValuesAndStoresBottomRowFirst) {
+  Image img = ramp(5, 4, 1);
+  img.at(0, 3) = 1234.5f;  // bottom-left pixel, FITS pixel (1,1)
+  img.at(0, 0) = -7.25f;   // top-left, FITS pixel (1, NAXIS2)
+  const std::string p = dir + "/a.fits";
+  write_fits_image(p, img);
+  fitsfile* f = nullptr;
+  int status = 0;
+  fits_open_file(&f, p.c_str(), READONLY, &status);
+  float v = 0;
+  long first[2] = {1, 1};
+  fits_read_pix(f, TFLOAT, first, 1, nullptr, &v, nullptr, &status);
+  EXPECT_EQ(v, 1234.5f);
+  long top[2] = {1, 4};
+  fits_read_pix(f, TFLOAT, top, 1, nullptr, &v, nullptr, &status);
+  EXPECT_EQ(v, -7.25f);
+  fits_close_file(f, &status);
+  const Image back = read_image(p);
+  ASSERT_EQ(back.width, 5);
+  ASSERT_EQ(back.height, 4);
+  for (std::size_t i = 0; i < img.data.size(); ++i) EXPECT_EQ(back.data[i], img.data[i]);
+}
+
+TEST(ImageIO, PngRoundTrip8And16Bit) {
+  for (int bits : {8, 16})
+    for (int ch : {1, 3}) {
+      Image img = ramp(7, 3, ch);
+      const std::string p = dir + "/r" + std::to_string(bits) + std::to_string(ch) + ".png";
+      write_png(p, img, bits);
+      const Image back = read_image(p);
+      ASSERT_EQ(back.channels, ch);
+      const float q = bits == 8 ? 0.5f / 255 : 0.5f / 65535;
+      for (std::size_t i = 0; i < img.data.size(); ++i) EXPECT_NEAR(back.data[i], img.data[i], q + 1e-7f);
+      EXPECT_NEAR(back.at(6, 0, 0), img.at(6, 0, 0), q + 1e-7f);  // top row stays on top
+    }
+}
+
+TEST(ImageIO, TiffAndJpegScaledToUnitRange) {
+  // 16-bit grey TIFF with a known top-left value.
+  const std::string t = dir + "/g16.tif";
+  TIFF* tif = TIFFOpen(t.c_str(), "w");
+  TIFFSetField(tif, TIFFTAG_IMAGEWIDTH, 4);
+  TIFFSetField(tif, TIFFTAG_IMAGELENGTH, 2);
+  TIFFSetField(tif, TIFFTAG_BITSPERSAMPLE, 16);
+  TIFFSetField(tif, TIFFTAG_SAMPLESPERPIXEL, 1);
+  TIFFSetField(tif, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+  TIFFSetField(tif, TIFFTAG_PLANARCONFIG, PLANARCONFIG_CONTIG);
+  uint16_t rows[2][4] = {{65535, 0, 0, 0}, {0, 0, 0, 32768}};
+  for (int r = 0; r < 2; ++r) TIFFWriteScanline(tif, rows[r], r);
+  TIFFClose(tif);
+  const Image ti = read_image(t);
+  EXPECT_FLOAT_EQ(ti.at(0, 0), 1.0f);
+  EXPECT_NEAR(ti.at(3, 1), 32768.0f / 65535.0f, 1e-6);
+  EXPECT_EQ(ti.at(3, 0), 0.0f);
+  // sRGB decoding maps 0.5 (≈ 128/255) to ≈ 0.214.
+  Image half(2, 2, 1);
+  for (float& v : half.data) v = 128.0f / 255.0f;
+  write_png(dir + "/half.png", half);
+  EXPECT_NEAR(read_image(dir + "/half.png", {true}).at(0, 0), 0.2158f, 1e-3);
+}
+
+TEST(ImageIO, BadFilesGiveOneLineErrors) {
+  EXPECT_THROW(read_image(dir + "/missing.png"), InputError);
+  EXPECT_THROW(read_image(dir + "/x.bmp"), InputError);
+  std::ofstream(dir + "/junk.png") << "not a png";
+  EXPECT_THROW(read_image(dir + "/junk.png"), InputError);
+  // A truncated PNG.
+  write_png(dir + "/full.png", ramp(64, 64, 3));
+  std::filesystem::copy_file(dir + "/full.png", dir + "/cut.png", std::filesystem::copy_options::overwrite_existing);
+  std::filesystem::resize_file(dir + "/cut.png", 200);
+  EXPECT_THROW(read_image(dir + "/cut.png"), InputError);
+  try {
+    read_image(dir + "/cut.png");
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("cut.png"), std::string::npos);
+  }
+}
+
+Volume small_volume(int channels) {
+  Volume v;
+  v.geometry = {{3, 4, 5}, 0.5};
+  v.channels = channels;
+  v.data.resize(std::size_t(60) * channels);
+  for (std::size_t i = 0; i < v.data.size(); ++i) v.data[i] = float(i) * 0.25f;
+  return v;
+}
+
+TEST(VolumeIO, NrrdAndFitsRoundTrip) {
+  for (int ch : {1, 3})
+    for (const char* ext : {".nrrd", ".fits"}) {
+      const Volume v = small_volume(ch);
+      const std::string p = dir + "/v" + std::to_string(ch) + ext;
+      write_volume(p, v);
+      const Volume back = read_volume(p);
+      EXPECT_EQ(back.geometry.size, v.geometry.size);
+      EXPECT_EQ(back.channels, ch);
+      EXPECT_DOUBLE_EQ(back.geometry.voxel_size, 0.5);
+      EXPECT_EQ(back.data, v.data);
+    }
+  // The NRRD header carries the contract's orientation: origin −(N−1)/2·h.
+  std::ifstream in(dir + "/v1.nrrd");
+  std::string text((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(text.find("space origin: (-0.5,-0.75,-1)"), std::string::npos);
+  EXPECT_NE(text.find("sizes: 3 4 5"), std::string::npos);
+  EXPECT_NE(text.find("space directions: (0.5,0,0) (0,0.5,0) (0,0,0.5)"), std::string::npos);
+}
+
+TEST(VolumeIO, VtiHeaderAndAtomicWrites) {
+  const Volume v = small_volume(1);
+  write_volume(dir + "/v.vti", v);
+  std::ifstream in(dir + "/v.vti");
+  std::string text((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(text.find("WholeExtent=\"0 2 0 3 0 4\""), std::string::npos);
+  EXPECT_NE(text.find("Origin=\"-0.5 -0.75 -1\""), std::string::npos);
+  // A failing write keeps the old file and leaves no temporary.
+  const std::string p = dir + "/keep.nrrd";
+  write_volume(p, v);
+  const auto size_before = std::filesystem::file_size(p);
+  Volume bad = v;
+  bad.data.resize(3);
+  EXPECT_THROW(write_volume(p, bad), InputError);
+  EXPECT_EQ(std::filesystem::file_size(p), size_before);
+  EXPECT_THROW(write_volume(dir + "/nodir/x.nrrd", v), InputError);
+  EXPECT_THROW(write_volume(dir + "/x.obj", v), InputError);
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << e.path();
+  if (openvdb_available()) {
+    write_volume(dir + "/v.vdb", small_volume(3));
+    EXPECT_GT(std::filesystem::file_size(dir + "/v.vdb"), 100u);
+  }
+}
+
+TEST(ViewsFile, RoundTripAndRejectsBadViews) {
+  ViewSet s;
+  s.volume = {{8, 6, 4}, 1.5};
+  View v = earth_view(8, 6, 1.5);
+  v.image = "p0.fits";
+  v.constraint = true;
+  s.views.push_back(v);
+  View w = v;
+  w.direction = normalized({1, 0, -1});
+  w.up = {0, 1, 0};
+  w.offset = {0.5, 0, 0.5};
+  w.constraint = false;
+  s.views.push_back(w);
+  write_views_file(dir + "/views.json", s);
+  const ViewSet back = read_views_file(dir + "/views.json");
+  ASSERT_EQ(back.views.size(), 2u);
+  EXPECT_EQ(back.volume.size, s.volume.size);
+  EXPECT_TRUE(back.views[0].constraint);
+  EXPECT_NEAR(back.views[1].direction.x, w.direction.x, 1e-12);
+  EXPECT_NEAR(back.views[1].offset.z, 0.5, 1e-12);
+  auto bad = [&](const std::string& json) {
+    std::ofstream(dir + "/bad.json") << json;
+    try {
+      read_views_file(dir + "/bad.json");
+    } catch (const InputError& e) {
+      EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos);
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  const std::string vol = R"("volume": {"size": [4,4,4]})";
+  EXPECT_NE(bad("{" + vol + R"(, "views": [{"image": "a.fits", "up": [0,1,0]}]})").find("direction"), std::string::npos);
+  EXPECT_NE(bad("{" + vol + R"(, "views": [{"image": "a.fits", "direction": [0,0,0], "up": [0,1,0]}]})").find("zero"),
+            std::string::npos);
+  EXPECT_NE(bad("{" + vol + R"(, "views": [{"image": "a.fits", "direction": [0,1,0], "up": [0,2,0]}]})").find("parallel"),
+            std::string::npos);
+  EXPECT_NE(bad(R"({"views": []})").find("volume"), std::string::npos);
+  EXPECT_NE(bad("{" + vol + R"(, "views": []})").find("empty"), std::string::npos);
+  EXPECT_NE(bad("{ not json").find("JSON"), std::string::npos);
+  EXPECT_NE(bad("{" + vol + R"(, "views": [{"direction": [0,0,1], "up": [0,1,0]}]})").find("image"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace neb
