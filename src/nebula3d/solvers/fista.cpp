@@ -220,6 +220,9 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     a.apply(x, ax.data());
     a.apply(xp, axp.data());
     say("resumed from checkpoint '" + opt.checkpoint + "' at iteration " + std::to_string(state.iteration));
+  } else if (opt.lipschitz > 0) {
+    result.lipschitz = state.lipschitz = opt.lipschitz;
+    state.objective = residual_norm2(ax.data(), b);
   } else {
     const auto t0 = clock::now();
     const double lambda = largest_eigenvalue(a, opt.power_iterations);

@@ -52,6 +52,7 @@ struct FistaOptions {
   bool restart = true;          // adaptive restart on an increase of F
   int power_iterations = 30;    // at most; stops at 1e-4 relative change
   double lipschitz_margin = 1.05;
+  double lipschitz = 0;          // > 0: use this L and skip the power iteration
   std::string checkpoint;       // path; empty: no checkpoints
   int checkpoint_every = 5;
   bool resume = false;          // continue from `checkpoint` if it exists
