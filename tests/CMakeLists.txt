@@ -19,3 +19,21 @@ neb_add_test(render_test unit)
 neb_add_test(cli_test unit)
 target_compile_definitions(cli_test PRIVATE NEB_EXE="$<TARGET_FILE:nebula3d>")
 add_dependencies(cli_test nebula3d)
+
+# MPI: the same binary under mpiexec for 1–4 ranks (oversubscribed on small
+# machines; --allow-run-as-root because CI runs as root).
+if(NEB_HAVE_MPI)
+  add_executable(mpi_test mpi_test.cpp)
+  target_link_libraries(mpi_test PRIVATE nebula3d_core GTest::gtest)
+  foreach(p 1 2 3 4)
+    add_test(NAME mpi_test_np${p}
+             COMMAND ${MPIEXEC_EXECUTABLE} ${MPIEXEC_NUMPROC_FLAG} ${p} --oversubscribe --allow-run-as-root
+                     ${MPIEXEC_PREFLAGS} $<TARGET_FILE:mpi_test> ${MPIEXEC_POSTFLAGS})
+    set_tests_properties(mpi_test_np${p} PROPERTIES LABELS mpi TIMEOUT 300 ENVIRONMENT "OMP_NUM_THREADS=1")
+  endforeach()
+  # A failing rank stops every rank with a message instead of a hang.
+  add_test(NAME mpi_failing_rank_stops_all
+           COMMAND ${CMAKE_COMMAND} -DMPIEXEC=${MPIEXEC_EXECUTABLE} -DEXE=$<TARGET_FILE:nebula3d>
+                   -DWORK=${CMAKE_BINARY_DIR}/mpi_fail -P ${CMAKE_CURRENT_SOURCE_DIR}/mpi_failing_rank.cmake)
+  set_tests_properties(mpi_failing_rank_stops_all PROPERTIES LABELS mpi TIMEOUT 120 ENVIRONMENT "OMP_NUM_THREADS=1")
+endif()

@@ -106,7 +106,7 @@ double reconstruct_symmetric(const std::string& phantom, Symmetry sym, int n, in
   job.options.iterations = 40;
   job.options.inner = 0;
   job.quiet = true;
-  const Volume out = run_reconstruction(job);
+  const BrickResult out = run_reconstruction(job);
   double e = 0, t = 0;
   for (std::size_t i = 0; i < truth.size(); ++i) {
     e += (double(out.data[i]) - truth[i]) * (double(out.data[i]) - truth[i]);

@@ -52,7 +52,7 @@ TEST(Render, PerspectiveBallSilhouette) {
   const int n = 48;
   const Volume v = phantom_volume("ball", n);
   RenderOptions o;
-  o.camera.perspective = true;
+  o.camera.projection = Projection::perspective;
   o.camera.width = o.camera.height = 200;
   o.camera.fov_deg = 40;
   o.camera.distance = 2.0;

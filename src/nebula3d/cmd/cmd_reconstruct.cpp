@@ -1,4 +1,5 @@
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -10,6 +11,7 @@
 
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
+#include "nebula3d/distributed/comm.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
@@ -35,13 +37,15 @@ struct Options {
 // tau_scale · max(2Aᵀb): large enough to clear the streaks far from the
 // centre, small against the data term where the nebula is (paper Fig. 10).
 TauField automatic_tau(const ReconstructJob& job, bool axial, Vec3 axis, double tau_scale) {
-  ProjectionOperator a(Projector(job.geometry, Box3::whole(job.geometry), job.views));
+  const Comm& comm = Comm::world();
+  DistributedOperator a(job.geometry, job.views, comm);
   std::vector<float> b;
   for (const auto& img : job.channel_images[0]) b.insert(b.end(), img->begin(), img->end());
   Field atb = a.make_domain();
   a.adjoint(b.data(), atb);
   double mx = 0;
   for (std::size_t i = 0; i < atb.storage_size(); ++i) mx = std::max(mx, 2.0 * atb.data()[i]);
+  mx = comm.max(mx);
   TauField t;
   t.kind = axial ? TauField::Kind::axial : TauField::Kind::radial;
   t.axis = axis;
@@ -79,7 +83,19 @@ Image prepare_image(const Options& o, double& axis_angle) {
   return sq;
 }
 
+// Rank 0 reads and prepares; the others receive the result (the input is
+// read once).
+void broadcast_image(Image& img, const Comm& comm) {
+  int dims[3] = {img.width, img.height, img.channels};
+  comm.broadcast(dims, sizeof dims);
+  if (comm.rank() != 0) img = Image(dims[0], dims[1], dims[2]);
+  comm.broadcast(img.data.data(), img.data.size() * sizeof(float));
+}
+
 void run(const Options& o) {
+  const Comm& comm = Comm::world();
+  if (const char* f = std::getenv("NEB_TEST_FAIL_RANK"); f && std::atoi(f) == comm.rank() && comm.distributed())
+    fail("failure injected for a test (NEB_TEST_FAIL_RANK)");
   require(!o.out.empty(), "-o OUT is required");
   check_writable(o.out);
   const std::string ext = lower_extension(o.out);
@@ -111,7 +127,9 @@ void run(const Options& o) {
     std::vector<std::vector<std::shared_ptr<const std::vector<float>>>> per_view;
     for (View& v : set.views) {
       const std::string path = resolve_image_path(o.views_file, v.image);
-      Image img = read_image(path);
+      Image img;
+      if (comm.rank() == 0) img = read_image(path);
+      broadcast_image(img, comm);
       v.width = img.width;
       v.height = img.height;
       if (channels == 0) channels = img.channels;
@@ -135,7 +153,10 @@ void run(const Options& o) {
     require(o.views >= 1, "--views must be at least 1");
     const Symmetry sym = parse_symmetry(o.symmetry);
     double axis_angle = 0;
-    Image img = prepare_image(o, axis_angle);
+    Image img;
+    if (comm.rank() == 0) img = prepare_image(o, axis_angle);
+    broadcast_image(img, comm);
+    comm.broadcast(&axis_angle, sizeof axis_angle);
     if (is_fits_path(o.image)) fits_cards = read_fits_wcs_cards(o.image);
     CameraSetup cs;
     cs.symmetry = sym;
@@ -149,7 +170,7 @@ void run(const Options& o) {
     job.views = make_symmetry_views(cs);
     axial = sym == Symmetry::axial;
     axis = axial_axis(axis_angle);
-    if (!o.quiet)
+    if (!o.quiet && comm.rank() == 0)
       std::fprintf(stderr, "%s symmetry, axis angle %.2f deg, %zu views (%s), jitter %g\n", o.symmetry.c_str(),
                    axis_angle, job.views.size(), o.distribution.c_str(), cs.jitter);
     job.channel_images.resize(img.channels);
@@ -157,7 +178,7 @@ void run(const Options& o) {
       auto data = std::make_shared<const std::vector<float>>(img.channel(c).data);
       job.channel_images[c].assign(job.views.size(), data);  // the photograph, stored once
     }
-    if (!o.save_views.empty()) {
+    if (!o.save_views.empty() && comm.rank() == 0) {
       // The prepared image beside the views file, so that `reconstruct
       // --views-file` reproduces this run exactly.
       const std::filesystem::path vf(o.save_views);
@@ -172,16 +193,18 @@ void run(const Options& o) {
     job.tau = automatic_tau(job, axial, axis, o.tau_scale);
   else
     job.tau = parse_tau(o.tau, job.geometry, axial, {0, 0, 0}, axis);
-  Volume vol = run_reconstruction(job);
+  require(!comm.distributed() || ext == ".nrrd", "an MPI run writes NRRD volumes: use -o OUT.nrrd");
+  const BrickResult part = run_reconstruction(job, comm);
   VolumeWriteOptions wo;
   wo.fits_cards = fits_cards;
-  write_volume(o.out, vol, wo);
+  write_bricks(o.out, part, comm, wo);
   // The result is safe on disk: the checkpoints are spent.
   if (!o.checkpoint.empty()) {
-    std::filesystem::remove(o.checkpoint);
-    for (int c = 0; c < 3; ++c) std::filesystem::remove(o.checkpoint + ".c" + std::to_string(c));
+    const std::string rank = comm.distributed() ? ".rank" + std::to_string(comm.rank()) : "";
+    std::filesystem::remove(o.checkpoint + rank);
+    for (int c = 0; c < 3; ++c) std::filesystem::remove(o.checkpoint + ".c" + std::to_string(c) + rank);
   }
-  if (!o.quiet) std::fprintf(stderr, "wrote %s\n", o.out.c_str());
+  if (!o.quiet && comm.rank() == 0) std::fprintf(stderr, "wrote %s\n", o.out.c_str());
 }
 
 }  // namespace

@@ -26,9 +26,12 @@ void add_render(CLI::App& app) {
   sub->add_option("--elevation", opt->render.camera.elevation, "degrees toward +y (looking down)");
   sub->add_option("--roll", opt->render.camera.roll, "degrees about the viewing direction");
   sub->add_option("--size", opt->size, "WxH pixels (default: one pixel per voxel)");
-  sub->add_flag("--perspective", opt->render.camera.perspective, "perspective camera instead of orthographic");
+  sub->add_flag_callback("--perspective", [opt] { opt->render.camera.projection = Projection::perspective; },
+                         "perspective camera instead of orthographic");
+  sub->add_flag_callback("--fisheye,--dome", [opt] { opt->render.camera.projection = Projection::fisheye; },
+                         "180° azimuthal-equidistant dome master (use --distance 0 for inside the nebula)");
   sub->add_option("--fov", opt->render.camera.fov_deg, "perspective: vertical field of view, degrees");
-  sub->add_option("--distance", opt->render.camera.distance, "perspective: distance in volume radii");
+  sub->add_option("--distance", opt->render.camera.distance, "perspective/fisheye: eye distance in volume radii");
   sub->add_option("--zoom", opt->render.camera.zoom, "orthographic magnification");
   sub->add_option("--absorption", opt->render.absorption, "emission-absorption: optical depth per unit emission");
   sub->add_option("--exposure", opt->tone.exposure, "stops over the automatic exposure");

@@ -1,11 +1,41 @@
 #include <cstdio>
 #include <exception>
 #include <new>
+#include <string>
 
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
+#include "nebula3d/distributed/comm.h"
+
+int run_main(int argc, char** argv);
+
+namespace {
+// One line on stderr; in an MPI run the failing rank names itself and takes
+// every rank down (MPI_Abort), so that none waits forever for it.
+int report(const char* what, int code) {
+  const neb::Comm& comm = neb::Comm::world();
+  if (comm.distributed()) {
+    std::fprintf(stderr, "nebula3d (rank %d of %d): %s\n", comm.rank(), comm.size(), what);
+    std::fflush(stderr);
+    comm.abort(code);
+  }
+  std::fprintf(stderr, "nebula3d: %s\n", what);
+  return code;
+}
+}  // namespace
 
 int main(int argc, char** argv) {
+  try {
+    neb::Comm::init(&argc, &argv);
+  } catch (const std::exception& e) {
+    return report(e.what(), 1);
+  }
+  const int rc = run_main(argc, argv);
+  neb::Comm::finalize();
+  return rc;
+}
+
+int run_main(int argc, char** argv) {
   CLI::App app{"nebula3d: 3D emission volumes of nebulae from a single image (compressed sensing tomography)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "nebula3d 0.1.0");
@@ -24,17 +54,13 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "nebula3d: %s\n", e.what());
-    return 2;
+    return report(e.what(), 2);
   } catch (const neb::InputError& e) {
-    std::fprintf(stderr, "nebula3d: %s\n", e.what());
-    return 1;
+    return report(e.what(), 1);
   } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "nebula3d: not enough memory\n");
-    return 1;
+    return report("not enough memory", 1);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "nebula3d: error: %s\n", e.what());
-    return 1;
+    return report((std::string("error: ") + e.what()).c_str(), 1);
   }
   return 0;
 }

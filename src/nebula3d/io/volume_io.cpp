@@ -38,8 +38,9 @@ std::string fmt_double(double v) {
   return s.str();
 }
 
-// ---- NRRD ----
-void write_nrrd(const std::string& path, const Volume& v) {
+}  // namespace
+
+std::string nrrd_header(const Volume& v) {
   const VolumeGeometry& g = v.geometry;
   const Vec3 origin = g.voxel_position(0, 0, 0);
   const std::string h = fmt_double(g.voxel_size);
@@ -56,7 +57,13 @@ void write_nrrd(const std::string& path, const Volume& v) {
   }
   hdr << "space origin: (" << fmt_double(origin.x) << "," << fmt_double(origin.y) << "," << fmt_double(origin.z)
       << ")\nendian: little\nencoding: raw\n\n";
-  const std::string head = hdr.str();
+  return hdr.str();
+}
+
+namespace {
+
+void write_nrrd(const std::string& path, const Volume& v) {
+  const std::string head = nrrd_header(v);
   write_atomically(path, [&](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary);
     require(bool(out), "cannot write '" + path + "'");

@@ -30,4 +30,8 @@ Volume read_volume(const std::string& path);
 
 bool openvdb_available();
 
+// The NRRD header (CONTRACT §5) of a volume, blank line included; the raw
+// little-endian floats follow it.
+std::string nrrd_header(const Volume& v);
+
 }  // namespace neb

@@ -1,5 +1,6 @@
 #include "nebula3d/pipeline/reconstruct.h"
 
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -10,6 +11,7 @@
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/progress.h"
 #include "nebula3d/io/atomic_file.h"
+#include "nebula3d/io/image.h"
 
 namespace neb {
 
@@ -23,9 +25,19 @@ std::uint64_t available_memory_bytes() {
   return ~0ull;
 }
 
-std::uint64_t job_memory_bytes(const ReconstructJob& job) {
+Volume BrickResult::to_volume() const {
+  require(box.count() == geometry.voxel_count(), "the volume is distributed over several processes");
+  Volume v;
+  v.geometry = geometry;
+  v.channels = channels;
+  v.data = data;
+  return v;
+}
+
+std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm) {
   const auto& s = job.geometry.size;
-  const std::int64_t domain = std::int64_t(s.x + 2) * (s.y + 2) * (s.z + 2);
+  const Box3 brick = brick_of(job.geometry, comm.rank(), comm.size());
+  const std::int64_t domain = std::int64_t(s.x + 2) * (s.y + 2) * (brick.extent().z + 2);
   std::int64_t range = 0, constraint = 0;
   for (const View& v : job.views) {
     range += v.pixel_count();
@@ -41,9 +53,11 @@ std::uint64_t job_memory_bytes(const ReconstructJob& job) {
         data += std::int64_t(img->size());
       }
   }
-  // + the output volume of all channels.
-  const std::int64_t out = job.geometry.voxel_count() * std::int64_t(job.channel_images.size());
-  return fista_memory_bytes(domain, range, data, constraint) + 4ull * out;
+  // + this process's part of the output, all channels, and the compositing
+  // buffers of a distributed run (one partial stack and one chunk).
+  const std::int64_t out = brick.count() * std::int64_t(job.channel_images.size());
+  const std::int64_t compositing = comm.distributed() ? range + range / comm.size() + 1 : 0;
+  return fista_memory_bytes(domain, range, data, constraint) + 4ull * (out + compositing);
 }
 
 std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
@@ -72,17 +86,22 @@ std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
   return h;
 }
 
-Volume run_reconstruction(const ReconstructJob& job) {
-  const std::uint64_t need = job_memory_bytes(job), have = available_memory_bytes();
-  Progress progress("reconstruct", job.options.iterations, job.quiet);
-  progress.message(fmt::format("volume {}x{}x{}, {} views, {} channel(s), {}; estimated memory {:.1f} MiB (available {:.1f} MiB)",
+BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
+  using clock = std::chrono::steady_clock;
+  const std::uint64_t need = job_memory_bytes(job, comm), have = available_memory_bytes();
+  const bool talk = !job.quiet && comm.rank() == 0;
+  Progress progress("reconstruct", job.options.iterations, !talk);
+  const Box3 brick = brick_of(job.geometry, comm.rank(), comm.size());
+  progress.message(fmt::format("volume {}x{}x{}, {} views, {} channel(s), {}; estimated memory {:.1f} MiB{} "
+                               "(available {:.1f} MiB)",
                                job.geometry.size.x, job.geometry.size.y, job.geometry.size.z, job.views.size(),
-                               job.channel_images.size(), job.tau.describe(), need / 1048576.0, have / 1048576.0));
+                               job.channel_images.size(), job.tau.describe(), need / 1048576.0,
+                               comm.distributed() ? fmt::format(" per rank, {} ranks of z-slabs", comm.size()) : "",
+                               have / 1048576.0));
   require(need < have, fmt::format("not enough memory: the reconstruction needs about {:.0f} MiB but only {:.0f} MiB "
                                    "are available (use a smaller --size or fewer --views)",
                                    need / 1048576.0, have / 1048576.0));
-  const Box3 whole = Box3::whole(job.geometry);
-  ProjectionOperator a(Projector(job.geometry, whole, job.views));
+  DistributedOperator a(job.geometry, job.views, comm);
   std::vector<View> constrained;
   std::vector<int> constrained_index;
   for (std::size_t k = 0; k < job.views.size(); ++k)
@@ -90,14 +109,17 @@ Volume run_reconstruction(const ReconstructJob& job) {
       constrained.push_back(job.views[k]);
       constrained_index.push_back(int(k));
     }
-  std::unique_ptr<ProjectionOperator> bop;
+  std::unique_ptr<DistributedOperator> bop;
   if (!constrained.empty() && job.options.inner > 0)
-    bop = std::make_unique<ProjectionOperator>(Projector(job.geometry, whole, constrained));
+    bop = std::make_unique<DistributedOperator>(job.geometry, constrained, comm);
 
-  Volume out;
+  BrickResult out;
   out.geometry = job.geometry;
+  out.box = brick;
   out.channels = int(job.channel_images.size());
+  out.data.assign(std::size_t(brick.count()) * out.channels, 0.0f);
   nlohmann::json log = nlohmann::json::array();
+  const auto start = clock::now();
   for (int ch = 0; ch < out.channels; ++ch) {
     ImageStack b;
     b.offsets.push_back(0);
@@ -113,6 +135,7 @@ Volume run_reconstruction(const ReconstructJob& job) {
     FistaOptions o = job.options;
     o.problem_id = problem_fingerprint(job, ch);
     if (!o.checkpoint.empty() && out.channels > 1) o.checkpoint += ".c" + std::to_string(ch);
+    if (!o.checkpoint.empty() && comm.distributed()) o.checkpoint += ".rank" + std::to_string(comm.rank());
     const std::string label = out.channels > 1 ? fmt::format("channel {}/{}: ", ch + 1, out.channels) : "";
     o.on_message = [&](const std::string& s) { progress.message(label + s); };
     o.on_iteration = [&](const IterationRecord& r, const Field&) {
@@ -131,16 +154,78 @@ Volume run_reconstruction(const ReconstructJob& job) {
                      {"seconds", r.seconds}});
     };
     Field x;
-    const FistaResult res = fista(a, b, job.tau, bop ? &con : nullptr, x, o);
+    fista(a, b, job.tau, bop ? &con : nullptr, x, o);
     progress.finish();
-    out.set_channel(ch, x.to_dense());
-    (void)res;
+    const std::vector<float> dense = x.to_dense();
+    for (std::size_t i = 0; i < dense.size(); ++i) out.data[i * out.channels + ch] = dense[i];
   }
-  if (!job.log_json.empty()) {
-    const std::string text = nlohmann::json{{"iterations", log}}.dump(1) + "\n";
+  out.solver_seconds = std::chrono::duration<double>(clock::now() - start).count();
+  out.times = a.times();
+  if (bop) {
+    out.times.projection += bop->times().projection;
+    out.times.backprojection += bop->times().backprojection;
+    out.times.gather += bop->times().gather;
+    out.times.spread += bop->times().spread;
+    out.times.bytes_moved += bop->times().bytes_moved;
+  }
+  // Phase timers (paper Fig. 15): the mean over ranks, and the bytes moved by all.
+  double t[6] = {out.times.projection, out.times.gather, out.times.spread, out.times.backprojection,
+                 out.solver_seconds, out.times.bytes_moved};
+  comm.sum_in_place(t, 6);
+  for (int i = 0; i < 5; ++i) t[i] /= comm.size();
+  const double vector_ops = std::max(0.0, t[4] - t[0] - t[1] - t[2] - t[3]);
+  const std::uint64_t brick_bytes = 4ull * std::uint64_t(Field(job.geometry, brick).storage_size());
+  const nlohmann::json timers = {{"ranks", comm.size()},
+                                 {"projection_s", t[0]},
+                                 {"compositing_gather_s", t[1]},
+                                 {"compositing_spread_s", t[2]},
+                                 {"back_projection_s", t[3]},
+                                 {"vector_ops_and_rest_s", vector_ops},
+                                 {"total_s", t[4]},
+                                 {"bytes_moved_all_ranks", t[5]},
+                                 {"volume_bytes_per_rank", brick_bytes}};
+  progress.message(fmt::format("phases ({}): projection {:.2f} s, compositing gather {:.2f} s, compositing spread "
+                               "{:.2f} s, back projection {:.2f} s, vector ops and rest {:.2f} s; {:.1f} MiB moved; "
+                               "{:.1f} MiB per volume array per rank",
+                               comm.distributed() ? fmt::format("mean of {} ranks", comm.size()) : "one process",
+                               t[0], t[1], t[2], t[3], vector_ops, t[5] / 1048576.0, brick_bytes / 1048576.0));
+  if (!job.log_json.empty() && comm.rank() == 0) {
+    const std::string text = nlohmann::json{{"iterations", log}, {"timers", timers}}.dump(1) + "\n";
     write_file_atomically(job.log_json, text.data(), text.size());
   }
   return out;
+}
+
+void write_bricks(const std::string& path, const BrickResult& part, const Comm& comm, const VolumeWriteOptions& options) {
+  if (!comm.distributed()) return write_volume(path, part.to_volume(), options);
+  require(lower_extension(path) == ".nrrd", "an MPI run writes NRRD volumes (convert afterwards): '" + path + "'");
+  // Rank 0 writes the header and streams each rank's slab in z order; a slab
+  // is contiguous in the file because z is the slowest axis.
+  if (comm.rank() != 0) {
+    comm.send(part.data.data(), part.data.size(), 0);
+    comm.barrier();
+    return;
+  }
+  Volume header;
+  header.geometry = part.geometry;
+  header.channels = part.channels;
+  write_atomically(path, [&](const std::string& tmp) {
+    std::ofstream out(tmp, std::ios::binary);
+    require(bool(out), "cannot write '" + path + "'");
+    const std::string head = nrrd_header(header);
+    out.write(head.data(), std::streamsize(head.size()));
+    out.write(reinterpret_cast<const char*>(part.data.data()), std::streamsize(part.data.size() * sizeof(float)));
+    std::vector<float> buf;
+    for (int r = 1; r < comm.size(); ++r) {
+      const Box3 b = brick_of(part.geometry, r, comm.size());
+      buf.resize(std::size_t(b.count()) * part.channels);
+      comm.receive(buf.data(), buf.size(), r);
+      out.write(reinterpret_cast<const char*>(buf.data()), std::streamsize(buf.size() * sizeof(float)));
+    }
+    out.close();
+    require(bool(out), "cannot write '" + path + "' (disk full?)");
+  });
+  comm.barrier();
 }
 
 }  // namespace neb

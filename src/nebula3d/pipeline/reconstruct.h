@@ -1,10 +1,12 @@
 // A whole reconstruction job, shared by `reconstruct IMAGE` (symmetry views)
 // and `reconstruct --views-file` (general tomography): checks memory, runs
-// FISTA per colour channel with progress and logs, and assembles the volume.
+// FISTA per colour channel with progress and logs, on one process or on the
+// bricks of an MPI run, and returns this process's brick of the volume.
 #pragma once
 #include <string>
 #include <vector>
 
+#include "nebula3d/distributed/distributed_operator.h"
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/solvers/fista.h"
 
@@ -21,14 +23,32 @@ struct ReconstructJob {
   std::string log_json;  // path; empty: none
 };
 
-// Memory the job will need, in bytes, and what is available (MemAvailable).
-std::uint64_t job_memory_bytes(const ReconstructJob& job);
+// This process's part of the result: the brick `box` of the volume, dense
+// (channel fastest, then x, y, z), and the time spent in each phase.
+struct BrickResult {
+  VolumeGeometry geometry;
+  Box3 box;
+  int channels = 1;
+  std::vector<float> data;
+  PhaseTimes times;
+  double solver_seconds = 0;
+  Volume to_volume() const;  // the whole volume (one process only)
+};
+
+// Memory the job will need on this process, in bytes, and what is available.
+std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm);
 std::uint64_t available_memory_bytes();
 
-Volume run_reconstruction(const ReconstructJob& job);
+BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm = Comm::world());
 
 // FNV-1a fingerprint of the problem (geometry, views, data, τ, options that
 // change the iterates), to refuse resuming another problem's checkpoint.
 std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel);
+
+// Writes the bricks of all ranks as one volume. One process: any format. MPI:
+// NRRD, streamed by rank 0 brick after brick, so no rank holds the whole
+// volume; atomic like every output.
+void write_bricks(const std::string& path, const BrickResult& part, const Comm& comm,
+                  const VolumeWriteOptions& options = {});
 
 }  // namespace neb

@@ -40,10 +40,12 @@ struct RayGrid {
 // Walks the ray o + t·d (grid units, |d| = 1) through the cells of g and calls
 // visit(base, w) for each crossed cell with the storage index of its (0,0,0)
 // corner and the 8 corner weights, corner (a,b,c) at w[a + 2b + 4c].
+// Only t ≥ t_min is walked (0 for a camera inside or near the volume).
 template <class Visit>
-NEB_CPU_GPU NEB_INLINE void walk_ray(const RayGrid& g, const float o[3], const float d[3], Visit&& visit) {
+NEB_CPU_GPU NEB_INLINE void walk_ray(const RayGrid& g, const float o[3], const float d[3], Visit&& visit,
+                                     float t_min = -FLT_MAX) {
   // Clip to the box of the cells (slab method).
-  float t0 = -FLT_MAX, t1 = FLT_MAX;
+  float t0 = t_min, t1 = FLT_MAX;
   for (int a = 0; a < 3; ++a) {
     if (d[a] != 0.0f) {
       const float inv = 1.0f / d[a];

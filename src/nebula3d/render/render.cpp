@@ -1,6 +1,7 @@
 #include "nebula3d/render/render.h"
 
 #include <algorithm>
+#include <cfloat>
 #include <cmath>
 
 #include "nebula3d/core/error.h"
@@ -41,15 +42,15 @@ View camera_view(const VolumeGeometry& g, const Camera& c) {
   return v;
 }
 
-Image render(const Volume& vol, const RenderOptions& o) {
+Image render(const Volume& vol, const View& view, const RenderOptions& o) {
   const VolumeGeometry& g = vol.geometry;
-  const View view = camera_view(g, o.camera);
   Image out(view.width, view.height, vol.channels);
   Field x(g, Box3::whole(g));
   const RayGrid grid = ray_grid(x);
+  const Projection proj = o.camera.projection;
   for (int ch = 0; ch < vol.channels; ++ch) {
     x.from_dense(vol.channel(ch).data());
-    if (!o.camera.perspective && o.absorption == 0) {
+    if (proj == Projection::orthographic && o.absorption == 0) {
       // Emission only, orthographic: exactly the forward projection.
       Projector p(g, Box3::whole(g), {view});
       std::vector<float> img(std::size_t(view.pixel_count()));
@@ -62,17 +63,30 @@ Image render(const Volume& vol, const RenderOptions& o) {
                                           double(g.size.z) * g.size.z);
     const Vec3 centre = g.to_grid({0, 0, 0});
     const Vec3 right = view.right();
+    const Vec3 eye = centre - (o.camera.distance * radius) * view.direction;
     const double tan_half = std::tan(0.5 * o.camera.fov_deg * kDeg);
     const float kappa = float(o.absorption);
     const float h = float(g.voxel_size);
     parallel_for(view.height, [&](std::int64_t r) {
       for (int c = 0; c < view.width; ++c) {
         Vec3 origin, dir;
-        if (o.camera.perspective) {
-          origin = centre - (o.camera.distance * radius) * view.direction;
+        float t_min = -FLT_MAX;
+        if (proj == Projection::perspective) {
+          origin = eye;
           const double sx = (2.0 * (c + 0.5) / view.width - 1.0) * tan_half * view.width / view.height;
           const double sy = (1.0 - 2.0 * (r + 0.5) / view.height) * tan_half;
           dir = normalized(view.direction + sx * right + sy * view.up);
+          t_min = 0;
+        } else if (proj == Projection::fisheye) {
+          // Azimuthal-equidistant: distance from the image centre ∝ angle from
+          // the view direction, 90° at the rim of the inscribed disc.
+          const double u = 2.0 * (c + 0.5) / view.width - 1.0, v = 1.0 - 2.0 * (r + 0.5) / view.height;
+          const double rho = std::sqrt(u * u + v * v);
+          if (rho > 1.0) continue;
+          const double theta = rho * 90.0 * kDeg, phi = std::atan2(v, u);
+          dir = std::cos(theta) * view.direction + std::sin(theta) * (std::cos(phi) * right + std::sin(phi) * view.up);
+          origin = eye;
+          t_min = 0;
         } else {
           origin = g.to_grid(view.ray_origin(c, double(r)));
           dir = view.direction;
@@ -90,7 +104,7 @@ Image render(const Volume& vol, const RenderOptions& o) {
           const float e = gc.sum * h;
           sum += transmittance * e;
           if (kappa > 0) transmittance *= std::exp(-kappa * e);
-        });
+        }, t_min);
         out.at(c, int(r), ch) = sum;
       }
     });
@@ -98,25 +112,141 @@ Image render(const Volume& vol, const RenderOptions& o) {
   return out;
 }
 
-Image tone_map(const Image& raw, const ToneMap& t) {
+double auto_white(const Image& raw, double percentile) {
   std::vector<float> lum(std::size_t(raw.width) * raw.height);
   for (std::size_t i = 0; i < lum.size(); ++i) {
     float s = 0;
     for (int c = 0; c < raw.channels; ++c) s += std::max(0.0f, raw.data[i * raw.channels + c]);
     lum[i] = s / raw.channels;
   }
+  const std::size_t k = std::min(lum.size() - 1, std::size_t(percentile / 100.0 * (lum.size() - 1)));
   std::vector<float> sorted = lum;
-  const std::size_t k = std::min(sorted.size() - 1, std::size_t(t.percentile / 100.0 * (sorted.size() - 1)));
   std::nth_element(sorted.begin(), sorted.begin() + k, sorted.end());
-  float white = sorted[k];
+  double white = sorted[k];
   if (!(white > 0)) white = *std::max_element(lum.begin(), lum.end());
-  if (!(white > 0)) white = 1;
-  const float scale = float(std::pow(2.0, t.exposure)) / white;
+  return white > 0 ? white : 1.0;
+}
+
+Image tone_map(const Image& raw, const ToneMap& t) {
+  const double white = t.white > 0 ? t.white : auto_white(raw, t.percentile);
+  const float scale = float(std::pow(2.0, t.exposure) / white);
   Image out(raw.width, raw.height, raw.channels);
   for (std::size_t i = 0; i < raw.data.size(); ++i) {
     const float v = std::max(0.0f, raw.data[i] * scale);
     out.data[i] = t.log ? std::log1p(100.0f * v) / std::log1p(100.0f) : std::pow(std::min(v, 1.0f), float(1.0 / t.gamma));
     out.data[i] = std::min(out.data[i], 1.0f);
+  }
+  return out;
+}
+
+std::vector<View> animation_views(const VolumeGeometry& g, const Camera& start, Path path, Vec3 axis, int frames,
+                                  std::vector<double>* distances) {
+  require(frames >= 1, "--frames must be at least 1");
+  const View v0 = camera_view(g, start);
+  std::vector<View> views;
+  if (distances) distances->clear();
+  if (path == Path::turntable) {
+    require(norm(axis) > 0, "the turntable axis must not be zero");
+    const Vec3 a = normalized(axis);
+    for (int i = 0; i < frames; ++i) {
+      View v = v0;
+      const double ang = 2 * 3.14159265358979323846 * i / frames;
+      v.direction = rotate(v0.direction, a, ang);
+      v.up = rotate(v0.up, a, ang);
+      validate_view(v, "animation");
+      views.push_back(v);
+      if (distances) distances->push_back(start.distance);
+    }
+  } else {
+    // Fly-by: the eye moves from −2 to +2 radii along the camera's right
+    // vector, `distance` radii in front of the centre, looking at the centre.
+    const Vec3 right = v0.right(), back = -v0.direction;
+    for (int i = 0; i < frames; ++i) {
+      const double s = frames == 1 ? 0.0 : -2.0 + 4.0 * i / (frames - 1);
+      const Vec3 eye = s * right + start.distance * back;  // in radii
+      View v = v0;
+      v.direction = normalized(-eye);
+      v.up = v0.up;
+      validate_view(v, "animation");
+      views.push_back(v);
+      if (distances) distances->push_back(norm(eye));
+    }
+  }
+  return views;
+}
+
+namespace {
+Image luminance_of(const Image& img) {
+  Image out(img.width, img.height, 1);
+  for (std::size_t i = 0; i < out.data.size(); ++i) {
+    float s = 0;
+    for (int c = 0; c < img.channels; ++c) s += img.data[i * img.channels + c];
+    out.data[i] = s / img.channels;
+  }
+  return out;
+}
+double reference_max(const Image& ref) {
+  double m = 0;
+  for (float v : ref.data) m = std::max(m, double(v));
+  return m > 0 ? m : 1.0;
+}
+}  // namespace
+
+double psnr(const Image& reference, const Image& test) {
+  require(reference.width == test.width && reference.height == test.height, "PSNR needs images of the same size");
+  const Image a = luminance_of(reference), b = luminance_of(test);
+  const double m = reference_max(a);
+  double mse = 0;
+  for (std::size_t i = 0; i < a.data.size(); ++i) mse += std::pow((a.data[i] - b.data[i]) / m, 2);
+  mse /= double(a.data.size());
+  return mse > 0 ? 10.0 * std::log10(1.0 / mse) : INFINITY;
+}
+
+double ssim(const Image& reference, const Image& test) {
+  require(reference.width == test.width && reference.height == test.height, "SSIM needs images of the same size");
+  const Image a = luminance_of(reference), b = luminance_of(test);
+  const double m = reference_max(a);
+  const int w = a.width, h = a.height, rad = 5;
+  double kernel[11], ks = 0;
+  for (int i = -rad; i <= rad; ++i) ks += kernel[i + rad] = std::exp(-i * i / (2 * 1.5 * 1.5));
+  for (double& k : kernel) k /= ks;
+  const double c1 = 0.01 * 0.01, c2 = 0.03 * 0.03;
+  double total = 0;
+  int count = 0;
+  for (int r = rad; r < h - rad; ++r)
+    for (int c = rad; c < w - rad; ++c) {
+      double mx = 0, my = 0, sxx = 0, syy = 0, sxy = 0;
+      for (int dr = -rad; dr <= rad; ++dr)
+        for (int dc = -rad; dc <= rad; ++dc) {
+          const double k = kernel[dr + rad] * kernel[dc + rad];
+          const double x = a.at(c + dc, r + dr) / m, y = b.at(c + dc, r + dr) / m;
+          mx += k * x;
+          my += k * y;
+          sxx += k * x * x;
+          syy += k * y * y;
+          sxy += k * x * y;
+        }
+      const double vx = sxx - mx * mx, vy = syy - my * my, cxy = sxy - mx * my;
+      total += ((2 * mx * my + c1) * (2 * cxy + c2)) / ((mx * mx + my * my + c1) * (vx + vy + c2));
+      ++count;
+    }
+  return count ? total / count : 1.0;
+}
+
+Image side_by_side(const std::vector<Image>& tiles) {
+  int w = 0, h = 0, ch = 1;
+  for (const Image& t : tiles) {
+    w += t.width;
+    h = std::max(h, t.height);
+    ch = std::max(ch, t.channels);
+  }
+  Image out(w, h, ch);
+  int x0 = 0;
+  for (const Image& t : tiles) {
+    for (int r = 0; r < t.height; ++r)
+      for (int c = 0; c < t.width; ++c)
+        for (int k = 0; k < ch; ++k) out.at(x0 + c, r, k) = t.at(c, r, std::min(k, t.channels - 1));
+    x0 += t.width;
   }
   return out;
 }

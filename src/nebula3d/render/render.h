@@ -1,7 +1,8 @@
 // Direct volume rendering of emission volumes (paper §7). The emission-only
 // orthographic render is the forward projection itself (same kernel, same
-// numbers); the perspective and emission–absorption renders walk each pixel's
-// own ray with the projector's ray walk (projectors/ray_walk.h).
+// numbers); perspective, fisheye (dome master) and emission–absorption renders
+// walk each pixel's own ray with the projector's ray walk
+// (projectors/ray_walk.h), so every render uses the exact trilinear integral.
 #pragma once
 #include <string>
 
@@ -11,32 +12,57 @@
 
 namespace neb {
 
+enum class Projection { orthographic, perspective, fisheye };
+
 struct Camera {
   double azimuth = 0, elevation = 0, roll = 0;  // degrees, CONTRACT §6
   int width = 0, height = 0;                    // 0: one pixel per voxel
-  bool perspective = false;
+  Projection projection = Projection::orthographic;
   double fov_deg = 40;                          // perspective: vertical field of view
-  double distance = 3;                          // perspective: camera distance in volume radii
+  double distance = 3;                          // perspective/fisheye: eye distance in volume radii (0: centre)
   double zoom = 1;                              // orthographic: >1 magnifies
 };
 
 struct RenderOptions {
   Camera camera;
-  double absorption = 0;  // emission–absorption: κ, optical depth per unit density and length
+  double absorption = 0;  // emission–absorption: optical depth per unit of integrated emission
 };
 
-// The orthographic view of the camera (direction, up and pixel size).
+// The camera's view: direction, up, image size and (orthographic) pixel size.
 View camera_view(const VolumeGeometry& g, const Camera& c);
-// Raw emission image, one channel per volume channel.
-Image render(const Volume& v, const RenderOptions& o);
+// Raw emission image of the view (one channel per volume channel). For
+// perspective and fisheye cameras the eye is `distance` volume radii from the
+// centre, against the view direction; a fisheye is a 180° azimuthal-
+// equidistant dome master centred on the view direction.
+Image render(const Volume& v, const View& view, const RenderOptions& o);
+inline Image render(const Volume& v, const RenderOptions& o) { return render(v, camera_view(v.geometry, o.camera), o); }
 
 struct ToneMap {
   double exposure = 0;      // stops added to the automatic exposure
   double percentile = 99.5; // automatic exposure maps this percentile of the luminance to 1
+  double white = 0;         // > 0: use this value as white instead
   double gamma = 2.2;
-  bool log = false;         // logarithmic (asinh-like) stretch instead of gamma
+  bool log = false;         // logarithmic stretch instead of gamma
 };
 // To [0, 1] for PNG output; the same scale for every channel.
 Image tone_map(const Image& raw, const ToneMap& t);
+// The white level that tone_map would choose.
+double auto_white(const Image& raw, double percentile);
+
+// Animation frames: a turntable of `frames` views about `axis` through the
+// centre (starting at the camera), or a fly-by on a straight line past the
+// nebula at `distance` radii, looking at the centre.
+enum class Path { turntable, flyby };
+std::vector<View> animation_views(const VolumeGeometry& g, const Camera& start, Path path, Vec3 axis, int frames,
+                                  std::vector<double>* distances = nullptr);
+
+// PSNR (dB) and SSIM (Wang et al. 2004: 11×11 Gaussian window, σ = 1.5,
+// K1 = 0.01, K2 = 0.03) of `test` against `reference`, both luminance,
+// scaled so that the reference's maximum is 1.
+double psnr(const Image& reference, const Image& test);
+double ssim(const Image& reference, const Image& test);
+
+// Tiles images of equal height side by side.
+Image side_by_side(const std::vector<Image>& tiles);
 
 }  // namespace neb

@@ -156,7 +156,8 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
       sum += xd[i];
       support += xd[i] > 0;
     }
-    const float eps = support ? float(0.1 * sum / support) : 1.0f;
+    double totals[2] = {bop.sum_domain(sum), bop.sum_domain(double(support))};
+    const float eps = totals[1] > 0 ? float(0.1 * totals[0] / totals[1]) : 1.0f;
     auto apply_bdbt = [&](const std::vector<float>& in, std::vector<float>& out) {
       bop.adjoint(in.data(), work);
       float* w = work.data();

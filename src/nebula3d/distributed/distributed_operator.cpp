@@ -1,0 +1,48 @@
+#include "nebula3d/distributed/distributed_operator.h"
+
+#include <chrono>
+
+namespace neb {
+
+namespace {
+double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+}  // namespace
+
+DistributedOperator::DistributedOperator(const VolumeGeometry& g, std::vector<View> views, const Comm& comm)
+    : comm_(comm), p_(g, brick_of(g, comm.rank(), comm.size()), std::move(views)) {
+  const std::int64_t r = p_.range_size();
+  for (int k = 0; k < comm.size(); ++k)
+    counts_.push_back(int(split_point(r, comm.size(), k + 1) - split_point(r, comm.size(), k)));
+  if (comm.distributed()) {
+    partial_.resize(std::size_t(r));
+    chunk_.resize(std::size_t(counts_[comm.rank()]));
+  }
+}
+
+void DistributedOperator::apply(const Field& x, float* y) const {
+  const double t0 = now();
+  if (!comm_.distributed()) {  // one process: no compositing, no copies
+    p_.forward(x, y);
+    times_.projection += now() - t0;
+    return;
+  }
+  p_.forward(x, partial_.data());
+  const double t1 = now();
+  comm_.reduce_scatter_sum(partial_.data(), chunk_.data(), counts_);
+  const double t2 = now();
+  comm_.allgather(chunk_.data(), y, counts_);
+  const double t3 = now();
+  times_.projection += t1 - t0;
+  times_.gather += t2 - t1;
+  times_.spread += t3 - t2;
+  const double p = comm_.size(), r = double(p_.range_size());
+  times_.bytes_moved += 2.0 * 4.0 * r * (p - 1) / p;
+}
+
+void DistributedOperator::adjoint(const float* y, Field& x) const {
+  const double t0 = now();
+  p_.backward(y, x);
+  times_.backprojection += now() - t0;
+}
+
+}  // namespace neb
