@@ -73,6 +73,20 @@ TEST(Cli, SavedViewsReproduceTheRun) {
   EXPECT_EQ(read_volume(dir + "/c.nrrd").geometry.size.x, 10);
 }
 
+TEST(Cli, AnimationWritesTheRequestedFrames) {
+  ASSERT_EQ(run("phantom torus --size 16 -o " + dir + "/torus.nrrd").status, 0);
+  std::filesystem::remove_all(dir + "/frames");
+  ASSERT_EQ(run("animate " + dir + "/torus.nrrd -o " + dir + "/frames/ --frames 7 --size 24x20 -q").status, 0);
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/frames")) n += e.path().extension() == ".png";
+  EXPECT_EQ(n, 7);
+  EXPECT_EQ(read_image(dir + "/frames/frame_00006.png").width, 24);
+  // The comparison sheet: four tiles of the volume's size.
+  write_png(dir + "/torus_in.png", read_image(dir + "/frames/frame_00000.png"));
+  ASSERT_EQ(run("compare " + dir + "/torus_in.png " + dir + "/torus.nrrd -o " + dir + "/sheet.png").status, 0);
+  EXPECT_EQ(read_image(dir + "/sheet.png").width, 4 * 16);
+}
+
 TEST(Cli, BadInputOneLineErrorNoOutput) {
   std::ofstream(dir + "/trunc.png") << "\x89PNG\r\n\x1a\n garbage";
   const std::string out = dir + "/never.nrrd";

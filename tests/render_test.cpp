@@ -10,6 +10,7 @@
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/render/render.h"
+#include "reference.h"
 
 namespace neb {
 namespace {
@@ -63,6 +64,51 @@ TEST(Render, PerspectiveBallSilhouette) {
   int width = 0;  // lit pixels on the middle row
   for (int c = 0; c < 200; ++c) width += img.at(c, 100) > 1e-3f;
   EXPECT_NEAR(width / 2.0, expected, 2.0);
+}
+
+TEST(Render, DomeMasterFromInsideTheVolume) {
+  // From the centre, pixel (c, r) of the azimuthal-equidistant dome sees the
+  // half-line at angle θ = 90°·ρ from the view direction (ρ: distance from the
+  // image centre, 1 at the rim); its value must be the integral along that
+  // half-line (reference: Simpson quadrature of the tent-sum field). Pixels
+  // outside the disc stay black.
+  const int n = 20;
+  const Volume v = phantom_volume("marschner-lobb", n);
+  RenderOptions o;
+  o.camera.projection = Projection::fisheye;
+  o.camera.distance = 0;
+  o.camera.width = o.camera.height = 32;
+  const Image img = render(v, o);
+  for (int r = 0; r < 32; ++r)
+    for (int c = 0; c < 32; ++c) {
+      const double u = (c + 0.5) / 16.0 - 1, w = 1 - (r + 0.5) / 16.0, rho = std::sqrt(u * u + w * w);
+      if (rho > 1) {
+        EXPECT_EQ(img.at(c, r), 0.0f);
+        continue;
+      }
+      if ((r * 32 + c) % 37) continue;  // a sample of the pixels
+      const double theta = rho * M_PI / 2, phi = std::atan2(w, u);
+      const Vec3 d{std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), -std::cos(theta)};
+      double ref = 0;
+      const int steps = 4000;
+      const double len = n, hstep = len / steps;
+      for (int i = 0; i <= steps; ++i)
+        ref += (i == 0 || i == steps ? 1 : (i % 2 ? 4 : 2)) * test::field_at(v.geometry, v.data, (i * hstep) * d);
+      ref *= hstep / 3;
+      EXPECT_NEAR(img.at(c, r), ref, 1e-3 * ref + 1e-4) << c << "," << r;
+    }
+}
+
+TEST(Render, AnimationViewsCircleTheAxis) {
+  const VolumeGeometry g{{8, 8, 8}, 1.0};
+  const auto views = animation_views(g, Camera{}, Path::turntable, {0, 1, 0}, 8);
+  ASSERT_EQ(views.size(), 8u);
+  EXPECT_NEAR(views[2].direction.x, -1.0, 1e-12);  // a quarter turn about +y
+  for (const View& v : views) EXPECT_NEAR(v.direction.y, 0.0, 1e-12);
+  std::vector<double> d;
+  const auto fly = animation_views(g, Camera{}, Path::flyby, {0, 1, 0}, 5, &d);
+  EXPECT_NEAR(fly[2].direction.z, -1.0, 1e-12);  // passing in front of the centre
+  EXPECT_GT(d[0], d[2]);
 }
 
 TEST(Render, ColourChannelsStayIndependent) {

@@ -12,6 +12,8 @@ void add_phantom(CLI::App& app);
 void add_project(CLI::App& app);
 void add_reconstruct(CLI::App& app);
 void add_render(CLI::App& app);
+void add_animate(CLI::App& app);
+void add_compare(CLI::App& app);
 
 // argv with the values of any `--config FILE` (TOML) inserted right after the
 // subcommand, before the user's flags, so that flags override the file.
