@@ -37,9 +37,26 @@ struct RayGrid {
   int cell_lo[3], cell_hi[3];
 };
 
+// One crossed cell: the positions of the two Gauss nodes inside the cell (in
+// [0,1]³) and the rule's weight len/2.
+struct CellSegment {
+  float a[3], b[3];
+  float half;
+  // The 8 corner weights, corner (α,β,γ) at w[α + 2β + 4γ].
+  NEB_CPU_GPU NEB_INLINE void weights(float w[8]) const {
+    const float ya1 = a[1] * half, ya0 = half - ya1, yb1 = b[1] * half, yb0 = half - yb1;
+    const float qa[4] = {ya0 * (1 - a[2]), ya1 * (1 - a[2]), ya0 * a[2], ya1 * a[2]};
+    const float qb[4] = {yb0 * (1 - b[2]), yb1 * (1 - b[2]), yb0 * b[2], yb1 * b[2]};
+    for (int q = 0; q < 4; ++q) {
+      w[2 * q] = (1 - a[0]) * qa[q] + (1 - b[0]) * qb[q];
+      w[2 * q + 1] = a[0] * qa[q] + b[0] * qb[q];
+    }
+  }
+};
+
 // Walks the ray o + t·d (grid units, |d| = 1) through the cells of g and calls
-// visit(base, w) for each crossed cell with the storage index of its (0,0,0)
-// corner and the 8 corner weights, corner (a,b,c) at w[a + 2b + 4c].
+// visit(base, segment) for each crossed cell with the storage index of its
+// (0,0,0) corner and the segment's Gauss nodes.
 // Only t ≥ t_min is walked (0 for a camera inside or near the volume).
 template <class Visit>
 NEB_CPU_GPU NEB_INLINE void walk_ray(const RayGrid& g, const float o[3], const float d[3], Visit&& visit,
@@ -102,16 +119,7 @@ NEB_CPU_GPU NEB_INLINE void walk_ray(const RayGrid& g, const float o[3], const f
       const float xa = frac0[0] + ta * d[0], xb = frac0[0] + tb * d[0];
       const float ya = frac0[1] + ta * d[1], yb = frac0[1] + tb * d[1];
       const float za = frac0[2] + ta * d[2], zb = frac0[2] + tb * d[2];
-      const float half = 0.5f * len;
-      const float ya1 = ya * half, ya0 = half - ya1, yb1 = yb * half, yb0 = half - yb1;
-      const float qa[4] = {ya0 * (1 - za), ya1 * (1 - za), ya0 * za, ya1 * za};
-      const float qb[4] = {yb0 * (1 - zb), yb1 * (1 - zb), yb0 * zb, yb1 * zb};
-      float w[8];
-      for (int q = 0; q < 4; ++q) {
-        w[2 * q] = (1 - xa) * qa[q] + (1 - xb) * qb[q];
-        w[2 * q + 1] = xa * qa[q] + xb * qb[q];
-      }
-      visit(base, w);
+      visit(base, CellSegment{{xa, ya, za}, {xb, yb, zb}, 0.5f * len});
     }
     if (tn >= t1) break;
     t = tn;
@@ -123,15 +131,23 @@ NEB_CPU_GPU NEB_INLINE void walk_ray(const RayGrid& g, const float o[3], const f
   }
 }
 
-// Forward policy: the line integral gathers Σ w·v over the cell corners.
+// Forward policy: the segment's integral, len/2·(f(node a) + f(node b)),
+// with f the trilinear interpolant of the cell's corners — the same sum as
+// Σ w·v over the corner weights, in fewer operations.
 struct GatherCorners {
   const float* v;
   std::int64_t sy, sz;
   float sum = 0.0f;
-  NEB_CPU_GPU NEB_INLINE void operator()(std::int64_t base, const float w[8]) {
+  NEB_CPU_GPU NEB_INLINE static float trilinear(const float c[8], const float f[3]) {
+    const float x00 = c[0] + f[0] * (c[1] - c[0]), x10 = c[2] + f[0] * (c[3] - c[2]);
+    const float x01 = c[4] + f[0] * (c[5] - c[4]), x11 = c[6] + f[0] * (c[7] - c[6]);
+    const float y0 = x00 + f[1] * (x10 - x00), y1 = x01 + f[1] * (x11 - x01);
+    return y0 + f[2] * (y1 - y0);
+  }
+  NEB_CPU_GPU NEB_INLINE void operator()(std::int64_t base, const CellSegment& s) {
     const float* p = v + base;
-    sum += w[0] * p[0] + w[1] * p[1] + w[2] * p[sy] + w[3] * p[sy + 1] + w[4] * p[sz] + w[5] * p[sz + 1] +
-           w[6] * p[sy + sz] + w[7] * p[sy + sz + 1];
+    const float c[8] = {p[0], p[1], p[sy], p[sy + 1], p[sz], p[sz + 1], p[sy + sz], p[sy + sz + 1]};
+    sum += s.half * (trilinear(c, s.a) + trilinear(c, s.b));
   }
 };
 
@@ -150,7 +166,9 @@ struct ScatterCorners {
   float* v;
   std::int64_t sy, sz;
   float value;
-  NEB_CPU_GPU NEB_INLINE void operator()(std::int64_t base, const float w[8]) {
+  NEB_CPU_GPU NEB_INLINE void operator()(std::int64_t base, const CellSegment& s) {
+    float w[8];
+    s.weights(w);
     float* p = v + base;
     add_to_sample(p, value * w[0]);
     add_to_sample(p + 1, value * w[1]);

@@ -1,0 +1,36 @@
+// A 1024² emission-only render of a 256³ volume (issue: under 1 s on 2
+// threads), orthographic from an oblique vantage point, and the same as a
+// perspective render (per-pixel rays).
+#include <benchmark/benchmark.h>
+
+#include "nebula3d/phantoms/phantom.h"
+#include "nebula3d/render/render.h"
+
+namespace {
+
+using namespace neb;
+
+const Volume& volume() {
+  static Volume v = [] {
+    Volume x;
+    x.geometry = {{256, 256, 256}, 1.0};
+    x.data = make_phantom("shell", x.geometry);
+    return x;
+  }();
+  return v;
+}
+
+void BM_Render(benchmark::State& state) {
+  RenderOptions o;
+  o.camera.width = o.camera.height = 1024;
+  o.camera.azimuth = 35;
+  o.camera.elevation = 20;
+  if (state.range(0)) o.camera.projection = Projection::perspective;
+  for (auto _ : state) benchmark::DoNotOptimize(render(volume(), o));
+}
+
+BENCHMARK(BM_Render)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();
