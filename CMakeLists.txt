@@ -60,6 +60,16 @@ if(NOT NEB_OPENVDB STREQUAL "OFF")
   endif()
 endif()
 
+# ---- Optional: OpenEXR (float render output) ----
+set(NEB_HAVE_OPENEXR OFF)
+find_package(OpenEXR CONFIG QUIET)
+if(TARGET OpenEXR::OpenEXR)
+  set(NEB_HAVE_OPENEXR ON)
+  message(STATUS "nebula3d: OpenEXR found: .exr render output enabled")
+else()
+  message(STATUS "nebula3d: OpenEXR not found (apt-get install libopenexr-dev): .exr output disabled")
+endif()
+
 # ---- Optional: MPI ----
 set(NEB_HAVE_MPI OFF)
 if(NOT NEB_MPI STREQUAL "OFF")

@@ -17,6 +17,7 @@ neb_add_test(symmetry_test unit)
 neb_add_test(pipeline_test unit)
 neb_add_test(render_test unit)
 neb_add_test(cli_test unit)
+neb_add_test(gpu_test gpu)
 target_compile_definitions(cli_test PRIVATE NEB_EXE="$<TARGET_FILE:nebula3d>")
 add_dependencies(cli_test nebula3d)
 

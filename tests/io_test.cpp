@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <fitsio.h>
+#include <jpeglib.h>
 #include <png.h>
 #include <tiffio.h>
 
@@ -14,6 +15,7 @@
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/geometry/view.h"
+#include "nebula3d/io/exr.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
 
@@ -88,11 +90,64 @@ TEST(ImageIO, TiffAndJpegScaledToUnitRange) {
   EXPECT_FLOAT_EQ(ti.at(0, 0), 1.0f);
   EXPECT_NEAR(ti.at(3, 1), 32768.0f / 65535.0f, 1e-6);
   EXPECT_EQ(ti.at(3, 0), 0.0f);
+  // JPEG (lossy: a smooth ramp, top row bright, left column bright).
+  {
+    const int w = 32, h = 16;
+    std::vector<unsigned char> px(w * h * 3);
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c)
+        for (int k = 0; k < 3; ++k) px[(r * w + c) * 3 + k] = static_cast<unsigned char>(255 - 4 * r - 3 * c);
+    const std::string jp = dir + "/ramp.jpg";
+    FILE* f = std::fopen(jp.c_str(), "wb");
+    jpeg_compress_struct cinfo;
+    jpeg_error_mgr jerr;
+    cinfo.err = jpeg_std_error(&jerr);
+    jpeg_create_compress(&cinfo);
+    jpeg_stdio_dest(&cinfo, f);
+    cinfo.image_width = w;
+    cinfo.image_height = h;
+    cinfo.input_components = 3;
+    cinfo.in_color_space = JCS_RGB;
+    jpeg_set_defaults(&cinfo);
+    jpeg_set_quality(&cinfo, 98, TRUE);
+    jpeg_start_compress(&cinfo, TRUE);
+    for (int r = 0; r < h; ++r) {
+      JSAMPROW row = px.data() + r * w * 3;
+      jpeg_write_scanlines(&cinfo, &row, 1);
+    }
+    jpeg_finish_compress(&cinfo);
+    jpeg_destroy_compress(&cinfo);
+    std::fclose(f);
+    const Image ji = read_image(jp);
+    ASSERT_EQ(ji.width, w);
+    ASSERT_EQ(ji.height, h);
+    ASSERT_EQ(ji.channels, 3);
+    for (int r = 0; r < h; r += 5)
+      for (int c = 0; c < w; c += 7) EXPECT_NEAR(ji.at(c, r, 1), (255 - 4 * r - 3 * c) / 255.0f, 0.03f) << c << "," << r;
+    // A truncated JPEG is an error, not a padded image.
+    std::filesystem::copy_file(jp, dir + "/cut.jpg", std::filesystem::copy_options::overwrite_existing);
+    std::filesystem::resize_file(dir + "/cut.jpg", std::filesystem::file_size(jp) / 2);
+    EXPECT_THROW(read_image(dir + "/cut.jpg"), InputError);
+  }
   // sRGB decoding maps 0.5 (≈ 128/255) to ≈ 0.214.
   Image half(2, 2, 1);
   for (float& v : half.data) v = 128.0f / 255.0f;
   write_png(dir + "/half.png", half);
   EXPECT_NEAR(read_image(dir + "/half.png", {true}).at(0, 0), 0.2158f, 1e-3);
+}
+
+TEST(ImageIO, ExrWritesFloatChannels) {
+  if (!openexr_available()) GTEST_SKIP() << "built without OpenEXR";
+  const Image img = ramp(9, 5, 3);
+  write_exr(dir + "/r.exr", img);
+  std::ifstream in(dir + "/r.exr", std::ios::binary);
+  unsigned char magic[4] = {};
+  in.read(reinterpret_cast<char*>(magic), 4);
+  EXPECT_EQ(magic[0], 0x76);  // OpenEXR magic number 20000630
+  EXPECT_EQ(magic[1], 0x2f);
+  EXPECT_EQ(magic[2], 0x31);
+  EXPECT_EQ(magic[3], 0x01);
+  EXPECT_GT(std::filesystem::file_size(dir + "/r.exr"), 9u * 5u * 3u * 4u);
 }
 
 TEST(ImageIO, BadFilesGiveOneLineErrors) {

@@ -5,6 +5,7 @@
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
 #include "nebula3d/io/atomic_file.h"
+#include "nebula3d/io/exr.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/render/render.h"
@@ -19,9 +20,9 @@ void add_render(CLI::App& app) {
     int bits = 8;
   };
   auto opt = std::make_shared<Options>();
-  CLI::App* sub = app.add_subcommand("render", "Render a volume from any vantage point (PNG tone-mapped, FITS raw)");
+  CLI::App* sub = app.add_subcommand("render", "Render a volume from any vantage point (PNG tone-mapped, FITS/EXR raw floats)");
   sub->add_option("volume", opt->volume, "volume (.nrrd or .fits)")->required();
-  sub->add_option("-o,--output", opt->out, "image (.png or .fits)")->required();
+  sub->add_option("-o,--output", opt->out, "image (.png, .fits or .exr)")->required();
   sub->add_option("--azimuth", opt->render.camera.azimuth, "degrees about +y, toward +x");
   sub->add_option("--elevation", opt->render.camera.elevation, "degrees toward +y (looking down)");
   sub->add_option("--roll", opt->render.camera.roll, "degrees about the viewing direction");
@@ -41,7 +42,9 @@ void add_render(CLI::App& app) {
   sub->add_option("--bits", opt->bits, "PNG depth: 8 or 16");
   sub->callback([opt] {
     const std::string ext = lower_extension(opt->out);
-    require(ext == ".png" || is_fits_path(opt->out), "unknown image extension '" + ext + "' (use .png or .fits)");
+    require(ext == ".png" || ext == ".exr" || is_fits_path(opt->out),
+            "unknown image extension '" + ext + "' (use .png, .fits or .exr)");
+    require(ext != ".exr" || openexr_available(), "cannot write '" + opt->out + "': this build has no OpenEXR");
     check_writable(opt->out);
     if (!opt->size.empty()) {
       int w = 0, h = 0;
@@ -55,6 +58,8 @@ void add_render(CLI::App& app) {
     const Image raw = render(v, opt->render);
     if (is_fits_path(opt->out))
       write_fits_image(opt->out, raw);
+    else if (ext == ".exr")
+      write_exr(opt->out, raw);
     else
       write_png(opt->out, tone_map(raw, opt->tone), opt->bits);
   });
