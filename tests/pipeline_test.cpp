@@ -9,6 +9,7 @@
 #include <random>
 
 #include "nebula3d/phantoms/phantom.h"
+#include "nebula3d/pipeline/experiments.h"
 #include "nebula3d/pipeline/prepare.h"
 #include "nebula3d/pipeline/reconstruct.h"
 #include "nebula3d/symmetry/cameras.h"
@@ -86,33 +87,13 @@ TEST(Prepare, AxisOfTiltedElongatedBlob) {
 }
 
 double reconstruct_symmetric(const std::string& phantom, Symmetry sym, int n, int views, double jitter) {
-  VolumeGeometry g{{n, n, n}, 1.0};
-  const auto truth = make_phantom(phantom, g);
-  Field xt(g, Box3::whole(g));
-  xt.from_dense(truth.data());
-  Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
-  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
-  earth.forward(xt, img->data());
-  ReconstructJob job;
-  job.geometry = g;
-  CameraSetup cs;
-  cs.symmetry = sym;
-  cs.distribution = Distribution::uniform;
-  cs.views = views;
-  cs.jitter = jitter;
-  cs.width = cs.height = n;
-  job.views = make_symmetry_views(cs);
-  job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
-  job.options.iterations = 40;
-  job.options.inner = 0;
-  job.quiet = true;
-  const BrickResult out = run_reconstruction(job);
-  double e = 0, t = 0;
-  for (std::size_t i = 0; i < truth.size(); ++i) {
-    e += (double(out.data[i]) - truth[i]) * (double(out.data[i]) - truth[i]);
-    t += double(truth[i]) * truth[i];
-  }
-  return e / t;
+  SymmetricExperiment e;
+  e.phantom = phantom;
+  e.symmetry = sym;
+  e.size = n;
+  e.views = views;
+  e.jitter = jitter;
+  return run_symmetric_experiment(e).relative_squared_error;
 }
 
 TEST(Reconstruct, AxisymmetricPhantomFromItsEarthView) {

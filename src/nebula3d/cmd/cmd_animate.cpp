@@ -59,13 +59,7 @@ void add_animate(CLI::App& app) {
     require(opt->fps > 0, "--fps must be positive");
     Vec3 axis;
     require(std::sscanf(opt->axis.c_str(), "%lf,%lf,%lf", &axis.x, &axis.y, &axis.z) == 3, "--axis must be X,Y,Z");
-    if (!opt->size.empty()) {
-      int w = 0, h = 0;
-      char x = 0;
-      require(std::sscanf(opt->size.c_str(), "%d%c%d", &w, &x, &h) == 3 && w > 0 && h > 0, "--size must be WxH");
-      opt->render.camera.width = w;
-      opt->render.camera.height = h;
-    }
+    if (!opt->size.empty()) parse_image_size(opt->size, opt->render.camera.width, opt->render.camera.height);
     const Volume v = read_volume(opt->volume);
     const Path path = opt->path == "flyby" ? Path::flyby : Path::turntable;
     if (path == Path::flyby) opt->render.camera.projection = Projection::perspective;

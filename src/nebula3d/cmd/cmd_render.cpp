@@ -46,14 +46,7 @@ void add_render(CLI::App& app) {
             "unknown image extension '" + ext + "' (use .png, .fits or .exr)");
     require(ext != ".exr" || openexr_available(), "cannot write '" + opt->out + "': this build has no OpenEXR");
     check_writable(opt->out);
-    if (!opt->size.empty()) {
-      int w = 0, h = 0;
-      char x = 0;
-      require(std::sscanf(opt->size.c_str(), "%d%c%d", &w, &x, &h) == 3 && (x == 'x' || x == 'X') && w > 0 && h > 0,
-              "--size must be WxH with positive W and H");
-      opt->render.camera.width = w;
-      opt->render.camera.height = h;
-    }
+    if (!opt->size.empty()) parse_image_size(opt->size, opt->render.camera.width, opt->render.camera.height);
     const Volume v = read_volume(opt->volume);
     const Image raw = render(v, opt->render);
     if (is_fits_path(opt->out))

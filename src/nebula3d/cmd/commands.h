@@ -19,4 +19,7 @@ void add_compare(CLI::App& app);
 // subcommand, before the user's flags, so that flags override the file.
 std::vector<std::string> expand_config(int argc, char** argv);
 
+// Parses --size WxH (positive integers); throws InputError naming the flag.
+void parse_image_size(const std::string& text, int& width, int& height);
+
 }  // namespace neb::cmd

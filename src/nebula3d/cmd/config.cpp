@@ -1,3 +1,5 @@
+#include <cstdio>
+
 #include <fmt/core.h>
 #include <toml++/toml.h>
 
@@ -39,6 +41,15 @@ std::vector<std::string> expand_config(int argc, char** argv) {
   }
   args.insert(args.begin() + 2, extra.begin(), extra.end());
   return args;
+}
+
+void parse_image_size(const std::string& text, int& width, int& height) {
+  int w = 0, h = 0;
+  char x = 0, extra = 0;
+  require(std::sscanf(text.c_str(), "%d%c%d%c", &w, &x, &h, &extra) == 3 && (x == 'x' || x == 'X') && w > 0 && h > 0,
+          "--size must be WxH with positive W and H, not '" + text + "'");
+  width = w;
+  height = h;
 }
 
 }  // namespace neb::cmd

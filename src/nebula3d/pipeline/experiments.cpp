@@ -1,0 +1,42 @@
+#include "nebula3d/pipeline/experiments.h"
+
+#include "nebula3d/phantoms/phantom.h"
+#include "nebula3d/pipeline/reconstruct.h"
+
+namespace neb {
+
+ExperimentResult run_symmetric_experiment(const SymmetricExperiment& e) {
+  const int n = e.size;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  const auto truth = make_phantom(e.phantom, g);
+  Field xt(g, Box3::whole(g));
+  xt.from_dense(truth.data());
+  Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
+  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
+  earth.forward(xt, img->data());
+  ReconstructJob job;
+  job.geometry = g;
+  CameraSetup cs;
+  cs.symmetry = e.symmetry;
+  cs.distribution = e.distribution;
+  cs.views = e.views;
+  cs.jitter = e.jitter;
+  cs.width = cs.height = n;
+  job.views = make_symmetry_views(cs);
+  job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
+  job.options.iterations = e.iterations;
+  job.options.inner = 0;
+  job.tau.kind = e.symmetry == Symmetry::axial ? TauField::Kind::axial : TauField::Kind::radial;
+  job.tau.value = e.tau_k;
+  job.quiet = true;
+  Comm single;
+  const BrickResult out = run_reconstruction(job, single);
+  double err = 0, t = 0;
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    err += (double(out.data[i]) - truth[i]) * (double(out.data[i]) - truth[i]);
+    t += double(truth[i]) * truth[i];
+  }
+  return {err / t, out.solver_seconds};
+}
+
+}  // namespace neb

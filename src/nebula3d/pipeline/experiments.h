@@ -1,0 +1,26 @@
+// Validation experiments shared by the tests and the validation programs:
+// an exactly symmetric phantom projected into its Earth view alone and
+// reconstructed with the matching symmetry setup (docs/validation.md).
+#pragma once
+#include <string>
+
+#include "nebula3d/symmetry/cameras.h"
+
+namespace neb {
+
+struct SymmetricExperiment {
+  std::string phantom = "bipolar";
+  Symmetry symmetry = Symmetry::axial;
+  Distribution distribution = Distribution::uniform;
+  int size = 32, views = 32, iterations = 40;
+  double jitter = 0, tau_k = 0;  // τ = K·r (r to the axis or the centre)
+};
+
+struct ExperimentResult {
+  double relative_squared_error = 0;  // ‖x − x′‖²/‖x‖²
+  double seconds = 0;
+};
+
+ExperimentResult run_symmetric_experiment(const SymmetricExperiment& e);
+
+}  // namespace neb
