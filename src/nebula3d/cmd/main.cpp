@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
 
 int run_main(int argc, char** argv) {
   CLI::App app{"nebula3d: 3D emission volumes of nebulae from a single image (compressed sensing tomography)"};
+  app.name("nebula3d");
   app.require_subcommand(1);
   app.set_version_flag("--version", "nebula3d 0.1.0");
   neb::cmd::add_phantom(app);
