@@ -194,7 +194,9 @@ TEST(Solver, ConstraintResidualFalls) {
     std::printf("n_inner = %d: relative constraint residual %.4g\n", inner, res);
     EXPECT_LT(res, previous);
     previous = res;
-    if (inner == 5) EXPECT_LT(res, 0.01);  // measured: 0.0016
+    if (inner == 5) {
+      EXPECT_LT(res, 0.01);  // measured: 0.0016
+    }
     EXPECT_TRUE(nonnegative(x));
   }
 }
