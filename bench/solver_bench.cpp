@@ -19,15 +19,9 @@ void BM_FistaIteration(benchmark::State& state) {
   ProjectionOperator a(Projector(g, Box3::whole(g), bench::turntable_views(n, n)));
   Field xt(g, Box3::whole(g));
   xt.from_dense(make_phantom("marschner-lobb", g).data());
-  auto img = std::make_shared<std::vector<float>>(std::size_t(a.range_size()));
-  a.apply(xt, img->data());
-  ImageStack b;
-  b.offsets.push_back(0);
-  for (int k = 0; k < n; ++k) {
-    const auto& p = a.projector();
-    b.images.push_back(std::make_shared<std::vector<float>>(img->begin() + p.image_offset(k), img->begin() + p.image_offset(k + 1)));
-    b.offsets.push_back(p.image_offset(k + 1));
-  }
+  std::vector<float> flat(std::size_t(a.range_size()));
+  a.apply(xt, flat.data());
+  const ImageStack b = ImageStack::split(a.projector(), flat);
   for (auto _ : state) {
     FistaOptions o;
     o.iterations = 2;

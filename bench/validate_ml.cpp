@@ -18,15 +18,9 @@ int main(int argc, char** argv) {
   ProjectionOperator a(Projector(g, Box3::whole(g), bench::turntable_views(n, n)));
   Field xt(g, Box3::whole(g));
   xt.from_dense(truth.data());
-  auto flat = std::make_shared<std::vector<float>>(std::size_t(a.range_size()));
-  a.apply(xt, flat->data());
-  ImageStack b;
-  b.offsets.push_back(0);
-  for (int k = 0; k < n; ++k) {
-    b.images.push_back(std::make_shared<std::vector<float>>(flat->begin() + a.projector().image_offset(k),
-                                                            flat->begin() + a.projector().image_offset(k + 1)));
-    b.offsets.push_back(a.projector().image_offset(k + 1));
-  }
+  std::vector<float> flat(std::size_t(a.range_size()));
+  a.apply(xt, flat.data());
+  const ImageStack b = ImageStack::split(a.projector(), flat);
   double tn = 0;
   for (float v : truth) tn += double(v) * v;
   FistaOptions o;

@@ -31,17 +31,6 @@ std::vector<View> turntable(int n_views, int w, int h, double step_deg = 180.0) 
   return views;
 }
 
-ImageStack stack_of(const Projector& p, const std::vector<float>& flat) {
-  ImageStack s;
-  s.offsets.push_back(0);
-  for (std::size_t k = 0; k < p.views().size(); ++k) {
-    const auto o = p.image_offset(int(k)), e = p.image_offset(int(k) + 1);
-    s.images.push_back(std::make_shared<std::vector<float>>(flat.begin() + o, flat.begin() + e));
-    s.offsets.push_back(e);
-  }
-  return s;
-}
-
 struct Problem {
   VolumeGeometry g;
   std::unique_ptr<ProjectionOperator> a;
@@ -58,7 +47,7 @@ Problem make_problem(const std::string& phantom, int n, int n_views) {
   x.from_dense(p.truth.data());
   std::vector<float> flat(std::size_t(p.a->range_size()));
   p.a->apply(x, flat.data());
-  p.b = stack_of(p.a->projector(), flat);
+  p.b = ImageStack::split(p.a->projector(), flat);
   return p;
 }
 
@@ -113,7 +102,7 @@ TEST(Solver, ZeroTauGivesNonNegativeLeastSquares) {
   std::uniform_real_distribution<float> u(-0.5f, 2.0f);
   std::vector<float> flat(std::size_t(a.range_size()));
   for (float& v : flat) v = u(rng);
-  const ImageStack b = stack_of(a.projector(), flat);
+  const ImageStack b = ImageStack::split(a.projector(), flat);
   Field x;
   FistaOptions o;
   o.iterations = 3000;
@@ -178,7 +167,7 @@ TEST(Solver, ConstraintResidualFalls) {
   ProjectionOperator a(Projector(g, Box3::whole(g), views));
   std::vector<float> flat(std::size_t(a.range_size()));
   a.apply(ball, flat.data());
-  const ImageStack b = stack_of(a.projector(), flat);
+  const ImageStack b = ImageStack::split(a.projector(), flat);
   ProjectionOperator bop(Projector(g, Box3::whole(g), {earth}));
   EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()))};
   bop.apply(box, con.data.data());

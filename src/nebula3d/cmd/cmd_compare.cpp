@@ -34,15 +34,7 @@ void add_compare(CLI::App& app) {
     if (!opt->no_background) subtract_background(input, estimate_background(input));
     input = square_and_resample(input, v.geometry.size.x);
     require(v.geometry.size.x == v.geometry.size.y, "compare needs a volume with Nx = Ny");
-    if (input.channels != v.channels) {
-      Image mono(input.width, input.height, 1);
-      for (std::size_t i = 0; i < mono.data.size(); ++i) {
-        float s = 0;
-        for (int c = 0; c < input.channels; ++c) s += input.data[i * input.channels + c];
-        mono.data[i] = s / input.channels;
-      }
-      input = mono;
-    }
+    if (input.channels != v.channels) input = channel_mean(input);
     RenderOptions ro;
     const Image earth = render(v, ro);
     ro.camera.azimuth = 60;

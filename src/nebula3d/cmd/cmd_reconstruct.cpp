@@ -74,13 +74,7 @@ Image prepare_image(const Options& o, double& axis_angle) {
     require(end && *end == '\0' && std::isfinite(axis_angle), "--axis-angle must be a number of degrees or 'auto'");
   }
   Image sq = square_and_resample(img, o.size, centre);
-  if (o.channels == "luma" && sq.channels == 3) {
-    Image l(sq.width, sq.height, 1);
-    for (std::size_t i = 0; i < l.data.size(); ++i)
-      l.data[i] = 0.2126f * sq.data[3 * i] + 0.7152f * sq.data[3 * i + 1] + 0.0722f * sq.data[3 * i + 2];
-    return l;
-  }
-  return sq;
+  return o.channels == "luma" ? luminance(sq) : sq;
 }
 
 // Rank 0 reads and prepares; the others receive the result (the input is

@@ -21,6 +21,14 @@ namespace neb {
 struct PhaseTimes {
   double projection = 0, gather = 0, spread = 0, backprojection = 0;
   double bytes_moved = 0;  // sent plus received by this rank
+  PhaseTimes& operator+=(const PhaseTimes& o) {
+    projection += o.projection;
+    gather += o.gather;
+    spread += o.spread;
+    backprojection += o.backprojection;
+    bytes_moved += o.bytes_moved;
+    return *this;
+  }
 };
 
 class DistributedOperator : public LinearOperator {

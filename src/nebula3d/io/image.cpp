@@ -33,6 +33,24 @@ bool is_fits_path(const std::string& path) {
   return e == ".fits" || e == ".fit" || e == ".fts" || e == ".fits.gz";
 }
 
+Image luminance(const Image& img) {
+  if (img.channels == 1) return img;
+  Image out(img.width, img.height, 1);
+  for (std::size_t i = 0; i < out.data.size(); ++i)
+    out.data[i] = 0.2126f * img.data[3 * i] + 0.7152f * img.data[3 * i + 1] + 0.0722f * img.data[3 * i + 2];
+  return out;
+}
+
+Image channel_mean(const Image& img) {
+  Image out(img.width, img.height, 1);
+  for (std::size_t i = 0; i < out.data.size(); ++i) {
+    float s = 0;
+    for (int c = 0; c < img.channels; ++c) s += img.data[i * img.channels + c];
+    out.data[i] = s / img.channels;
+  }
+  return out;
+}
+
 Image Image::channel(int ch) const {
   Image out(width, height, 1);
   for (std::size_t i = 0; i < out.data.size(); ++i) out.data[i] = data[i * channels + ch];

@@ -18,6 +18,12 @@ struct Image {
   Image channel(int ch) const;
 };
 
+// Rec. 709 luminance (0.2126 R + 0.7152 G + 0.0722 B) of an RGB image; a
+// grey image is returned as it is.
+Image luminance(const Image& img);
+// The mean of the channels, pixel by pixel.
+Image channel_mean(const Image& img);
+
 struct ImageReadOptions {
   bool srgb = false;  // decode 8/16-bit sRGB-encoded values to linear light
 };

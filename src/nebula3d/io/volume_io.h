@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "nebula3d/geometry/grid.h"
+#include "nebula3d/io/vdb.h"  // openvdb_available()
 
 namespace neb {
 
@@ -27,8 +28,6 @@ void write_volume(const std::string& path, const Volume& v, const VolumeWriteOpt
 // Reads .nrrd (raw or gzip, little or big endian, common scalar types) and
 // FITS cubes. Throws InputError naming the problem.
 Volume read_volume(const std::string& path);
-
-bool openvdb_available();
 
 // The NRRD header (CONTRACT §5) of a volume, blank line included; the raw
 // little-endian floats follow it.

@@ -43,7 +43,12 @@ double phantom_density(const std::string& name, double x, double y, double z) {
     return lobe + 0.8 * bump(std::hypot(rho - 0.25, y), 0.1);
   }
   if (name == "torus") return bump(std::hypot(std::sqrt(x * x + z * z) - 0.5, y), 0.2);
-  fail("unknown phantom '" + name + "' (known: marschner-lobb, ball, box, shell, bipolar, torus)");
+  std::string known;
+  for (const std::string& n : phantom_names()) {
+    if (!known.empty()) known += ", ";
+    known += n;
+  }
+  fail("unknown phantom '" + name + "' (known: " + known + ")");
 }
 
 std::vector<float> make_phantom(const std::string& name, const VolumeGeometry& g) {

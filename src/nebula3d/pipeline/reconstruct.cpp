@@ -161,13 +161,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   }
   out.solver_seconds = std::chrono::duration<double>(clock::now() - start).count();
   out.times = a.times();
-  if (bop) {
-    out.times.projection += bop->times().projection;
-    out.times.backprojection += bop->times().backprojection;
-    out.times.gather += bop->times().gather;
-    out.times.spread += bop->times().spread;
-    out.times.bytes_moved += bop->times().bytes_moved;
-  }
+  if (bop) out.times += bop->times();
   // Phase timers (paper Fig. 15): the mean over ranks, and the bytes moved by all.
   double t[6] = {out.times.projection, out.times.gather, out.times.spread, out.times.backprojection,
                  out.solver_seconds, out.times.bytes_moved};

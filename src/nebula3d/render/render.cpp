@@ -176,15 +176,6 @@ std::vector<View> animation_views(const VolumeGeometry& g, const Camera& start, 
 }
 
 namespace {
-Image luminance_of(const Image& img) {
-  Image out(img.width, img.height, 1);
-  for (std::size_t i = 0; i < out.data.size(); ++i) {
-    float s = 0;
-    for (int c = 0; c < img.channels; ++c) s += img.data[i * img.channels + c];
-    out.data[i] = s / img.channels;
-  }
-  return out;
-}
 double reference_max(const Image& ref) {
   double m = 0;
   for (float v : ref.data) m = std::max(m, double(v));
@@ -194,7 +185,7 @@ double reference_max(const Image& ref) {
 
 double psnr(const Image& reference, const Image& test) {
   require(reference.width == test.width && reference.height == test.height, "PSNR needs images of the same size");
-  const Image a = luminance_of(reference), b = luminance_of(test);
+  const Image a = channel_mean(reference), b = channel_mean(test);
   const double m = reference_max(a);
   double mse = 0;
   for (std::size_t i = 0; i < a.data.size(); ++i) mse += std::pow((a.data[i] - b.data[i]) / m, 2);
@@ -204,7 +195,7 @@ double psnr(const Image& reference, const Image& test) {
 
 double ssim(const Image& reference, const Image& test) {
   require(reference.width == test.width && reference.height == test.height, "SSIM needs images of the same size");
-  const Image a = luminance_of(reference), b = luminance_of(test);
+  const Image a = channel_mean(reference), b = channel_mean(test);
   const double m = reference_max(a);
   const int w = a.width, h = a.height, rad = 5;
   double kernel[11], ks = 0;

@@ -18,6 +18,17 @@ std::vector<float> ImageStack::flatten() const {
   return out;
 }
 
+ImageStack ImageStack::split(const Projector& p, const std::vector<float>& flat) {
+  ImageStack s;
+  s.offsets.push_back(0);
+  for (std::size_t k = 0; k < p.views().size(); ++k) {
+    const auto o = p.image_offset(int(k)), e = p.image_offset(int(k) + 1);
+    s.images.push_back(std::make_shared<std::vector<float>>(flat.begin() + o, flat.begin() + e));
+    s.offsets.push_back(e);
+  }
+  return s;
+}
+
 namespace {
 
 double dot(const float* a, const float* b, std::int64_t n) {

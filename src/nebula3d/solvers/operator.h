@@ -45,6 +45,8 @@ struct ImageStack {
   std::int64_t size() const { return offsets.empty() ? 0 : offsets.back(); }
   // Copies into a flat range vector.
   std::vector<float> flatten() const;
+  // One image per view of p, cut out of a flat range vector (e.g. A x).
+  static ImageStack split(const Projector& p, const std::vector<float>& flat);
 };
 
 }  // namespace neb
