@@ -36,7 +36,7 @@ Setup& setup(int n) {
       for (int c = 0; c < n; ++c) {
         float o[3];
         for (int a = 0; a < 3; ++a) o[a] = r.origin[a] + c * r.du[a] + row * r.dv[a];
-        walk_ray(grid, o, r.dir, [&](std::int64_t, const CellSegment&) { s.cell_steps += 8; });
+        walk_ray(grid, o, r.dir, [&](std::int64_t, const CellSegment&, bool) { s.cell_steps += 8; });
       }
   }
   return s;

@@ -213,5 +213,48 @@ TEST(Projector, BricksSumToWhole) {
   for (std::size_t i = 0; i < sum.size(); ++i) EXPECT_NEAR(sum[i], whole[i], 1e-5 * (1 + std::abs(whole[i])));
 }
 
+TEST(Projector, OneLaneAndEightLanesAgree) {
+  // The CPU projector walks eight rays per step (ray_walk.h with L = F8); the
+  // GPU walks one per thread (L = float). Both must give the same pixels and
+  // the same back projection: rows whose width is no multiple of 8 (spare
+  // lanes), rays along axes and diagonals, rays that miss, a sub-brick.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0, 1);
+  VolumeGeometry g{{11, 9, 13}, 1.0};
+  std::vector<View> views;
+  for (int i = 0; i < 5; ++i) views.push_back(random_view(rng, 21, 13, 0.8));
+  views.push_back(make_view({0, 0, -1}, {0, 1, 0}, 13, 11, 1.0));
+  views.push_back(make_view({1, 0, 0}, {0, 1, 0}, 17, 9, 1.0));
+  views.push_back(make_view({1, 1, 1}, {0, 1, 0}, 19, 19, 0.7));
+  views.push_back(make_view({1, -1, 0}, {0, 0, 1}, 30, 7, 1.3, {0.5, 0.25, 0}));
+  const Box3 box{{2, 0, 3}, {11, 7, 13}};
+  Field x(g, box);
+  for (int k = box.lo.z; k < box.hi.z; ++k)
+    for (int j = box.lo.y; j < box.hi.y; ++j)
+      for (int i = box.lo.x; i < box.hi.x; ++i) x.at(i, j, k) = u(rng);
+  Projector a(g, box, views);
+  std::vector<float> lanes(a.range_size()), y(a.range_size());
+  for (float& q : y) q = u(rng) < 0.2f ? 0.0f : u(rng);  // some zero pixels, which the CPU skips
+  a.forward(x, lanes.data());
+  Field back(g, box), one(g, box);
+  a.backward(y.data(), back);
+  const RayGrid grid = ray_grid(x);
+  for (int k = 0; k < int(views.size()); ++k) {
+    const ViewRays& r = a.view_rays()[k];
+    for (int row = 0; row < r.height; ++row)
+      for (int c = 0; c < r.width; ++c) {
+        const std::int64_t p = a.image_offset(k) + std::int64_t(row) * r.width + c;
+        EXPECT_NEAR(lanes[p], project_pixel(grid, x.data(), r, c, row), 1e-5f * (1 + std::abs(lanes[p])))
+            << "view " << k << " pixel " << c << "," << row;
+        if (y[p] != 0.0f) backproject_pixel(grid, one.data(), r, c, row, y[p]);
+      }
+  }
+  one.zero_halo();
+  for (int k = box.lo.z; k < box.hi.z; ++k)
+    for (int j = box.lo.y; j < box.hi.y; ++j)
+      for (int i = box.lo.x; i < box.hi.x; ++i)
+        EXPECT_NEAR(back.at(i, j, k), one.at(i, j, k), 1e-5f * (1 + std::abs(one.at(i, j, k))));
+}
+
 }  // namespace
 }  // namespace neb

@@ -14,7 +14,7 @@ namespace neb {
 
 namespace {
 Comm g_world;
-bool g_initialised = false;
+[[maybe_unused]] bool g_initialised = false;  // set and read only in the MPI build
 
 bool launched_by_mpirun() {
   for (const char* v : {"OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK", "PMI_SIZE", "MPI_LOCALNRANKS"})

@@ -38,6 +38,48 @@ RayGrid ray_grid(const Field& f) {
   return g;
 }
 
+namespace {
+
+// Eight lanes address storage with 32-bit indices.
+bool lanes_fit(const Field& f) { return f.storage_size() < (std::size_t(1) << 31) - 1; }
+
+void project_row(const RayGrid& g, const float* field, const ViewRays& vr, int r, float* out, bool lanes) {
+#ifdef NEB_HAVE_F8
+  if (lanes) {
+    const F8 last = F8{} + float(vr.width - 1);
+    for (int c0 = 0; c0 < vr.width; c0 += 8) {
+      const F8 c = lane_min(f8_iota() + float(c0), last);  // a short row's spare lanes repeat its last pixel
+      const F8 s = project_pixels<F8>(g, field, vr, c, r);
+      for (int l = 0; l < 8 && c0 + l < vr.width; ++l) out[c0 + l] = s[l];
+    }
+    return;
+  }
+#endif
+  (void)lanes;
+  for (int c = 0; c < vr.width; ++c) out[c] = project_pixel(g, field, vr, c, r);
+}
+
+void backproject_row(const RayGrid& g, float* field, const ViewRays& vr, int r, const float* in, bool lanes) {
+#ifdef NEB_HAVE_F8
+  if (lanes) {
+    const F8 last = F8{} + float(vr.width - 1);
+    for (int c0 = 0; c0 < vr.width; c0 += 8) {
+      F8 value{};
+      bool any = false;
+      for (int l = 0; l < 8 && c0 + l < vr.width; ++l) any |= (value[l] = in[c0 + l]) != 0.0f;
+      // Spare lanes repeat the last pixel with value 0.
+      if (any) backproject_pixels<F8>(g, field, vr, lane_min(f8_iota() + float(c0), last), r, value);
+    }
+    return;
+  }
+#endif
+  (void)lanes;
+  for (int c = 0; c < vr.width; ++c)
+    if (in[c] != 0.0f) backproject_pixel(g, field, vr, c, r, in[c]);
+}
+
+}  // namespace
+
 Projector::Projector(const VolumeGeometry& g, const Box3& brick, std::vector<View> views)
     : geometry_(g), brick_(brick), views_(std::move(views)) {
   offsets_.push_back(0);
@@ -53,12 +95,12 @@ void Projector::forward(const Field& x, float* images) const {
   std::vector<std::int64_t> first{0};
   for (const View& v : views_) first.push_back(first.back() + v.height);
   const float* field = x.data();
+  const bool lanes = lanes_fit(x);
   parallel_for(first.back(), [&](std::int64_t i) {
     const int k = int(std::upper_bound(first.begin(), first.end(), i) - first.begin()) - 1;
     const int r = int(i - first[k]);
     const ViewRays& vr = rays_[k];
-    float* out = images + offsets_[k] + std::int64_t(r) * vr.width;
-    for (int c = 0; c < vr.width; ++c) out[c] = project_pixel(grid, field, vr, c, r);
+    project_row(grid, field, vr, r, images + offsets_[k] + std::int64_t(r) * vr.width, lanes);
   }, 2);
 }
 
@@ -72,6 +114,7 @@ void Projector::backward(const float* images, Field& x) const {
   std::vector<int> bounds(slabs + 1);
   for (int s = 0; s <= slabs; ++s) bounds[s] = whole.cell_lo[2] + int(std::int64_t(cells_z) * s / slabs);
   float* field = x.data();
+  const bool lanes = lanes_fit(x);
   for (int k = 0; k < int(views_.size()); ++k) {
     const ViewRays& vr = rays_[k];
     const float* img = images + offsets_[k];
@@ -81,11 +124,7 @@ void Projector::backward(const float* images, Field& x) const {
         RayGrid g = whole;
         g.cell_lo[2] = bounds[s];
         g.cell_hi[2] = bounds[s + 1];
-        for (int r = 0; r < vr.height; ++r)
-          for (int c = 0; c < vr.width; ++c) {
-            const float value = img[std::int64_t(r) * vr.width + c];
-            if (value != 0.0f) backproject_pixel(g, field, vr, c, r, value);
-          }
+        for (int r = 0; r < vr.height; ++r) backproject_row(g, field, vr, r, img + std::int64_t(r) * vr.width, lanes);
       });
     }
   }

@@ -52,25 +52,45 @@ class Projector {
   std::vector<std::int64_t> offsets_;
 };
 
-// One pixel's line integral (forward kernel, write-once for CPU and GPU).
-// Test: tests/projector_test.cpp.
-NEB_CPU_GPU inline float project_pixel(const RayGrid& g, const float* field, const ViewRays& r, int c, int row) {
-  float o[3];
-  for (int a = 0; a < 3; ++a) o[a] = r.origin[a] + float(c) * r.du[a] + float(row) * r.dv[a];
-  GatherCorners gather{field, g.stride[1], g.stride[2]};
-  walk_ray(g, o, r.dir, gather);
-  return gather.sum * r.scale;
+// The rays of pixels (c, row), one per lane.
+template <class L>
+NEB_CPU_GPU NEB_INLINE void pixel_rays(const ViewRays& r, L c, int row, L o[3], L d[3]) {
+  for (int a = 0; a < 3; ++a) {
+    o[a] = r.origin[a] + c * r.du[a] + float(row) * r.dv[a];
+    d[a] = L{} + r.dir[a];
+  }
 }
 
-// One pixel's transpose: scatters value·(weights) into the field (backward
+// Pixels' line integrals (forward kernel, write-once: L = float on the GPU,
+// L = F8 for eight pixels of a row on the CPU). Test: tests/projector_test.cpp.
+template <class L>
+NEB_CPU_GPU NEB_INLINE L project_pixels(const RayGrid& g, const float* field, const ViewRays& r, L c, int row) {
+  using IE = typename Lanes<L>::IntElem;
+  L o[3], d[3];
+  pixel_rays(r, c, row, o, d);
+  GatherCorners<L> gather{field, IE(g.stride[1]), IE(g.stride[2])};
+  walk_ray(g, o, d, gather);
+  return gather.sum * r.scale;
+}
+NEB_CPU_GPU inline float project_pixel(const RayGrid& g, const float* field, const ViewRays& r, int c, int row) {
+  return project_pixels<float>(g, field, r, float(c), row);
+}
+
+// Pixels' transposes: scatter value·(weights) into the field (backward
 // kernel; the CPU caller guarantees exclusive access to g's cells, the GPU
 // uses atomic adds). Test: tests/projector_test.cpp.
+template <class L>
+NEB_CPU_GPU NEB_INLINE void backproject_pixels(const RayGrid& g, float* field, const ViewRays& r, L c, int row,
+                                               L value) {
+  using IE = typename Lanes<L>::IntElem;
+  L o[3], d[3];
+  pixel_rays(r, c, row, o, d);
+  ScatterCorners<L> scatter{field, IE(g.stride[1]), IE(g.stride[2]), value * r.scale};
+  walk_ray(g, o, d, scatter);
+}
 NEB_CPU_GPU inline void backproject_pixel(const RayGrid& g, float* field, const ViewRays& r, int c, int row,
                                           float value) {
-  float o[3];
-  for (int a = 0; a < 3; ++a) o[a] = r.origin[a] + float(c) * r.du[a] + float(row) * r.dv[a];
-  ScatterCorners scatter{field, g.stride[1], g.stride[2], value * r.scale};
-  walk_ray(g, o, r.dir, scatter);
+  backproject_pixels<float>(g, field, r, float(c), row, value);
 }
 
 }  // namespace neb

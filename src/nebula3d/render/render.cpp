@@ -98,13 +98,13 @@ Image render(const Volume& vol, const View& view, const RenderOptions& o) {
         const std::int64_t sy = grid.stride[1], sz = grid.stride[2];
         // Front to back: each cell segment's exact emission integral, dimmed by
         // the transmittance accumulated in front of it (absorption ∝ density).
-        walk_ray(grid, of, df, [&](std::int64_t base, const CellSegment& seg) {
-          GatherCorners gc{data, sy, sz};
-          gc(base, seg);
+        walk_ray(grid, of, df, [&](std::int64_t base, const CellSegment& seg, bool m) {
+          GatherCorners<float> gc{data, sy, sz};
+          gc(base, seg, m);
           const float e = gc.sum * h;
           sum += transmittance * e;
           if (kappa > 0) transmittance *= std::exp(-kappa * e);
-        }, t_min);
+        }, float(t_min));
         out.at(c, int(r), ch) = sum;
       }
     });

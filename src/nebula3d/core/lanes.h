@@ -1,0 +1,117 @@
+// Lane types for the write-once kernels (STYLE principles 1–2). A kernel is a
+// template over its lane type L and is written with the helpers below only:
+//   float — one ray: the GPU (one ray per thread) and the reference path;
+//   F8    — eight rays side by side in one AVX2 register: the CPU build.
+// The two instantiations run the same arithmetic, so the CPU tests check the
+// code the GPU runs. F8 uses GCC's vector extensions and AVX2 gathers; a
+// build for CPUs without AVX2 (NEB_NATIVE=OFF) walks one ray at a time.
+//
+// Why eight lanes and not sixteen: AVX2 runs on every x86-64 CPU of the last
+// decade; the walks are bound by their gathers, which on the reference CPU
+// (AMD Zen 5) cost the same per element at 8 and at 16 lanes
+// (docs/performance.md); and wider packets waste more lanes on rays that end
+// early.
+#pragma once
+#include <cfloat>
+#include <cmath>
+#include <cstdint>
+
+#include "nebula3d/core/portability.h"
+
+#if !defined(__CUDACC__) && (defined(__GNUC__) || defined(__clang__)) && defined(__AVX2__)
+#define NEB_HAVE_F8 1
+#include <immintrin.h>
+#endif
+
+namespace neb {
+
+template <class L>
+struct Lanes;
+
+// ---- one lane --------------------------------------------------------------
+template <>
+struct Lanes<float> {
+  using Mask = bool;
+  using Int = std::int64_t;  // storage indices (64-bit: any volume)
+  using IntElem = std::int64_t;
+  static constexpr int width = 1;
+};
+
+NEB_CPU_GPU NEB_INLINE bool lane_any(bool m) { return m; }
+NEB_CPU_GPU NEB_INLINE float lane_select(bool m, float a, float b) { return m ? a : b; }
+NEB_CPU_GPU NEB_INLINE std::int64_t lane_select(bool m, std::int64_t a, std::int64_t b) { return m ? a : b; }
+NEB_CPU_GPU NEB_INLINE float lane_floor(float x) { return floorf(x); }
+NEB_CPU_GPU NEB_INLINE float lane_ceil(float x) { return ceilf(x); }
+NEB_CPU_GPU NEB_INLINE float lane_abs(float x) { return fabsf(x); }
+NEB_CPU_GPU NEB_INLINE float lane_min(float a, float b) { return fminf(a, b); }
+NEB_CPU_GPU NEB_INLINE float lane_max(float a, float b) { return fmaxf(a, b); }
+NEB_CPU_GPU NEB_INLINE std::int64_t lane_to_int(float x) { return std::int64_t(x); }
+NEB_CPU_GPU NEB_INLINE float lane_to_float(std::int64_t i) { return float(i); }
+NEB_CPU_GPU NEB_INLINE float lane_gather(const float* p, std::int64_t i, bool) { return p[i]; }
+NEB_CPU_GPU NEB_INLINE void lane_gather_pair(const float* p, std::int64_t i, bool, float& first, float& second) {
+  first = p[i];
+  second = p[i + 1];
+}
+
+// Adds to samples: plainly on the CPU, where the caller owns the cells it
+// walks; atomically on the GPU, where rays of one view run concurrently.
+NEB_CPU_GPU NEB_INLINE void lane_scatter_add(float* p, std::int64_t i, float x, bool) {
+#ifdef NEB_IS_GPU_CODE
+  atomicAdd(p + i, x);
+#else
+  p[i] += x;
+#endif
+}
+
+#ifdef NEB_HAVE_F8
+// ---- eight lanes -----------------------------------------------------------
+typedef float F8 __attribute__((vector_size(32)));
+typedef std::int32_t I8 __attribute__((vector_size(32)));  // also the mask type: all ones or zero
+
+template <>
+struct Lanes<F8> {
+  using Mask = I8;
+  using Int = I8;  // storage indices: 32-bit, so callers keep fields under 2³¹ samples
+  using IntElem = std::int32_t;
+  static constexpr int width = 8;
+};
+
+inline F8 f8_iota() { return F8{0, 1, 2, 3, 4, 5, 6, 7}; }
+inline bool lane_any(I8 m) { return !_mm256_testz_si256(__m256i(m), __m256i(m)); }
+inline F8 lane_select(I8 m, F8 a, F8 b) { return m ? a : b; }
+inline I8 lane_select(I8 m, I8 a, I8 b) { return m ? a : b; }
+inline F8 lane_floor(F8 x) { return F8(_mm256_floor_ps(__m256(x))); }
+inline F8 lane_ceil(F8 x) { return F8(_mm256_ceil_ps(__m256(x))); }
+inline F8 lane_abs(F8 x) { return x < 0.0f ? -x : x; }
+inline F8 lane_min(F8 a, F8 b) { return b < a ? b : a; }
+inline F8 lane_max(F8 a, F8 b) { return a < b ? b : a; }
+inline I8 lane_to_int(F8 x) { return __builtin_convertvector(x, I8); }
+inline F8 lane_to_float(I8 i) { return __builtin_convertvector(i, F8); }
+// Masked gather: lanes off the mask read nothing and give 0.
+inline F8 lane_gather(const float* p, I8 i, I8 m) {
+  return F8(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), p, __m256i(i), __m256(m), 4));
+}
+// Gathers the neighbours p[i] and p[i + 1] of each lane: with AVX-512 as one
+// 64-bit gather, half the element loads of two 32-bit ones.
+inline void lane_gather_pair(const float* p, I8 i, I8 m, F8& first, F8& second) {
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+  const __mmask8 k = _mm256_test_epi32_mask(__m256i(m), __m256i(m));
+  const __m512 both = _mm512_castpd_ps(
+      _mm512_mask_i32gather_pd(_mm512_setzero_pd(), k, __m256i(i), static_cast<const void*>(p), 4));
+  typedef float F16 __attribute__((vector_size(64)));
+  const F16 f = F16(both);
+  first = __builtin_shufflevector(f, f, 0, 2, 4, 6, 8, 10, 12, 14);
+  second = __builtin_shufflevector(f, f, 1, 3, 5, 7, 9, 11, 13, 15);
+#else
+  first = lane_gather(p, i, m);
+  second = lane_gather(p, i + 1, m);
+#endif
+}
+// Lane after lane, so two lanes may add to the same sample.
+inline void lane_scatter_add(float* p, I8 i, F8 x, I8 m) {
+  for (int l = 0; l < 8; ++l)
+    if (m[l]) p[i[l]] += x[l];
+}
+#endif
+
+}  // namespace neb
