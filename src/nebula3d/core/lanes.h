@@ -47,6 +47,10 @@ NEB_CPU_GPU NEB_INLINE float lane_min(float a, float b) { return fminf(a, b); }
 NEB_CPU_GPU NEB_INLINE float lane_max(float a, float b) { return fmaxf(a, b); }
 NEB_CPU_GPU NEB_INLINE std::int64_t lane_to_int(float x) { return std::int64_t(x); }
 NEB_CPU_GPU NEB_INLINE float lane_to_float(std::int64_t i) { return float(i); }
+NEB_CPU_GPU NEB_INLINE float lane_exp(float x) { return expf(x); }
+NEB_CPU_GPU NEB_INLINE void lane_set(float& v, int, float x) { v = x; }
+NEB_CPU_GPU NEB_INLINE void lane_set(bool& v, int, bool x) { v = x; }
+NEB_CPU_GPU NEB_INLINE float lane_get(float v, int) { return v; }
 NEB_CPU_GPU NEB_INLINE float lane_gather(const float* p, std::int64_t i, bool) { return p[i]; }
 NEB_CPU_GPU NEB_INLINE void lane_gather_pair(const float* p, std::int64_t i, bool, float& first, float& second) {
   first = p[i];
@@ -85,6 +89,13 @@ inline F8 lane_ceil(F8 x) { return F8(_mm256_ceil_ps(__m256(x))); }
 inline F8 lane_abs(F8 x) { return x < 0.0f ? -x : x; }
 inline F8 lane_min(F8 a, F8 b) { return b < a ? b : a; }
 inline F8 lane_max(F8 a, F8 b) { return a < b ? b : a; }
+inline F8 lane_exp(F8 x) {
+  for (int l = 0; l < 8; ++l) x[l] = expf(x[l]);
+  return x;
+}
+inline void lane_set(F8& v, int l, float x) { v[l] = x; }
+inline void lane_set(I8& v, int l, bool x) { v[l] = x ? -1 : 0; }
+inline float lane_get(F8 v, int l) { return v[l]; }
 inline I8 lane_to_int(F8 x) { return __builtin_convertvector(x, I8); }
 inline F8 lane_to_float(I8 i) { return __builtin_convertvector(i, F8); }
 // Masked gather: lanes off the mask read nothing and give 0.
@@ -112,6 +123,9 @@ inline void lane_scatter_add(float* p, I8 i, F8 x, I8 m) {
   for (int l = 0; l < 8; ++l)
     if (m[l]) p[i[l]] += x[l];
 }
+using CpuLanes = F8;  // the lane type CPU kernels use
+#else
+using CpuLanes = float;
 #endif
 
 }  // namespace neb

@@ -28,6 +28,31 @@ void camera_frame(const Camera& c, Vec3& d, Vec3& w) {
 }
 }  // namespace
 
+namespace {
+// Front to back along each lane's ray: each cell segment's exact emission
+// integral, dimmed by the transmittance accumulated in front of it (absorption
+// ∝ density, factor kappa). Write-once over the lane type (ray_walk.h); with
+// kappa = 0 it is the forward projector's line integral.
+// Test: tests/render_test.cpp.
+template <class L>
+L emission_absorption(const RayGrid& grid, const float* data, const L o[3], const L d[3], L t_min,
+                      typename Lanes<L>::Mask start, float h, float kappa) {
+  using IE = typename Lanes<L>::IntElem;
+  L sum{}, transmittance = L{} + 1.0f;
+  walk_ray(
+      grid, o, d,
+      [&](typename Lanes<L>::Int base, const Segment<L>& seg, typename Lanes<L>::Mask m) {
+        GatherCorners<L> gc{data, IE(grid.stride[1]), IE(grid.stride[2])};
+        gc(base, seg, m);
+        const L e = gc.sum * h;
+        sum += transmittance * e;
+        if (kappa > 0) transmittance *= lane_exp(-kappa * e);
+      },
+      t_min, start);
+  return sum;
+}
+}  // namespace
+
 View camera_view(const VolumeGeometry& g, const Camera& c) {
   const int n = std::max(g.size.x, g.size.y);
   View v;
@@ -66,46 +91,50 @@ Image render(const Volume& vol, const View& view, const RenderOptions& o) {
     const Vec3 eye = centre - (o.camera.distance * radius) * view.direction;
     const double tan_half = std::tan(0.5 * o.camera.fov_deg * kDeg);
     const float kappa = float(o.absorption);
-    const float h = float(g.voxel_size);
+    // One pixel's ray in grid coordinates; false outside the fisheye disc.
+    auto pixel_ray = [&](int c, int r, Vec3& origin, Vec3& dir, float& t_min) {
+      t_min = -FLT_MAX;
+      if (proj == Projection::perspective) {
+        origin = eye;
+        const double sx = (2.0 * (c + 0.5) / view.width - 1.0) * tan_half * view.width / view.height;
+        const double sy = (1.0 - 2.0 * (r + 0.5) / view.height) * tan_half;
+        dir = normalized(view.direction + sx * right + sy * view.up);
+        t_min = 0;
+      } else if (proj == Projection::fisheye) {
+        // Azimuthal-equidistant: distance from the image centre ∝ angle from
+        // the view direction, 90° at the rim of the inscribed disc.
+        const double u = 2.0 * (c + 0.5) / view.width - 1.0, v = 1.0 - 2.0 * (r + 0.5) / view.height;
+        const double rho = std::sqrt(u * u + v * v);
+        if (rho > 1.0) return false;
+        const double theta = rho * 90.0 * kDeg, phi = std::atan2(v, u);
+        dir = std::cos(theta) * view.direction + std::sin(theta) * (std::cos(phi) * right + std::sin(phi) * view.up);
+        origin = eye;
+        t_min = 0;
+      } else {
+        origin = g.to_grid(view.ray_origin(c, double(r)));
+        dir = view.direction;
+      }
+      return true;
+    };
+    using L = CpuLanes;
+    constexpr int W = Lanes<L>::width;
     parallel_for(view.height, [&](std::int64_t r) {
-      for (int c = 0; c < view.width; ++c) {
-        Vec3 origin, dir;
-        float t_min = -FLT_MAX;
-        if (proj == Projection::perspective) {
-          origin = eye;
-          const double sx = (2.0 * (c + 0.5) / view.width - 1.0) * tan_half * view.width / view.height;
-          const double sy = (1.0 - 2.0 * (r + 0.5) / view.height) * tan_half;
-          dir = normalized(view.direction + sx * right + sy * view.up);
-          t_min = 0;
-        } else if (proj == Projection::fisheye) {
-          // Azimuthal-equidistant: distance from the image centre ∝ angle from
-          // the view direction, 90° at the rim of the inscribed disc.
-          const double u = 2.0 * (c + 0.5) / view.width - 1.0, v = 1.0 - 2.0 * (r + 0.5) / view.height;
-          const double rho = std::sqrt(u * u + v * v);
-          if (rho > 1.0) continue;
-          const double theta = rho * 90.0 * kDeg, phi = std::atan2(v, u);
-          dir = std::cos(theta) * view.direction + std::sin(theta) * (std::cos(phi) * right + std::sin(phi) * view.up);
-          origin = eye;
-          t_min = 0;
-        } else {
-          origin = g.to_grid(view.ray_origin(c, double(r)));
-          dir = view.direction;
+      for (int c0 = 0; c0 < view.width; c0 += W) {
+        L o[3], d[3], t_min;
+        typename Lanes<L>::Mask start;
+        for (int l = 0; l < W; ++l) {
+          Vec3 origin{}, dir{0, 0, 1};
+          float t = 0;
+          const bool ok = c0 + l < view.width && pixel_ray(c0 + l, int(r), origin, dir, t);
+          for (int a = 0; a < 3; ++a) {
+            lane_set(o[a], l, float(origin[a]));
+            lane_set(d[a], l, float(dir[a]));
+          }
+          lane_set(t_min, l, t);
+          lane_set(start, l, ok);
         }
-        const float of[3] = {float(origin.x), float(origin.y), float(origin.z)};
-        const float df[3] = {float(dir.x), float(dir.y), float(dir.z)};
-        float sum = 0, transmittance = 1;
-        const float* data = x.data();
-        const std::int64_t sy = grid.stride[1], sz = grid.stride[2];
-        // Front to back: each cell segment's exact emission integral, dimmed by
-        // the transmittance accumulated in front of it (absorption ∝ density).
-        walk_ray(grid, of, df, [&](std::int64_t base, const CellSegment& seg, bool m) {
-          GatherCorners<float> gc{data, sy, sz};
-          gc(base, seg, m);
-          const float e = gc.sum * h;
-          sum += transmittance * e;
-          if (kappa > 0) transmittance *= std::exp(-kappa * e);
-        }, float(t_min));
-        out.at(c, int(r), ch) = sum;
+        const L sum = emission_absorption(grid, x.data(), o, d, t_min, start, float(g.voxel_size), kappa);
+        for (int l = 0; l < W && c0 + l < view.width; ++l) out.at(c0 + l, int(r), ch) = lane_get(sum, l);
       }
     });
   }
