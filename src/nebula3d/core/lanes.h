@@ -118,10 +118,12 @@ inline void lane_gather_pair(const float* p, I8 i, I8 m, F8& first, F8& second) 
   second = lane_gather(p, i + 1, m);
 #endif
 }
-// Lane after lane, so two lanes may add to the same sample.
+// Lane after lane, so two lanes may add to the same sample. Lanes off the
+// mask add +0 instead of branching; their index must still be valid (the
+// walk keeps every lane's cell inside its grid).
 inline void lane_scatter_add(float* p, I8 i, F8 x, I8 m) {
-  for (int l = 0; l < 8; ++l)
-    if (m[l]) p[i[l]] += x[l];
+  x = m ? x : F8{};
+  for (int l = 0; l < 8; ++l) p[i[l]] += x[l];
 }
 using CpuLanes = F8;  // the lane type CPU kernels use
 #else

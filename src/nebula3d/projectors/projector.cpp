@@ -109,24 +109,26 @@ void Projector::backward(const float* images, Field& x) const {
   const RayGrid whole = ray_grid(x);
   const int cells_z = whole.cell_hi[2] - whole.cell_lo[2];
   // Slabs of z-cells; slab s writes sample planes [z_s, z_{s+1}], so slabs of
-  // one parity never share a plane.
-  const int slabs = std::max(1, std::min(2 * thread_count(), cells_z / 2));
+  // one parity never share a plane. Each task takes one slab through every
+  // view: two barriers per call, and with several slabs per thread the
+  // dynamic schedule evens out slabs that rays cross unequally.
+  const int slabs = std::max(1, std::min(4 * thread_count(), cells_z));
   std::vector<int> bounds(slabs + 1);
   for (int s = 0; s <= slabs; ++s) bounds[s] = whole.cell_lo[2] + int(std::int64_t(cells_z) * s / slabs);
   float* field = x.data();
   const bool lanes = lanes_fit(x);
-  for (int k = 0; k < int(views_.size()); ++k) {
-    const ViewRays& vr = rays_[k];
-    const float* img = images + offsets_[k];
-    for (int parity = 0; parity < 2; ++parity) {
-      parallel_for((slabs + 1 - parity) / 2, [&](std::int64_t task) {
-        const int s = 2 * int(task) + parity;
-        RayGrid g = whole;
-        g.cell_lo[2] = bounds[s];
-        g.cell_hi[2] = bounds[s + 1];
+  for (int parity = 0; parity < 2; ++parity) {
+    parallel_for((slabs + 1 - parity) / 2, [&](std::int64_t task) {
+      const int s = 2 * int(task) + parity;
+      RayGrid g = whole;
+      g.cell_lo[2] = bounds[s];
+      g.cell_hi[2] = bounds[s + 1];
+      for (int k = 0; k < int(views_.size()); ++k) {
+        const ViewRays& vr = rays_[k];
+        const float* img = images + offsets_[k];
         for (int r = 0; r < vr.height; ++r) backproject_row(g, field, vr, r, img + std::int64_t(r) * vr.width, lanes);
-      });
-    }
+      }
+    });
   }
   x.zero_halo();
 }
