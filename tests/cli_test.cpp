@@ -16,7 +16,13 @@
 namespace neb {
 namespace {
 
-const std::string dir = std::string(NEB_BINARY_DIR) + "/cli_test_files";
+// Each test its own folder: ctest runs the tests of this file concurrently.
+std::string test_dir() {
+  const std::string d = std::string(NEB_BINARY_DIR) + "/cli_test_files/" +
+                        ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  std::filesystem::create_directories(d);
+  return d;
+}
 
 struct Result {
   int status;
@@ -24,14 +30,14 @@ struct Result {
 };
 
 Result run(const std::string& args) {
-  std::filesystem::create_directories(dir);
-  const std::string errfile = dir + "/stderr.txt";
+  const std::string errfile = test_dir() + "/stderr.txt";
   const int rc = std::system((std::string(NEB_EXE) + " " + args + " 2>" + errfile + " >/dev/null").c_str());
   std::ifstream in(errfile);
   return {WEXITSTATUS(rc), std::string((std::istreambuf_iterator<char>(in)), {})};
 }
 
 TEST(Cli, PhantomProjectReconstructRoundTrip) {
+  const std::string dir = test_dir();
   ASSERT_EQ(run("phantom ball --size 16 -o " + dir + "/ball.nrrd").status, 0);
   ViewSet s;
   s.volume = {{16, 16, 16}, 1.0};
@@ -58,6 +64,7 @@ TEST(Cli, PhantomProjectReconstructRoundTrip) {
 }
 
 TEST(Cli, SavedViewsReproduceTheRun) {
+  const std::string dir = test_dir();
   Image img(40, 30, 1);
   for (int r = 0; r < 30; ++r)
     for (int c = 0; c < 40; ++c) img.at(c, r) = float(std::exp(-((c - 20) * (c - 20) + (r - 15) * (r - 15)) / 40.0));
@@ -74,6 +81,7 @@ TEST(Cli, SavedViewsReproduceTheRun) {
 }
 
 TEST(Cli, AnimationWritesTheRequestedFrames) {
+  const std::string dir = test_dir();
   ASSERT_EQ(run("phantom torus --size 16 -o " + dir + "/torus.nrrd").status, 0);
   std::filesystem::remove_all(dir + "/frames");
   ASSERT_EQ(run("animate " + dir + "/torus.nrrd -o " + dir + "/frames/ --frames 7 --size 24x20 -q").status, 0);
@@ -88,6 +96,8 @@ TEST(Cli, AnimationWritesTheRequestedFrames) {
 }
 
 TEST(Cli, BadInputOneLineErrorNoOutput) {
+  const std::string dir = test_dir();
+  write_png(dir + "/blob.png", Image(8, 8, 1), 8);
   std::ofstream(dir + "/trunc.png") << "\x89PNG\r\n\x1a\n garbage";
   const std::string out = dir + "/never.nrrd";
   const char* cases[] = {

@@ -22,11 +22,13 @@
 namespace neb {
 namespace {
 
-const std::string dir = std::string(NEB_BINARY_DIR) + "/io_test_files";
-
-struct Dir {
-  Dir() { std::filesystem::create_directories(dir); }
-} make_dir;
+// Each test its own folder: ctest runs the tests of this file concurrently.
+std::string test_dir() {
+  const std::string d = std::string(NEB_BINARY_DIR) + "/io_test_files/" +
+                        ::testing::UnitTest::GetInstance()->current_test_info()->name();
+  std::filesystem::create_directories(d);
+  return d;
+}
 
 Image ramp(int w, int h, int ch) {
   Image img(w, h, ch);
@@ -37,6 +39,7 @@ Image ramp(int w, int h, int ch) {
 }
 
 TEST(ImageIO, FitsKeepsValuesAndStoresBottomRowFirst) {
+  const std::string dir = test_dir();
   Image img = ramp(5, 4, 1);
   img.at(0, 3) = 1234.5f;  // bottom-left pixel, FITS pixel (1,1)
   img.at(0, 0) = -7.25f;   // top-left, FITS pixel (1, NAXIS2)
@@ -60,6 +63,7 @@ TEST(ImageIO, FitsKeepsValuesAndStoresBottomRowFirst) {
 }
 
 TEST(ImageIO, PngRoundTrip8And16Bit) {
+  const std::string dir = test_dir();
   for (int bits : {8, 16})
     for (int ch : {1, 3}) {
       Image img = ramp(7, 3, ch);
@@ -74,6 +78,7 @@ TEST(ImageIO, PngRoundTrip8And16Bit) {
 }
 
 TEST(ImageIO, TiffAndJpegScaledToUnitRange) {
+  const std::string dir = test_dir();
   // 16-bit grey TIFF with a known top-left value.
   const std::string t = dir + "/g16.tif";
   TIFF* tif = TIFFOpen(t.c_str(), "w");
@@ -137,6 +142,7 @@ TEST(ImageIO, TiffAndJpegScaledToUnitRange) {
 }
 
 TEST(ImageIO, ExrWritesFloatChannels) {
+  const std::string dir = test_dir();
   if (!openexr_available()) GTEST_SKIP() << "built without OpenEXR";
   const Image img = ramp(9, 5, 3);
   write_exr(dir + "/r.exr", img);
@@ -151,6 +157,7 @@ TEST(ImageIO, ExrWritesFloatChannels) {
 }
 
 TEST(ImageIO, BadFilesGiveOneLineErrors) {
+  const std::string dir = test_dir();
   EXPECT_THROW(read_image(dir + "/missing.png"), InputError);
   EXPECT_THROW(read_image(dir + "/x.bmp"), InputError);
   std::ofstream(dir + "/junk.png") << "not a png";
@@ -178,6 +185,7 @@ Volume small_volume(int channels) {
 }
 
 TEST(VolumeIO, NrrdAndFitsRoundTrip) {
+  const std::string dir = test_dir();
   for (int ch : {1, 3})
     for (const char* ext : {".nrrd", ".fits"}) {
       const Volume v = small_volume(ch);
@@ -198,6 +206,7 @@ TEST(VolumeIO, NrrdAndFitsRoundTrip) {
 }
 
 TEST(VolumeIO, VtiHeaderAndAtomicWrites) {
+  const std::string dir = test_dir();
   const Volume v = small_volume(1);
   write_volume(dir + "/v.vti", v);
   std::ifstream in(dir + "/v.vti");
@@ -223,6 +232,7 @@ TEST(VolumeIO, VtiHeaderAndAtomicWrites) {
 }
 
 TEST(ViewsFile, RoundTripAndRejectsBadViews) {
+  const std::string dir = test_dir();
   ViewSet s;
   s.volume = {{8, 6, 4}, 1.5};
   View v = earth_view(8, 6, 1.5);
