@@ -43,39 +43,57 @@ namespace {
 // Eight lanes address storage with 32-bit indices.
 bool lanes_fit(const Field& f) { return f.storage_size() < (std::size_t(1) << 31) - 1; }
 
-void project_row(const RayGrid& g, const float* field, const ViewRays& vr, int r, float* out, bool lanes) {
+// Rows [r0, r1) of one view's image (first points at row r0). Packets go down
+// a column of the block before moving right: vertically adjacent rays share
+// half their cells' samples, which are then still in L1 (a whole row's rays
+// touch more samples than L1 holds).
+constexpr int kRowBlock = 8;
+
+void project_rows(const RayGrid& g, const float* field, const ViewRays& vr, int r0, int r1, float* first,
+                  bool lanes) {
 #ifdef NEB_HAVE_F8
   if (lanes) {
     const F8 last = F8{} + float(vr.width - 1);
     for (int c0 = 0; c0 < vr.width; c0 += 8) {
       const F8 c = lane_min(f8_iota() + float(c0), last);  // a short row's spare lanes repeat its last pixel
-      const F8 s = project_pixels<F8>(g, field, vr, c, r);
-      for (int l = 0; l < 8 && c0 + l < vr.width; ++l) out[c0 + l] = s[l];
+      for (int r = r0; r < r1; ++r) {
+        const F8 s = project_pixels<F8>(g, field, vr, c, r);
+        float* out = first + std::int64_t(r - r0) * vr.width;
+        for (int l = 0; l < 8 && c0 + l < vr.width; ++l) out[c0 + l] = s[l];
+      }
     }
     return;
   }
 #endif
   (void)lanes;
-  for (int c = 0; c < vr.width; ++c) out[c] = project_pixel(g, field, vr, c, r);
+  for (int r = r0; r < r1; ++r)
+    for (int c = 0; c < vr.width; ++c) first[std::int64_t(r - r0) * vr.width + c] = project_pixel(g, field, vr, c, r);
 }
 
-void backproject_row(const RayGrid& g, float* field, const ViewRays& vr, int r, const float* in, bool lanes) {
+void backproject_rows(const RayGrid& g, float* field, const ViewRays& vr, int r0, int r1, const float* first,
+                      bool lanes) {
 #ifdef NEB_HAVE_F8
   if (lanes) {
     const F8 last = F8{} + float(vr.width - 1);
     for (int c0 = 0; c0 < vr.width; c0 += 8) {
-      F8 value{};
-      bool any = false;
-      for (int l = 0; l < 8 && c0 + l < vr.width; ++l) any |= (value[l] = in[c0 + l]) != 0.0f;
-      // Spare lanes repeat the last pixel with value 0.
-      if (any) backproject_pixels<F8>(g, field, vr, lane_min(f8_iota() + float(c0), last), r, value);
+      const F8 c = lane_min(f8_iota() + float(c0), last);  // spare lanes repeat the last pixel with value 0
+      for (int r = r0; r < r1; ++r) {
+        const float* in = first + std::int64_t(r - r0) * vr.width;
+        F8 value{};
+        bool any = false;
+        for (int l = 0; l < 8 && c0 + l < vr.width; ++l) any |= (value[l] = in[c0 + l]) != 0.0f;
+        if (any) backproject_pixels<F8>(g, field, vr, c, r, value);
+      }
     }
     return;
   }
 #endif
   (void)lanes;
-  for (int c = 0; c < vr.width; ++c)
-    if (in[c] != 0.0f) backproject_pixel(g, field, vr, c, r, in[c]);
+  for (int r = r0; r < r1; ++r)
+    for (int c = 0; c < vr.width; ++c) {
+      const float value = first[std::int64_t(r - r0) * vr.width + c];
+      if (value != 0.0f) backproject_pixel(g, field, vr, c, r, value);
+    }
 }
 
 }  // namespace
@@ -91,17 +109,17 @@ Projector::Projector(const VolumeGeometry& g, const Box3& brick, std::vector<Vie
 
 void Projector::forward(const Field& x, float* images) const {
   const RayGrid grid = ray_grid(x);
-  // One task per image row of every view: rays write disjoint pixels.
+  // One task per block of image rows of every view: rays write disjoint pixels.
   std::vector<std::int64_t> first{0};
-  for (const View& v : views_) first.push_back(first.back() + v.height);
+  for (const View& v : views_) first.push_back(first.back() + (v.height + kRowBlock - 1) / kRowBlock);
   const float* field = x.data();
   const bool lanes = lanes_fit(x);
   parallel_for(first.back(), [&](std::int64_t i) {
     const int k = int(std::upper_bound(first.begin(), first.end(), i) - first.begin()) - 1;
-    const int r = int(i - first[k]);
     const ViewRays& vr = rays_[k];
-    project_row(grid, field, vr, r, images + offsets_[k] + std::int64_t(r) * vr.width, lanes);
-  }, 2);
+    const int r0 = int(i - first[k]) * kRowBlock, r1 = std::min(vr.height, r0 + kRowBlock);
+    project_rows(grid, field, vr, r0, r1, images + offsets_[k] + std::int64_t(r0) * vr.width, lanes);
+  });
 }
 
 void Projector::backward(const float* images, Field& x) const {
@@ -126,7 +144,9 @@ void Projector::backward(const float* images, Field& x) const {
       for (int k = 0; k < int(views_.size()); ++k) {
         const ViewRays& vr = rays_[k];
         const float* img = images + offsets_[k];
-        for (int r = 0; r < vr.height; ++r) backproject_row(g, field, vr, r, img + std::int64_t(r) * vr.width, lanes);
+        for (int r0 = 0; r0 < vr.height; r0 += kRowBlock)
+          backproject_rows(g, field, vr, r0, std::min(vr.height, r0 + kRowBlock), img + std::int64_t(r0) * vr.width,
+                           lanes);
       }
     });
   }
