@@ -67,6 +67,14 @@ NEB_CPU_GPU NEB_INLINE void lane_scatter_add(float* p, std::int64_t i, float x, 
 #endif
 }
 
+// Adds w[k] to the 8 corners of each lane's cell, corner (α,β,γ) at
+// base + α + β·sy + γ·sz and k = α + 2β + 4γ.
+NEB_CPU_GPU NEB_INLINE void lane_scatter_add_corners(float* p, std::int64_t base, std::int64_t sy, std::int64_t sz,
+                                                     const float w[8], bool m) {
+  const std::int64_t off[8] = {0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1};
+  for (int k = 0; k < 8; ++k) lane_scatter_add(p, base + off[k], w[k], m);
+}
+
 #ifdef NEB_HAVE_F8
 // ---- eight lanes -----------------------------------------------------------
 typedef float F8 __attribute__((vector_size(32)));
@@ -119,11 +127,17 @@ inline void lane_gather_pair(const float* p, I8 i, I8 m, F8& first, F8& second) 
 #endif
 }
 // Lane after lane, so two lanes may add to the same sample. Lanes off the
-// mask add +0 instead of branching; their index must still be valid (the
-// walk keeps every lane's cell inside its grid).
-inline void lane_scatter_add(float* p, I8 i, F8 x, I8 m) {
-  x = m ? x : F8{};
-  for (int l = 0; l < 8; ++l) p[i[l]] += x[l];
+// mask add +0 instead of branching; their cell must still be valid (the walk
+// keeps every lane's cell inside its grid). The weights go through a buffer
+// once, so each add is one load, one add from memory and one store.
+inline void lane_scatter_add_corners(float* p, I8 base, std::int32_t sy, std::int32_t sz, const F8 w[8], I8 m) {
+  F8 wb[8];
+  for (int k = 0; k < 8; ++k) wb[k] = m ? w[k] : F8{};
+  const std::int64_t off[8] = {0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1};
+  for (int l = 0; l < 8; ++l) {
+    float* q = p + base[l];
+    for (int k = 0; k < 8; ++k) q[off[k]] += wb[k][l];
+  }
 }
 using CpuLanes = F8;  // the lane type CPU kernels use
 #else

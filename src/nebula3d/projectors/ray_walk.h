@@ -192,15 +192,8 @@ struct ScatterCorners {
   NEB_CPU_GPU NEB_INLINE void operator()(I base, const Segment<L>& s, typename Lanes<L>::Mask m) {
     L w[8];
     s.weights(w);
-    const I b1 = base + sy, b2 = base + sz, b3 = b2 + sy;
-    lane_scatter_add(v, base, value * w[0], m);
-    lane_scatter_add(v, base + 1, value * w[1], m);
-    lane_scatter_add(v, b1, value * w[2], m);
-    lane_scatter_add(v, b1 + 1, value * w[3], m);
-    lane_scatter_add(v, b2, value * w[4], m);
-    lane_scatter_add(v, b2 + 1, value * w[5], m);
-    lane_scatter_add(v, b3, value * w[6], m);
-    lane_scatter_add(v, b3 + 1, value * w[7], m);
+    for (int k = 0; k < 8; ++k) w[k] = value * w[k];
+    lane_scatter_add_corners(v, base, sy, sz, w, m);
   }
 };
 
