@@ -1,6 +1,8 @@
 // CUDA backend of the projector. The kernels are the same write-once
-// functions as the CPU build's (project_pixel, backproject_pixel in
-// projectors/projector.h), launched one thread per pixel. Nothing here needs
+// templates as the CPU build's (project_pixels, backproject_pixels in
+// projectors/projector.h over walk_ray in ray_walk.h), instantiated with one
+// lane (L = float) and launched one thread per pixel; the CPU instantiates
+// them with eight lanes. Nothing here needs
 // CUDA headers, so the rest of the library includes it freely.
 #pragma once
 #include "nebula3d/geometry/grid.h"
