@@ -9,6 +9,7 @@
 #include <cmath>
 #include <random>
 
+#include "nebula3d/projectors/occupancy.h"
 #include "nebula3d/projectors/projector.h"
 #include "reference.h"
 
@@ -254,6 +255,64 @@ TEST(Projector, OneLaneAndEightLanesAgree) {
     for (int j = box.lo.y; j < box.hi.y; ++j)
       for (int i = box.lo.x; i < box.hi.x; ++i)
         EXPECT_NEAR(back.at(i, j, k), one.at(i, j, k), 1e-5f * (1 + std::abs(one.at(i, j, k))));
+}
+
+TEST(Projector, SparseVolumesSkipEmptySpaceExactly) {
+  // The CPU forward walks only the span of occupied 8³ blocks (occupancy.h).
+  // On volumes that are mostly empty — blobs, single voxels on block corners
+  // and faces, nothing at all, a brick — it must give what the full walk gives
+  // (up to the rounding of walks that start at another t: 2e-5; a missed cell
+  // would be off by 1e-2 or more).
+  std::mt19937 rng(13);
+  std::uniform_real_distribution<float> u(0, 1);
+  VolumeGeometry g{{40, 33, 27}, 1.0};
+  std::vector<View> views;
+  for (int i = 0; i < 6; ++i) views.push_back(random_view(rng, 45, 41, 0.9));
+  views.push_back(make_view({0, 0, -1}, {0, 1, 0}, 40, 33, 1.0));
+  views.push_back(make_view({1, 1, 0}, {0, 0, 1}, 57, 27, 0.7));
+  views.push_back(make_view({1, 1, 1}, {0, 1, 0}, 50, 50, 0.8));
+  std::vector<Box3> boxes = {Box3::whole(g), Box3{{3, 0, 5}, {37, 30, 27}}};
+  for (int scene = 0; scene < 4; ++scene)
+    for (const Box3& box : boxes) {
+      Field x(g, box);
+      auto put = [&](int i, int j, int k, float v) {
+        if (i >= box.lo.x && i < box.hi.x && j >= box.lo.y && j < box.hi.y && k >= box.lo.z && k < box.hi.z)
+          x.at(i, j, k) = v;
+      };
+      if (scene == 0) {  // two blobs
+        for (int k = 0; k < g.size.z; ++k)
+          for (int j = 0; j < g.size.y; ++j)
+            for (int i = 0; i < g.size.x; ++i) {
+              const double r1 = std::hypot(i - 10.0, j - 12.0, k - 9.0), r2 = std::hypot(i - 30.0, j - 25.0, k - 20.0);
+              if (r1 < 4 || r2 < 3) put(i, j, k, u(rng));
+            }
+      } else if (scene == 1) {  // single voxels on block corners, edges and faces
+        put(7, 8, 15, 1.0f);
+        put(16, 16, 16, 0.5f);
+        put(31, 0, 23, 2.0f);
+        put(39, 32, 26, 1.5f);
+      } else if (scene == 2) {  // a thin plane of voxels
+        for (int j = 0; j < g.size.y; ++j)
+          for (int i = 0; i < g.size.x; ++i) put(i, j, 8, u(rng));
+      }  // scene 3: empty
+      const RayGrid grid = ray_grid(x);
+      if (scene < 3) {
+        EXPECT_FALSE(Occupancy(x, grid).all_occupied());
+      }
+      Projector a(g, box, views);
+      std::vector<float> img(a.range_size());
+      a.forward(x, img.data());
+      for (int k = 0; k < int(views.size()); ++k) {
+        const ViewRays& r = a.view_rays()[k];
+        for (int row = 0; row < r.height; ++row)
+          for (int c = 0; c < r.width; ++c) {
+            const float want = project_pixel(grid, x.data(), r, c, row);
+            const float got = img[a.image_offset(k) + std::int64_t(row) * r.width + c];
+            ASSERT_NEAR(got, want, 2e-5f * (1 + std::abs(want))) << "scene " << scene << " view " << k << " pixel " << c << ","
+                                                                  << row;
+          }
+      }
+    }
 }
 
 }  // namespace

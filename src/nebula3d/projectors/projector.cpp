@@ -1,9 +1,11 @@
 #include "nebula3d/projectors/projector.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 
 #include "nebula3d/core/parallel.h"
+#include "nebula3d/projectors/occupancy.h"
 
 namespace neb {
 
@@ -50,14 +52,38 @@ bool lanes_fit(const Field& f) { return f.storage_size() < (std::size_t(1) << 31
 constexpr int kRowBlock = 8;
 
 void project_rows(const RayGrid& g, const float* field, const ViewRays& vr, int r0, int r1, float* first,
-                  bool lanes) {
+                  bool lanes, const Occupancy* occupancy) {
 #ifdef NEB_HAVE_F8
   if (lanes) {
     const F8 last = F8{} + float(vr.width - 1);
+    // The packet's rays are at most 3.5 pixels from its middle one.
+    const float du = std::sqrt(vr.du[0] * vr.du[0] + vr.du[1] * vr.du[1] + vr.du[2] * vr.du[2]);
+    const bool packet_span = 3.5f * du < 0.99f * Occupancy::kBlock;
     for (int c0 = 0; c0 < vr.width; c0 += 8) {
       const F8 c = lane_min(f8_iota() + float(c0), last);  // a short row's spare lanes repeat its last pixel
       for (int r = r0; r < r1; ++r) {
-        const F8 s = project_pixels<F8>(g, field, vr, c, r);
+        F8 s{};
+        if (!occupancy) {
+          s = project_pixels<F8>(g, field, vr, c, r);
+        } else if (packet_span) {
+          // One span for the packet, from the ray through its middle.
+          float o[3], ta = 0, tb = 0;
+          const float mid = 0.5f * (float(c0) + std::min(float(c0 + 7), float(vr.width - 1)));
+          for (int a = 0; a < 3; ++a) o[a] = vr.origin[a] + mid * vr.du[a] + float(r) * vr.dv[a];
+          if (occupancy->span_near(o, vr.dir, ta, tb))
+            s = project_pixels<F8>(g, field, vr, c, r, F8{} + ta, F8{} + tb);
+        } else {
+          F8 t_a, t_b;
+          I8 start;
+          for (int l = 0; l < 8; ++l) {
+            float o[3], ta = 0, tb = 0;
+            for (int a = 0; a < 3; ++a) o[a] = vr.origin[a] + c[l] * vr.du[a] + float(r) * vr.dv[a];
+            lane_set(start, l, occupancy->span(o, vr.dir, ta, tb));
+            lane_set(t_a, l, ta);
+            lane_set(t_b, l, tb);
+          }
+          if (lane_any(start)) s = project_pixels<F8>(g, field, vr, c, r, t_a, t_b, start);
+        }
         float* out = first + std::int64_t(r - r0) * vr.width;
         for (int l = 0; l < 8 && c0 + l < vr.width; ++l) out[c0 + l] = s[l];
       }
@@ -66,6 +92,7 @@ void project_rows(const RayGrid& g, const float* field, const ViewRays& vr, int 
   }
 #endif
   (void)lanes;
+  (void)occupancy;
   for (int r = r0; r < r1; ++r)
     for (int c = 0; c < vr.width; ++c) first[std::int64_t(r - r0) * vr.width + c] = project_pixel(g, field, vr, c, r);
 }
@@ -114,11 +141,15 @@ void Projector::forward(const Field& x, float* images) const {
   for (const View& v : views_) first.push_back(first.back() + (v.height + kRowBlock - 1) / kRowBlock);
   const float* field = x.data();
   const bool lanes = lanes_fit(x);
+  // Rays skip the empty blocks before and after the object (exact: they hold
+  // only zeros); a volume with no empty block is walked whole.
+  const Occupancy occupancy(x, grid);
+  const Occupancy* skip = occupancy.all_occupied() ? nullptr : &occupancy;
   parallel_for(first.back(), [&](std::int64_t i) {
     const int k = int(std::upper_bound(first.begin(), first.end(), i) - first.begin()) - 1;
     const ViewRays& vr = rays_[k];
     const int r0 = int(i - first[k]) * kRowBlock, r1 = std::min(vr.height, r0 + kRowBlock);
-    project_rows(grid, field, vr, r0, r1, images + offsets_[k] + std::int64_t(r0) * vr.width, lanes);
+    project_rows(grid, field, vr, r0, r1, images + offsets_[k] + std::int64_t(r0) * vr.width, lanes, skip);
   });
 }
 

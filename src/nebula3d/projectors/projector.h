@@ -63,13 +63,17 @@ NEB_CPU_GPU NEB_INLINE void pixel_rays(const ViewRays& r, L c, int row, L o[3], 
 
 // Pixels' line integrals (forward kernel, write-once: L = float on the GPU,
 // L = F8 for eight pixels of a row on the CPU). Test: tests/projector_test.cpp.
+// Only rays' stretches t_min ≤ t ≤ t_max (all of them by default) of the
+// lanes in start are walked: the CPU skips empty space (occupancy.h).
 template <class L>
-NEB_CPU_GPU NEB_INLINE L project_pixels(const RayGrid& g, const float* field, const ViewRays& r, L c, int row) {
+NEB_CPU_GPU NEB_INLINE L project_pixels(const RayGrid& g, const float* field, const ViewRays& r, L c, int row,
+                                        L t_min = L{} - FLT_MAX, L t_max = L{} + FLT_MAX,
+                                        typename Lanes<L>::Mask start = L{} == L{}) {
   using IE = typename Lanes<L>::IntElem;
   L o[3], d[3];
   pixel_rays(r, c, row, o, d);
   GatherCorners<L> gather{field, IE(g.stride[1]), IE(g.stride[2])};
-  walk_ray(g, o, d, gather);
+  walk_ray(g, o, d, gather, t_min, t_max, start);
   return gather.sum * r.scale;
 }
 NEB_CPU_GPU inline float project_pixel(const RayGrid& g, const float* field, const ViewRays& r, int c, int row) {

@@ -67,11 +67,12 @@ using CellSegment = Segment<float>;
 // visit(base, segment, mask) for each step in which some lane crosses a cell:
 // base is the storage index of each lane's cell's (0,0,0) corner, mask the
 // lanes that cross one (for L = float it is always true).
-// Only t ≥ t_min is walked (0 for a camera inside or near the volume), and
-// only the lanes in start.
+// Only t_min ≤ t ≤ t_max is walked (t_min = 0 for a camera inside or near the
+// volume; the span of occupied blocks, occupancy.h), and only the lanes in start.
 template <class L, class Visit>
 NEB_CPU_GPU NEB_INLINE void walk_ray(const RayGrid& g, const L o[3], const L d[3], Visit&& visit,
-                                     L t_min = L{} - FLT_MAX, typename Lanes<L>::Mask start = L{} == L{}) {
+                                     L t_min = L{} - FLT_MAX, L t_max = L{} + FLT_MAX,
+                                     typename Lanes<L>::Mask start = L{} == L{}) {
   using M = typename Lanes<L>::Mask;
   using I = typename Lanes<L>::Int;
   using IE = typename Lanes<L>::IntElem;
@@ -79,7 +80,7 @@ NEB_CPU_GPU NEB_INLINE void walk_ray(const RayGrid& g, const L o[3], const L d[3
   const I izero = I{};
 
   // Clip to the box of the cells (slab method).
-  L t0 = t_min, t1 = zero + FLT_MAX;
+  L t0 = t_min, t1 = t_max;
   M active = start;
   M moving[3];
   for (int a = 0; a < 3; ++a) {

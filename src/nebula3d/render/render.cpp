@@ -48,7 +48,7 @@ L emission_absorption(const RayGrid& grid, const float* data, const L o[3], cons
         sum += transmittance * e;
         if (kappa > 0) transmittance *= lane_exp(-kappa * e);
       },
-      t_min, start);
+      t_min, L{} + FLT_MAX, start);
   return sum;
 }
 }  // namespace
