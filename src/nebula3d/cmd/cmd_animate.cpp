@@ -81,10 +81,11 @@ void add_animate(CLI::App& app) {
     // One exposure for the whole animation: that of the first frame.
     Progress progress("animate", opt->frames, opt->quiet);
     double white = 0;
+    const Renderer renderer(v);
     for (int i = 0; i < opt->frames; ++i) {
       RenderOptions ro = opt->render;
       ro.camera.distance = distances[i];
-      const Image raw = render(v, views[i], ro);
+      const Image raw = renderer.render(views[i], ro);
       if (i == 0) white = auto_white(raw, opt->tone.percentile);
       ToneMap t = opt->tone;
       t.white = white;

@@ -36,12 +36,13 @@ void add_compare(CLI::App& app) {
     require(v.geometry.size.x == v.geometry.size.y, "compare needs a volume with Nx = Ny");
     if (input.channels != v.channels) input = channel_mean(input);
     RenderOptions ro;
-    const Image earth = render(v, ro);
+    const Renderer renderer(v);
+    const Image earth = renderer.render(ro);
     ro.camera.azimuth = 60;
-    const Image side = render(v, ro);
+    const Image side = renderer.render(ro);
     ro.camera.azimuth = 30;
     ro.camera.elevation = 45;
-    const Image top = render(v, ro);
+    const Image top = renderer.render(ro);
     const double p = psnr(input, earth), s = ssim(input, earth);
     std::printf("Earth view against the input: PSNR = %.2f dB, SSIM = %.4f\n", p, s);
     ToneMap same;

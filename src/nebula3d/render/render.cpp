@@ -67,20 +67,27 @@ View camera_view(const VolumeGeometry& g, const Camera& c) {
   return v;
 }
 
-Image render(const Volume& vol, const View& view, const RenderOptions& o) {
-  const VolumeGeometry& g = vol.geometry;
-  Image out(view.width, view.height, vol.channels);
-  Field x(g, Box3::whole(g));
-  const RayGrid grid = ray_grid(x);
+Renderer::Renderer(const Volume& v) : geometry_(v.geometry) {
+  for (int ch = 0; ch < v.channels; ++ch) {
+    fields_.emplace_back(geometry_, Box3::whole(geometry_));
+    fields_.back().from_dense(v.channel(ch).data());
+  }
+}
+
+Image Renderer::render(const View& view, const RenderOptions& o) const {
+  const VolumeGeometry& g = geometry_;
+  const int channels = int(fields_.size());
+  Image out(view.width, view.height, channels);
   const Projection proj = o.camera.projection;
-  for (int ch = 0; ch < vol.channels; ++ch) {
-    x.from_dense(vol.channel(ch).data());
+  for (int ch = 0; ch < channels; ++ch) {
+    const Field& x = fields_[ch];
+    const RayGrid grid = ray_grid(x);
     if (proj == Projection::orthographic && o.absorption == 0) {
       // Emission only, orthographic: exactly the forward projection.
       Projector p(g, Box3::whole(g), {view});
       std::vector<float> img(std::size_t(view.pixel_count()));
       p.forward(x, img.data());
-      for (std::size_t i = 0; i < img.size(); ++i) out.data[i * vol.channels + ch] = img[i];
+      for (std::size_t i = 0; i < img.size(); ++i) out.data[i * channels + ch] = img[i];
       continue;
     }
     // Per-pixel rays in grid coordinates.

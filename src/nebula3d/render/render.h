@@ -6,6 +6,7 @@
 #pragma once
 #include <string>
 
+#include "nebula3d/geometry/grid.h"
 #include "nebula3d/geometry/view.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
@@ -34,8 +35,20 @@ View camera_view(const VolumeGeometry& g, const Camera& c);
 // perspective and fisheye cameras the eye is `distance` volume radii from the
 // centre, against the view direction; a fisheye is a 180° azimuthal-
 // equidistant dome master centred on the view direction.
-Image render(const Volume& v, const View& view, const RenderOptions& o);
-inline Image render(const Volume& v, const RenderOptions& o) { return render(v, camera_view(v.geometry, o.camera), o); }
+// Renders one volume from many cameras (animations, comparison sheets): the
+// padded copies of its channels are made once, not per image.
+class Renderer {
+ public:
+  explicit Renderer(const Volume& v);
+  Image render(const View& view, const RenderOptions& o) const;
+  Image render(const RenderOptions& o) const { return render(camera_view(geometry_, o.camera), o); }
+
+ private:
+  VolumeGeometry geometry_;
+  std::vector<Field> fields_;
+};
+inline Image render(const Volume& v, const View& view, const RenderOptions& o) { return Renderer(v).render(view, o); }
+inline Image render(const Volume& v, const RenderOptions& o) { return Renderer(v).render(o); }
 
 struct ToneMap {
   double exposure = 0;      // stops added to the automatic exposure
