@@ -4,6 +4,8 @@
 #include <cfloat>
 #include <cmath>
 
+#include "nebula3d/core/parallel.h"
+
 namespace neb {
 
 Occupancy::Occupancy(const Field& f, const RayGrid& g) {
@@ -13,34 +15,32 @@ Occupancy::Occupancy(const Field& f, const RayGrid& g) {
     n_[a] = std::max(1, (hi_[a] - lo_[a] + kBlock - 1) / kBlock);
   }
   full_.assign(std::size_t(n_[0]) * n_[1] * n_[2], 0);
-  // A nonzero sample s touches the cells s − 1 and s on each axis. Blocks are
-  // marked for the cells s − 2 … s + 1, one cell more on each side, so that a
-  // coarse walk that rounds onto the wrong side of a block face still finds
-  // every block whose cells the exact ray crosses.
-  const Box3& b = f.box();
-  const Index3 e = f.padded_extent();
-  auto block_range = [&](int a, int s, int& b0, int& b1) {
-    const int c0 = std::max(lo_[a], s - 2), c1 = std::min(hi_[a] - 1, s + 1);
-    b0 = (c0 - lo_[a]) / kBlock;
-    b1 = (c1 - lo_[a]) / kBlock;
-    return c0 <= c1;
-  };
+  // Block b (cells c0 ≤ c < c1 on each axis) is occupied when a sample in
+  // [c0 − 1, c1 + 1] is nonzero: the cells' own corners plus one cell more
+  // on each side, so that a coarse walk that rounds onto the wrong side of a
+  // block face still finds every block whose cells the exact ray crosses.
+  // A block stops scanning at its first nonzero, so dense volumes cost little.
+  const Box3& box = f.box();
+  const int s_lo[3] = {box.lo.x - 1, box.lo.y - 1, box.lo.z - 1}, s_hi[3] = {box.hi.x, box.hi.y, box.hi.z};
   const float* v = f.data();
-  for (int k = 0; k < e.z; ++k)
-    for (int j = 0; j < e.y; ++j) {
-      const float* row = v + std::int64_t(k) * f.stride_z() + std::int64_t(j) * f.stride_y();
-      for (int i = 0; i < e.x; ++i) {
-        if (row[i] == 0.0f) continue;
-        const int s[3] = {b.lo.x - 1 + i, b.lo.y - 1 + j, b.lo.z - 1 + k};
-        int r[3][2];
-        bool inside = true;
-        for (int a = 0; a < 3; ++a) inside = block_range(a, s[a], r[a][0], r[a][1]) && inside;
-        if (!inside) continue;
-        for (int bz = r[2][0]; bz <= r[2][1]; ++bz)
-          for (int by = r[1][0]; by <= r[1][1]; ++by)
-            for (int bx = r[0][0]; bx <= r[0][1]; ++bx) full_[(std::int64_t(bz) * n_[1] + by) * n_[0] + bx] = 1;
+  parallel_for(std::int64_t(n_[1]) * n_[2], [&](std::int64_t yz) {
+    const int by = int(yz % n_[1]), bz = int(yz / n_[1]);
+    for (int bx = 0; bx < n_[0]; ++bx) {
+      const int b[3] = {bx, by, bz};
+      int r0[3], r1[3];
+      for (int a = 0; a < 3; ++a) {
+        r0[a] = std::max(s_lo[a], lo_[a] + b[a] * kBlock - 1);
+        r1[a] = std::min(s_hi[a], std::min(hi_[a], lo_[a] + (b[a] + 1) * kBlock) + 1);
       }
+      bool any = false;
+      for (int k = r0[2]; k <= r1[2] && !any; ++k)
+        for (int j = r0[1]; j <= r1[1] && !any; ++j) {
+          const float* row = v + f.index(r0[0], j, k);
+          for (int i = 0; i <= r1[0] - r0[0]; ++i) any |= row[i] != 0.0f;
+        }
+      full_[(std::int64_t(bz) * n_[1] + by) * n_[0] + bx] = any;
     }
+  });
   for (std::uint8_t q : full_) occupied_count_ += q;
   near_ = full_;
   for (int bz = 0; bz < n_[2]; ++bz)
