@@ -120,6 +120,9 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   out.data.assign(std::size_t(brick.count()) * out.channels, 0.0f);
   nlohmann::json log = nlohmann::json::array();
   const auto start = clock::now();
+  // The channels share the operator A, so the power iteration for its
+  // Lipschitz constant runs once, for the first channel.
+  double lipschitz = job.options.lipschitz;
   for (int ch = 0; ch < out.channels; ++ch) {
     ImageStack b;
     b.offsets.push_back(0);
@@ -133,6 +136,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
       for (int k : constrained_index) con.data.insert(con.data.end(), b.images[k]->begin(), b.images[k]->end());
     }
     FistaOptions o = job.options;
+    o.lipschitz = lipschitz;
     o.problem_id = problem_fingerprint(job, ch);
     if (!o.checkpoint.empty() && out.channels > 1) o.checkpoint += ".c" + std::to_string(ch);
     if (!o.checkpoint.empty() && comm.distributed()) o.checkpoint += ".rank" + std::to_string(comm.rank());
@@ -154,7 +158,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
                      {"seconds", r.seconds}});
     };
     Field x;
-    fista(a, b, job.tau, bop ? &con : nullptr, x, o);
+    lipschitz = fista(a, b, job.tau, bop ? &con : nullptr, x, o).lipschitz;
     progress.finish();
     const std::vector<float> dense = x.to_dense();
     for (std::size_t i = 0; i < dense.size(); ++i) out.data[i * out.channels + ch] = dense[i];
