@@ -3,14 +3,13 @@
 //   float — one ray: the GPU (one ray per thread) and the reference path;
 //   F8    — eight rays side by side in one AVX2 register: the CPU build.
 // The two instantiations run the same arithmetic, so the CPU tests check the
-// code the GPU runs. F8 uses GCC's vector extensions and AVX2 gathers; a
+// code the GPU runs. F8 uses GCC's vector extensions and AVX2; a
 // build for CPUs without AVX2 (NEB_NATIVE=OFF) walks one ray at a time.
 //
 // Why eight lanes and not sixteen: AVX2 runs on every x86-64 CPU of the last
-// decade; the walks are bound by their gathers, which on the reference CPU
-// (AMD Zen 5) cost the same per element at 8 and at 16 lanes
-// (docs/performance.md); and wider packets waste more lanes on rays that end
-// early.
+// decade; the forward walk is bound by its sample loads, which do not get
+// cheaper with wider registers (docs/performance.md); and wider packets waste
+// more lanes on rays that end early.
 #pragma once
 #include <cfloat>
 #include <cmath>
@@ -51,7 +50,6 @@ NEB_CPU_GPU NEB_INLINE float lane_exp(float x) { return expf(x); }
 NEB_CPU_GPU NEB_INLINE void lane_set(float& v, int, float x) { v = x; }
 NEB_CPU_GPU NEB_INLINE void lane_set(bool& v, int, bool x) { v = x; }
 NEB_CPU_GPU NEB_INLINE float lane_get(float v, int) { return v; }
-NEB_CPU_GPU NEB_INLINE float lane_gather(const float* p, std::int64_t i, bool) { return p[i]; }
 NEB_CPU_GPU NEB_INLINE void lane_gather_pair(const float* p, std::int64_t i, bool, float& first, float& second) {
   first = p[i];
   second = p[i + 1];
@@ -106,25 +104,21 @@ inline void lane_set(I8& v, int l, bool x) { v[l] = x ? -1 : 0; }
 inline float lane_get(F8 v, int l) { return v[l]; }
 inline I8 lane_to_int(F8 x) { return __builtin_convertvector(x, I8); }
 inline F8 lane_to_float(I8 i) { return __builtin_convertvector(i, F8); }
-// Masked gather: lanes off the mask read nothing and give 0.
-inline F8 lane_gather(const float* p, I8 i, I8 m) {
-  return F8(_mm256_mask_i32gather_ps(_mm256_setzero_ps(), p, __m256i(i), __m256(m), 4));
-}
-// Gathers the neighbours p[i] and p[i + 1] of each lane: with AVX-512 as one
-// 64-bit gather, half the element loads of two 32-bit ones.
+// Loads the neighbours p[i] and p[i + 1] of each lane. Eight 64-bit loads
+// beat the gather instructions on the reference CPU (AMD Zen 5): an 8-lane
+// 64-bit VGATHERDPD costs about 11 cycles even from L1, and the forward
+// projector ran 25-30 % faster with plain loads (docs/performance.md). Lanes
+// off the mask load too (the walk keeps their index valid); their segment
+// weight is 0.
 inline void lane_gather_pair(const float* p, I8 i, I8 m, F8& first, F8& second) {
-#if defined(__AVX512F__) && defined(__AVX512VL__)
-  const __mmask8 k = _mm256_test_epi32_mask(__m256i(m), __m256i(m));
-  const __m512 both = _mm512_castpd_ps(
-      _mm512_mask_i32gather_pd(_mm512_setzero_pd(), k, __m256i(i), static_cast<const void*>(p), 4));
-  typedef float F16 __attribute__((vector_size(64)));
-  const F16 f = F16(both);
-  first = __builtin_shufflevector(f, f, 0, 2, 4, 6, 8, 10, 12, 14);
-  second = __builtin_shufflevector(f, f, 1, 3, 5, 7, 9, 11, 13, 15);
-#else
-  first = lane_gather(p, i, m);
-  second = lane_gather(p, i + 1, m);
-#endif
+  (void)m;
+  auto at = [&](int l) { return reinterpret_cast<const double*>(p + i[l]); };
+  const __m128d a = _mm_loadh_pd(_mm_load_sd(at(0)), at(1)), b = _mm_loadh_pd(_mm_load_sd(at(2)), at(3));
+  const __m128d c = _mm_loadh_pd(_mm_load_sd(at(4)), at(5)), d = _mm_loadh_pd(_mm_load_sd(at(6)), at(7));
+  const F8 lo = F8(_mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(a), b, 1)));  // lanes 0-3
+  const F8 hi = F8(_mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(c), d, 1)));  // lanes 4-7
+  first = __builtin_shufflevector(lo, hi, 0, 2, 4, 6, 8, 10, 12, 14);
+  second = __builtin_shufflevector(lo, hi, 1, 3, 5, 7, 9, 11, 13, 15);
 }
 // Lane after lane, so two lanes may add to the same sample. Lanes off the
 // mask add +0 instead of branching; their cell must still be valid (the walk
