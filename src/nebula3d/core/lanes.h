@@ -104,6 +104,12 @@ inline void lane_set(I8& v, int l, bool x) { v[l] = x ? -1 : 0; }
 inline float lane_get(F8 v, int l) { return v[l]; }
 inline I8 lane_to_int(F8 x) { return __builtin_convertvector(x, I8); }
 inline F8 lane_to_float(I8 i) { return __builtin_convertvector(i, F8); }
+// Two neighbouring floats as one 64-bit value, through a type that may alias
+// float storage (and needs only float alignment).
+typedef double PairBits __attribute__((__may_alias__, __aligned__(4)));
+inline double load_pair(const float* p) { return *reinterpret_cast<const PairBits*>(p); }
+inline void store_pair(float* p, double v) { *reinterpret_cast<PairBits*>(p) = v; }
+
 // Loads the neighbours p[i] and p[i + 1] of each lane. Eight 64-bit loads
 // beat the gather instructions on the reference CPU (AMD Zen 5): an 8-lane
 // 64-bit VGATHERDPD costs about 11 cycles even from L1, and the forward
@@ -112,9 +118,9 @@ inline F8 lane_to_float(I8 i) { return __builtin_convertvector(i, F8); }
 // weight is 0.
 inline void lane_gather_pair(const float* p, I8 i, I8 m, F8& first, F8& second) {
   (void)m;
-  auto at = [&](int l) { return reinterpret_cast<const double*>(p + i[l]); };
-  const __m128d a = _mm_loadh_pd(_mm_load_sd(at(0)), at(1)), b = _mm_loadh_pd(_mm_load_sd(at(2)), at(3));
-  const __m128d c = _mm_loadh_pd(_mm_load_sd(at(4)), at(5)), d = _mm_loadh_pd(_mm_load_sd(at(6)), at(7));
+  auto at = [&](int l) { return load_pair(p + i[l]); };
+  const __m128d a = _mm_set_pd(at(1), at(0)), b = _mm_set_pd(at(3), at(2));
+  const __m128d c = _mm_set_pd(at(5), at(4)), d = _mm_set_pd(at(7), at(6));
   const F8 lo = F8(_mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(a), b, 1)));  // lanes 0-3
   const F8 hi = F8(_mm256_castpd_ps(_mm256_insertf128_pd(_mm256_castpd128_pd256(c), d, 1)));  // lanes 4-7
   first = __builtin_shufflevector(lo, hi, 0, 2, 4, 6, 8, 10, 12, 14);
@@ -122,15 +128,39 @@ inline void lane_gather_pair(const float* p, I8 i, I8 m, F8& first, F8& second) 
 }
 // Lane after lane, so two lanes may add to the same sample. Lanes off the
 // mask add +0 instead of branching; their cell must still be valid (the walk
-// keeps every lane's cell inside its grid). The weights go through a buffer
-// once, so each add is one load, one add from memory and one store.
+// keeps every lane's cell inside its grid). 12-15 % faster than 64 scalar
+// adds from a buffer (docs/performance.md).
 inline void lane_scatter_add_corners(float* p, I8 base, std::int32_t sy, std::int32_t sz, const F8 w[8], I8 m) {
-  F8 wb[8];
-  for (int k = 0; k < 8; ++k) wb[k] = m ? w[k] : F8{};
-  const std::int64_t off[8] = {0, 1, sy, sy + 1, sz, sz + 1, sy + sz, sy + sz + 1};
-  for (int l = 0; l < 8; ++l) {
+  // Transpose the 8 weight vectors (corner × lane) into one vector per lane.
+  __m256 r[8], t[8], u[8], c[8];
+  for (int k = 0; k < 8; ++k) r[k] = __m256(m ? w[k] : F8{});
+  for (int k = 0; k < 4; ++k) {
+    t[2 * k] = _mm256_unpacklo_ps(r[2 * k], r[2 * k + 1]);
+    t[2 * k + 1] = _mm256_unpackhi_ps(r[2 * k], r[2 * k + 1]);
+  }
+  for (int h = 0; h < 2; ++h) {
+    u[4 * h + 0] = _mm256_shuffle_ps(t[4 * h + 0], t[4 * h + 2], _MM_SHUFFLE(1, 0, 1, 0));
+    u[4 * h + 1] = _mm256_shuffle_ps(t[4 * h + 0], t[4 * h + 2], _MM_SHUFFLE(3, 2, 3, 2));
+    u[4 * h + 2] = _mm256_shuffle_ps(t[4 * h + 1], t[4 * h + 3], _MM_SHUFFLE(1, 0, 1, 0));
+    u[4 * h + 3] = _mm256_shuffle_ps(t[4 * h + 1], t[4 * h + 3], _MM_SHUFFLE(3, 2, 3, 2));
+  }
+  for (int k = 0; k < 4; ++k) {
+    c[k] = _mm256_permute2f128_ps(u[k], u[k + 4], 0x20);
+    c[k + 4] = _mm256_permute2f128_ps(u[k], u[k + 4], 0x31);
+  }
+  // Each lane adds its four x-pairs as 64-bit loads, adds and stores. Lanes go
+  // in the order 0 2 4 6 1 3 5 7: neighbouring rays' pairs often overlap by one
+  // float, and a load that half-overlaps a store still in flight waits for it.
+  const std::int64_t off[4] = {0, sy, sz, sy + sz};
+  constexpr int order[8] = {0, 2, 4, 6, 1, 3, 5, 7};
+  for (int l : order) {
     float* q = p + base[l];
-    for (int k = 0; k < 8; ++k) q[off[k]] += wb[k][l];
+    const __m128 lo = _mm256_castps256_ps128(c[l]), hi = _mm256_extractf128_ps(c[l], 1);
+    const __m128 add[4] = {lo, _mm_movehl_ps(lo, lo), hi, _mm_movehl_ps(hi, hi)};
+    for (int k = 0; k < 4; ++k) {
+      float* d = q + off[k];
+      store_pair(d, _mm_cvtsd_f64(_mm_castps_pd(_mm_add_ps(_mm_castpd_ps(_mm_set_sd(load_pair(d))), add[k]))));
+    }
   }
 }
 using CpuLanes = F8;  // the lane type CPU kernels use
