@@ -14,6 +14,7 @@
 #include "nebula3d/core/error.h"
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/solvers/fista.h"
+#include "nebula3d/symmetry/cameras.h"
 
 namespace neb {
 namespace {
@@ -74,6 +75,22 @@ TEST(Solver, PowerIterationFindsLargestEigenvalue) {
   VolumeGeometry g{{5, 4, 6}, 1.0};
   ProjectionOperator a(Projector(g, Box3::whole(g), {earth_view(5, 4, 1.0)}));
   EXPECT_NEAR(largest_eigenvalue(a, 50, 1e-9), 6.0, 1e-3);
+}
+
+TEST(Solver, PowerIterationStopsEarlyButWithinItsMargin) {
+  // Random axial views converge slowly; the extrapolated stop must leave the
+  // estimate below λmax (it is a Rayleigh quotient) and within 1 % of it, well
+  // inside the 5 % margin of L.
+  CameraSetup c;
+  c.axis_angle_deg = 123.4;
+  c.views = 24;
+  c.jitter = 4;
+  c.width = c.height = 24;
+  VolumeGeometry g{{24, 24, 24}, 1.0};
+  ProjectionOperator a(Projector(g, Box3::whole(g), make_symmetry_views(c)));
+  const double fast = largest_eigenvalue(a, 30), exact = largest_eigenvalue(a, 400, 1e-10, 0);
+  EXPECT_LE(fast, exact * (1 + 1e-6));
+  EXPECT_GT(fast, 0.99 * exact);
 }
 
 TEST(Solver, ObjectiveFallsToKnownMinimum) {

@@ -102,7 +102,7 @@ std::uint64_t fista_memory_bytes(std::int64_t domain_floats, std::int64_t range_
   return 4ull * (3ull * domain_floats + 3ull * range_floats + data_floats + 3ull * constraint_floats);
 }
 
-double largest_eigenvalue(const LinearOperator& a, int max_iterations, double tolerance) {
+double largest_eigenvalue(const LinearOperator& a, int max_iterations, double tolerance, double extrapolated) {
   Field v = a.make_domain(), w = a.make_domain();
   // Deterministic positive start (every process, every run): AᵀA's top
   // eigenvector is non-negative, so a positive start cannot be orthogonal to it.
@@ -119,7 +119,7 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
         v.at(i, j, k) = 0.5f + float(h % 1000) / 2000.0f;
       }
   std::vector<float> av(std::size_t(a.range_size()));
-  double lambda = 0;
+  double lambda = 0, last_delta = 0;
   double nv = std::sqrt(dot(a, v, v));
   for (int it = 0; it < max_iterations; ++it) {
     const float s = float(1.0 / nv);
@@ -130,7 +130,18 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
     std::swap(v, w);
     nv = std::sqrt(dot(a, v, v));
     if (nv == 0) return 0;
-    const bool done = it > 2 && std::abs(next - lambda) <= tolerance * next;
+    // The Rayleigh quotients of a PSD operator's power iterates rise
+    // monotonically to λmax, their increases shrinking about geometrically
+    // (by r ≈ (λ₂/λ₁)²). So besides a small increase, stop when the rest of
+    // the geometric series, δ·r/(1 − r), is below `extrapolated`·λ: the
+    // caller's margin (5 %) then still covers the shortfall.
+    const double delta = next - lambda;
+    bool done = it > 2 && std::abs(delta) <= tolerance * next;
+    if (it > 2 && delta > 0 && last_delta > 0) {
+      const double r = delta / last_delta;
+      done = done || (r < 0.9 && delta * r / (1 - r) <= extrapolated * next);
+    }
+    last_delta = delta;
     lambda = next;
     if (done) break;
   }

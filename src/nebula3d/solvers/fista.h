@@ -74,8 +74,12 @@ struct EqualityConstraint {
   std::vector<float> data;
 };
 
-// λmax(AᵀA) by power iteration from a fixed pseudo-random start.
-double largest_eigenvalue(const LinearOperator& a, int max_iterations, double tolerance = 1e-4);
+// λmax(AᵀA) by power iteration from a fixed pseudo-random start: the last
+// Rayleigh quotient (never above λmax). It stops when the quotient changes by
+// less than `tolerance` (relative) or when the geometric extrapolation of the
+// remaining rise is below `extrapolated` (relative).
+double largest_eigenvalue(const LinearOperator& a, int max_iterations, double tolerance = 1e-4,
+                          double extrapolated = 0.003);
 
 // Projects x (approximately) onto {Bx = c} and then onto {x ≥ 0}, `inner`
 // times; `work` is a scratch volume. Returns ‖Bx − c‖/‖c‖ after the last
