@@ -12,17 +12,12 @@
 #include "nebula3d/geometry/view.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
+#include "test_dir.h"
 
 namespace neb {
 namespace {
 
-// Each test its own folder: ctest runs the tests of this file concurrently.
-std::string test_dir() {
-  const std::string d = std::string(NEB_BINARY_DIR) + "/cli_test_files/" +
-                        ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  std::filesystem::create_directories(d);
-  return d;
-}
+std::string test_dir() { return test::test_dir("cli_test_files"); }
 
 struct Result {
   int status;

@@ -18,17 +18,12 @@
 #include "nebula3d/io/exr.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
+#include "test_dir.h"
 
 namespace neb {
 namespace {
 
-// Each test its own folder: ctest runs the tests of this file concurrently.
-std::string test_dir() {
-  const std::string d = std::string(NEB_BINARY_DIR) + "/io_test_files/" +
-                        ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  std::filesystem::create_directories(d);
-  return d;
-}
+std::string test_dir() { return test::test_dir("io_test_files"); }
 
 Image ramp(int w, int h, int ch) {
   Image img(w, h, ch);
