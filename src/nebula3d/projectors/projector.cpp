@@ -67,18 +67,17 @@ void project_rows(const RayGrid& g, const float* field, const ViewRays& vr, int 
           s = project_pixels<F8>(g, field, vr, c, r);
         } else if (packet_span) {
           // One span for the packet, from the ray through its middle.
-          float o[3], ta = 0, tb = 0;
-          const float mid = 0.5f * (float(c0) + std::min(float(c0 + 7), float(vr.width - 1)));
-          for (int a = 0; a < 3; ++a) o[a] = vr.origin[a] + mid * vr.du[a] + float(r) * vr.dv[a];
-          if (occupancy->span_near(o, vr.dir, ta, tb))
+          float o[3], d[3], ta = 0, tb = 0;
+          pixel_rays(vr, 0.5f * (float(c0) + std::min(float(c0 + 7), float(vr.width - 1))), r, o, d);
+          if (occupancy->span_near(o, d, ta, tb))
             s = project_pixels<F8>(g, field, vr, c, r, F8{} + ta, F8{} + tb);
         } else {
           F8 t_a, t_b;
           I8 start;
           for (int l = 0; l < 8; ++l) {
-            float o[3], ta = 0, tb = 0;
-            for (int a = 0; a < 3; ++a) o[a] = vr.origin[a] + c[l] * vr.du[a] + float(r) * vr.dv[a];
-            lane_set(start, l, occupancy->span(o, vr.dir, ta, tb));
+            float o[3], d[3], ta = 0, tb = 0;
+            pixel_rays(vr, c[l], r, o, d);
+            lane_set(start, l, occupancy->span(o, d, ta, tb));
             lane_set(t_a, l, ta);
             lane_set(t_b, l, tb);
           }
