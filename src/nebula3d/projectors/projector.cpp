@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <optional>
 
 #include "nebula3d/core/parallel.h"
 #include "nebula3d/projectors/occupancy.h"
@@ -141,9 +142,15 @@ void Projector::forward(const Field& x, float* images) const {
   const float* field = x.data();
   const bool lanes = lanes_fit(x);
   // Rays skip the empty blocks before and after the object (exact: they hold
-  // only zeros); a volume with no empty block is walked whole.
-  const Occupancy occupancy(x, grid);
-  const Occupancy* skip = occupancy.all_occupied() ? nullptr : &occupancy;
+  // only zeros); a volume with no empty block is walked whole. The occupancy
+  // scan reads the volume up to ~3× (where it is empty), so it is made only
+  // when the rays walk it many times over: not for a single view of about
+  // one pixel per voxel column, such as the Earth-view constraint's B.
+  int longest = 0;
+  for (int a = 0; a < 3; ++a) longest = std::max(longest, grid.cell_hi[a] - grid.cell_lo[a]);
+  std::optional<Occupancy> occupancy;
+  if (range_size() * longest >= 4 * std::int64_t(x.storage_size())) occupancy.emplace(x, grid);
+  const Occupancy* skip = occupancy && !occupancy->all_occupied() ? &*occupancy : nullptr;
   parallel_for(first.back(), [&](std::int64_t i) {
     const int k = int(std::upper_bound(first.begin(), first.end(), i) - first.begin()) - 1;
     const ViewRays& vr = rays_[k];
