@@ -214,21 +214,11 @@ TEST(Projector, BricksSumToWhole) {
   for (std::size_t i = 0; i < sum.size(); ++i) EXPECT_NEAR(sum[i], whole[i], 1e-5 * (1 + std::abs(whole[i])));
 }
 
-TEST(Projector, OneLaneAndEightLanesAgree) {
-  // The CPU projector walks eight rays per step (ray_walk.h with L = F8); the
-  // GPU walks one per thread (L = float). Both must give the same pixels and
-  // the same back projection: rows whose width is no multiple of 8 (spare
-  // lanes), rays along axes and diagonals, rays that miss, a sub-brick.
-  std::mt19937 rng(11);
+// Projector's pixels and back projection against the one-ray walk
+// (project_pixel, backproject_pixel) over a brick filled with random values.
+void expect_matches_single_rays(const VolumeGeometry& g, const Box3& box, const std::vector<View>& views,
+                                std::mt19937& rng) {
   std::uniform_real_distribution<float> u(0, 1);
-  VolumeGeometry g{{11, 9, 13}, 1.0};
-  std::vector<View> views;
-  for (int i = 0; i < 5; ++i) views.push_back(random_view(rng, 21, 13, 0.8));
-  views.push_back(make_view({0, 0, -1}, {0, 1, 0}, 13, 11, 1.0));
-  views.push_back(make_view({1, 0, 0}, {0, 1, 0}, 17, 9, 1.0));
-  views.push_back(make_view({1, 1, 1}, {0, 1, 0}, 19, 19, 0.7));
-  views.push_back(make_view({1, -1, 0}, {0, 0, 1}, 30, 7, 1.3, {0.5, 0.25, 0}));
-  const Box3 box{{2, 0, 3}, {11, 7, 13}};
   Field x(g, box);
   for (int k = box.lo.z; k < box.hi.z; ++k)
     for (int j = box.lo.y; j < box.hi.y; ++j)
@@ -254,7 +244,67 @@ TEST(Projector, OneLaneAndEightLanesAgree) {
   for (int k = box.lo.z; k < box.hi.z; ++k)
     for (int j = box.lo.y; j < box.hi.y; ++j)
       for (int i = box.lo.x; i < box.hi.x; ++i)
-        EXPECT_NEAR(back.at(i, j, k), one.at(i, j, k), 1e-5f * (1 + std::abs(one.at(i, j, k))));
+        EXPECT_NEAR(back.at(i, j, k), one.at(i, j, k), 1e-5f * (1 + std::abs(one.at(i, j, k))))
+            << "voxel " << i << "," << j << "," << k;
+}
+
+TEST(Projector, OneLaneAndEightLanesAgree) {
+  // The CPU projector walks eight rays per step (ray_walk.h with L = F8); the
+  // GPU walks one per thread (L = float). Both must give the same pixels and
+  // the same back projection: rows whose width is no multiple of 8 (spare
+  // lanes), rays along axes and diagonals, rays that miss, a sub-brick.
+  std::mt19937 rng(11);
+  VolumeGeometry g{{11, 9, 13}, 1.0};
+  std::vector<View> views;
+  for (int i = 0; i < 5; ++i) views.push_back(random_view(rng, 21, 13, 0.8));
+  views.push_back(make_view({0, 0, -1}, {0, 1, 0}, 13, 11, 1.0));
+  views.push_back(make_view({1, 0, 0}, {0, 1, 0}, 17, 9, 1.0));
+  views.push_back(make_view({1, 1, 1}, {0, 1, 0}, 19, 19, 0.7));
+  views.push_back(make_view({1, -1, 0}, {0, 0, 1}, 30, 7, 1.3, {0.5, 0.25, 0}));
+  expect_matches_single_rays(g, {{2, 0, 3}, {11, 7, 13}}, views, rng);
+}
+
+TEST(Projector, TranslatedRaysShareOneWalk) {
+  // Views whose rows (or columns) are whole-cell translates along a grid axis
+  // take the shared-walk path (ray_families.h): levels along x (contiguous),
+  // y and z; steps of ±1 and 2 cells; rows and columns; fractions along the
+  // axis ≠ ½; images that overhang the volume; level counts and image sizes
+  // that are no multiple of 8; a sub-brick. Pixels and back projection must
+  // equal the one-ray walk's, and the adjoint identity must hold.
+  std::mt19937 rng(23);
+  const VolumeGeometry g{{13, 10, 9}, 1.0};
+  const double c = std::cos(0.6), s = std::sin(0.6);
+  std::vector<View> views = {
+      make_view({c, 0, -s}, {0, 1, 0}, 19, 14, 1.0, {0.2, 0.3, 0}),  // levels along y, rows
+      make_view({-s, 0, -c}, {0, -1, 0}, 11, 7, 2.0, {0, 0.45, 0}),  // y, step +2
+      make_view({0, c, s}, {1, 0, 0}, 12, 17, 1.0, {0.35, 0, 0}),    // x, rows
+      make_view({c, s, 0}, {0, 0, -1}, 23, 12, 1.0, {0, 0, 0.1}),    // z, rows
+      make_view({0, -1, -1}, {0, 1, -1}, 18, 13, 1.0, {0.25, 0, 0}),  // right = +x: columns share
+      make_view({0, 0, -1}, {0, 1, 0}, 15, 12, 1.0),                  // Earth view: x preferred
+  };
+  const int axis[] = {1, 1, 0, 2, 0, 0};
+  Projector plan(g, Box3::whole(g), views);
+  for (int k = 0; k < int(views.size()); ++k) {
+    EXPECT_TRUE(plan.family_plan(k).shared) << "view " << k;
+    EXPECT_EQ(plan.family_plan(k).axis, axis[k]) << "view " << k;
+  }
+  EXPECT_TRUE(plan.family_plan(0).columns);   // a family is an image column
+  EXPECT_FALSE(plan.family_plan(4).columns);  // ... or a row
+  EXPECT_FALSE(plan.family_plan(5).columns);
+  expect_matches_single_rays(g, Box3::whole(g), views, rng);
+  expect_matches_single_rays(g, {{3, 1, 2}, {11, 10, 7}}, views, rng);
+
+  std::uniform_real_distribution<float> u(0, 1);
+  std::vector<float> xd(std::size_t(g.voxel_count())), y(std::size_t(plan.range_size()));
+  for (float& q : xd) q = u(rng);
+  for (float& q : y) q = u(rng);
+  Field x(g, Box3::whole(g)), aty(g, Box3::whole(g));
+  x.from_dense(xd.data());
+  std::vector<float> ax(y.size());
+  plan.forward(x, ax.data());
+  plan.backward(y.data(), aty);
+  const double lhs = dot_double(ax, y), rhs = dot_double(xd, aty.to_dense());
+  EXPECT_LT(std::abs(lhs - rhs) / std::abs(lhs), 1e-5) << lhs << " vs " << rhs;
 }
 
 TEST(Projector, SparseVolumesSkipEmptySpaceExactly) {

@@ -15,12 +15,17 @@ ViewRays make_view_rays(const VolumeGeometry& g, const View& v) {
   const Vec3 o = g.to_grid(v.ray_origin(0, 0));
   const Vec3 du = (v.pixel_size / g.voxel_size) * v.right();
   const Vec3 dv = (-v.pixel_size / g.voxel_size) * v.up;
-  for (int a = 0; a < 3; ++a) {
-    r.origin[a] = float(o[a]);
-    r.du[a] = float(du[a]);
-    r.dv[a] = float(dv[a]);
-    r.dir[a] = float(v.direction[a]);
-  }
+  // Components below 1e-12 of their vector are rounding left by rotations
+  // (cos 90° = 6e-17): they move no ray by a float's resolution, and zeroing
+  // them lets axis-aligned views share walks (ray_families.h).
+  auto clean = [](Vec3 x, float out[3]) {
+    const double tiny = 1e-12 * std::sqrt(dot(x, x));
+    for (int a = 0; a < 3; ++a) out[a] = std::abs(x[a]) < tiny ? 0.0f : float(x[a]);
+  };
+  for (int a = 0; a < 3; ++a) r.origin[a] = float(o[a]);
+  clean(du, r.du);
+  clean(dv, r.dv);
+  clean(v.direction, r.dir);
   r.width = v.width;
   r.height = v.height;
   r.scale = float(g.voxel_size);
@@ -123,6 +128,94 @@ void backproject_rows(const RayGrid& g, float* field, const ViewRays& vr, int r0
     }
 }
 
+// Levels [l0, l1) of a family: eight per step, the rest one by one.
+void levels_forward(const float* field, const std::vector<FamilyCell>& cells, const RayGrid& g, const FamilyPlan& p,
+                    int l0, int l1, bool lanes, float* G) {
+  const std::int64_t sa = g.stride[p.axis], sp = g.stride[p.plane[0]], sq = g.stride[p.plane[1]];
+  const int n = int(cells.size());
+  int bulk = l0;
+#ifdef NEB_HAVE_F8
+  if (lanes) {
+    bulk = l0 + (l1 - l0) / 8 * 8;
+    family_levels_forward<F8>(field, cells.data(), n, sa, sp, sq, l0, bulk, G);
+  }
+#endif
+  (void)lanes;
+  family_levels_forward<float>(field, cells.data(), n, sa, sp, sq, bulk, l1, G);
+}
+
+void levels_backward(float* field, const std::vector<FamilyCell>& cells, const RayGrid& g, const FamilyPlan& p,
+                     int l0, int l1, bool lanes, const float* V) {
+  const std::int64_t sa = g.stride[p.axis], sp = g.stride[p.plane[0]], sq = g.stride[p.plane[1]];
+  const int n = int(cells.size());
+  int bulk = l0;
+#ifdef NEB_HAVE_F8
+  if (lanes) {
+    bulk = l0 + (l1 - l0) / 8 * 8;
+    family_levels_backward<F8>(field, cells.data(), n, sa, sp, sq, l0, bulk, V);
+  }
+#endif
+  (void)lanes;
+  family_levels_backward<float>(field, cells.data(), n, sa, sp, sq, bulk, l1, V);
+}
+
+// Member k of a family: its cell level (from g.cell_lo[a]) and its fraction
+// along a, as pixel_rays and walk_ray place the ray; false if it misses g.
+bool member_level(const RayGrid& g, const ViewRays& r, const FamilyPlan& p, int k, int& level, float& frac) {
+  const float y = r.origin[p.axis] + float(k) * p.step;
+  const float j = std::floor(y);
+  if (!(j >= float(g.cell_lo[p.axis]) && j < float(g.cell_hi[p.axis]))) return false;
+  level = int(j) - g.cell_lo[p.axis];
+  frac = y - j;
+  return true;
+}
+
+int level_count(const RayGrid& g, int axis) { return g.cell_hi[axis] - g.cell_lo[axis] + 1; }
+
+// Families [f0, f1) of a view that shares walks: one walk each, then every
+// member pixel from the levels' sums.
+void project_families(const RayGrid& g, const float* field, const ViewRays& r, const FamilyPlan& p, int f0, int f1,
+                      bool lanes, float* image) {
+  thread_local std::vector<FamilyCell> cells;
+  thread_local std::vector<float> G;
+  G.resize(std::size_t(level_count(g, p.axis)));
+  for (int f = f0; f < f1; ++f) {
+    family_cells(g, r, p, f, cells);
+    if (!cells.empty()) levels_forward(field, cells, g, p, 0, int(G.size()), lanes, G.data());
+    for (int k = 0; k < p.members; ++k) {
+      int l;
+      float fr;
+      float& out = image[f * p.family_stride + k * p.member_stride];
+      out = (!cells.empty() && member_level(g, r, p, k, l, fr)) ? r.scale * ((1.0f - fr) * G[l] + fr * G[l + 1]) : 0.0f;
+    }
+  }
+}
+
+// The transpose over levels [l0, l1) of g: each family's pixels spread onto
+// their two levels, then onto the cells of the family's walk.
+void backproject_families(const RayGrid& g, float* field, const ViewRays& r, const FamilyPlan& p, int l0, int l1,
+                          bool lanes, const float* image) {
+  thread_local std::vector<FamilyCell> cells;
+  thread_local std::vector<float> V;
+  V.resize(std::size_t(level_count(g, p.axis)));
+  for (int f = 0; f < p.families; ++f) {
+    std::fill(V.begin(), V.end(), 0.0f);
+    bool any = false;
+    for (int k = 0; k < p.members; ++k) {
+      const float value = image[f * p.family_stride + k * p.member_stride];
+      int l;
+      float fr;
+      if (value == 0.0f || !member_level(g, r, p, k, l, fr)) continue;
+      V[l] += r.scale * value * (1.0f - fr);
+      V[l + 1] += r.scale * value * fr;
+      any |= (l + 1 >= l0 && l < l1);
+    }
+    if (!any) continue;
+    family_cells(g, r, p, f, cells);
+    if (!cells.empty()) levels_backward(field, cells, g, p, l0, l1, lanes, V.data());
+  }
+}
+
 }  // namespace
 
 Projector::Projector(const VolumeGeometry& g, const Box3& brick, std::vector<View> views)
@@ -130,15 +223,22 @@ Projector::Projector(const VolumeGeometry& g, const Box3& brick, std::vector<Vie
   offsets_.push_back(0);
   for (const View& v : views_) {
     rays_.push_back(make_view_rays(g, v));
+    plans_.push_back(plan_families(rays_.back()));
     offsets_.push_back(offsets_.back() + v.pixel_count());
   }
 }
 
 void Projector::forward(const Field& x, float* images) const {
   const RayGrid grid = ray_grid(x);
-  // One task per block of image rows of every view: rays write disjoint pixels.
+  // One task per block of image rows of every view (or of families of
+  // views that share walks): rays write disjoint pixels.
   std::vector<std::int64_t> first{0};
-  for (const View& v : views_) first.push_back(first.back() + (v.height + kRowBlock - 1) / kRowBlock);
+  std::int64_t walked = 0;  // pixels of views that walk ray by ray
+  for (std::size_t k = 0; k < views_.size(); ++k) {
+    const int units = plans_[k].shared ? plans_[k].families : views_[k].height;
+    first.push_back(first.back() + (units + kRowBlock - 1) / kRowBlock);
+    if (!plans_[k].shared) walked += views_[k].pixel_count();
+  }
   const float* field = x.data();
   const bool lanes = lanes_fit(x);
   // Rays skip the empty blocks before and after the object (exact: they hold
@@ -149,11 +249,18 @@ void Projector::forward(const Field& x, float* images) const {
   int longest = 0;
   for (int a = 0; a < 3; ++a) longest = std::max(longest, grid.cell_hi[a] - grid.cell_lo[a]);
   std::optional<Occupancy> occupancy;
-  if (range_size() * longest >= 4 * std::int64_t(x.storage_size())) occupancy.emplace(x, grid);
+  if (walked * longest >= 4 * std::int64_t(x.storage_size())) occupancy.emplace(x, grid);
   const Occupancy* skip = occupancy && !occupancy->all_occupied() ? &*occupancy : nullptr;
   parallel_for(first.back(), [&](std::int64_t i) {
     const int k = int(std::upper_bound(first.begin(), first.end(), i) - first.begin()) - 1;
     const ViewRays& vr = rays_[k];
+    const FamilyPlan& plan = plans_[k];
+    if (plan.shared) {
+      const int f0 = int(i - first[k]) * kRowBlock;
+      project_families(grid, field, vr, plan, f0, std::min(plan.families, f0 + kRowBlock), lanes,
+                       images + offsets_[k]);
+      return;
+    }
     const int r0 = int(i - first[k]) * kRowBlock, r1 = std::min(vr.height, r0 + kRowBlock);
     project_rows(grid, field, vr, r0, r1, images + offsets_[k] + std::int64_t(r0) * vr.width, lanes, skip);
   });
@@ -179,12 +286,28 @@ void Projector::backward(const float* images, Field& x) const {
       g.cell_lo[2] = bounds[s];
       g.cell_hi[2] = bounds[s + 1];
       for (int k = 0; k < int(views_.size()); ++k) {
+        if (plans_[k].shared) continue;
         const ViewRays& vr = rays_[k];
         const float* img = images + offsets_[k];
         for (int r0 = 0; r0 < vr.height; r0 += kRowBlock)
           backproject_rows(g, field, vr, r0, std::min(vr.height, r0 + kRowBlock), img + std::int64_t(r0) * vr.width,
                            lanes);
       }
+    });
+  }
+  // Views that share walks, by the axis of their levels: each task owns a
+  // slab of levels (whole multiples of 8, the lanes' width) of every view.
+  for (int axis = 0; axis < 3; ++axis) {
+    std::vector<int> group;
+    for (int k = 0; k < int(views_.size()); ++k)
+      if (plans_[k].shared && plans_[k].axis == axis) group.push_back(k);
+    if (group.empty()) continue;
+    const int levels = level_count(whole, axis);
+    const int tasks = std::max(1, std::min(thread_count(), levels / 8));
+    parallel_for(tasks, [&](std::int64_t task) {
+      const int l0 = int(levels / 8 * task / tasks) * 8;
+      const int l1 = task + 1 == tasks ? levels : int(levels / 8 * (task + 1) / tasks) * 8;
+      for (int k : group) backproject_families(whole, field, rays_[k], plans_[k], l0, l1, lanes, images + offsets_[k]);
     });
   }
   x.zero_halo();

@@ -8,6 +8,7 @@
 
 #include "nebula3d/geometry/grid.h"
 #include "nebula3d/geometry/view.h"
+#include "nebula3d/projectors/ray_families.h"
 #include "nebula3d/projectors/ray_walk.h"
 
 namespace neb {
@@ -36,6 +37,9 @@ class Projector {
   const VolumeGeometry& geometry() const { return geometry_; }
   std::int64_t range_size() const { return offsets_.back(); }
   std::int64_t image_offset(int k) const { return offsets_[k]; }
+  // Whether view k's rays are whole-cell translates that share walks
+  // (ray_families.h); such views take that path on the CPU.
+  const FamilyPlan& family_plan(int k) const { return plans_[k]; }
 
   // images = A x: the brick's (partial) projection into every view.
   void forward(const Field& x, float* images) const;
@@ -49,6 +53,7 @@ class Projector {
   Box3 brick_;
   std::vector<View> views_;
   std::vector<ViewRays> rays_;
+  std::vector<FamilyPlan> plans_;
   std::vector<std::int64_t> offsets_;
 };
 
