@@ -128,37 +128,6 @@ void backproject_rows(const RayGrid& g, float* field, const ViewRays& vr, int r0
     }
 }
 
-// Levels [l0, l1) of a family: eight per step, the rest one by one.
-void levels_forward(const float* field, const std::vector<FamilyCell>& cells, const RayGrid& g, const FamilyPlan& p,
-                    int l0, int l1, bool lanes, float* G) {
-  const std::int64_t sa = g.stride[p.axis], sp = g.stride[p.plane[0]], sq = g.stride[p.plane[1]];
-  const int n = int(cells.size());
-  int bulk = l0;
-#ifdef NEB_HAVE_F8
-  if (lanes) {
-    bulk = l0 + (l1 - l0) / 8 * 8;
-    family_levels_forward<F8>(field, cells.data(), n, sa, sp, sq, l0, bulk, G);
-  }
-#endif
-  (void)lanes;
-  family_levels_forward<float>(field, cells.data(), n, sa, sp, sq, bulk, l1, G);
-}
-
-void levels_backward(float* field, const std::vector<FamilyCell>& cells, const RayGrid& g, const FamilyPlan& p,
-                     int l0, int l1, bool lanes, const float* V) {
-  const std::int64_t sa = g.stride[p.axis], sp = g.stride[p.plane[0]], sq = g.stride[p.plane[1]];
-  const int n = int(cells.size());
-  int bulk = l0;
-#ifdef NEB_HAVE_F8
-  if (lanes) {
-    bulk = l0 + (l1 - l0) / 8 * 8;
-    family_levels_backward<F8>(field, cells.data(), n, sa, sp, sq, l0, bulk, V);
-  }
-#endif
-  (void)lanes;
-  family_levels_backward<float>(field, cells.data(), n, sa, sp, sq, bulk, l1, V);
-}
-
 // Member k of a family: its cell level (from g.cell_lo[a]) and its fraction
 // along a, as pixel_rays and walk_ray place the ray; false if it misses g.
 bool member_level(const RayGrid& g, const ViewRays& r, const FamilyPlan& p, int k, int& level, float& frac) {
@@ -172,47 +141,98 @@ bool member_level(const RayGrid& g, const ViewRays& r, const FamilyPlan& p, int 
 
 int level_count(const RayGrid& g, int axis) { return g.cell_hi[axis] - g.cell_lo[axis] + 1; }
 
-// Families [f0, f1) of a view that shares walks: one walk each, then every
-// member pixel from the levels' sums.
+// Families walked side by side (see over_levels).
+#ifndef NEB_FAMILY_BLOCK
+#define NEB_FAMILY_BLOCK 32
+#endif
+constexpr int kFamilyBlock = NEB_FAMILY_BLOCK;
+
+// A block of neighbouring families (kFamilyBlock of them) and their walks.
+struct FamilyBlock {
+  int f0 = 0, count = 0;
+  std::vector<std::vector<FamilyCell>> cells;
+  std::vector<float> levels;  // count × level_count: G (forward) or V (backward)
+  float* of(int f) { return levels.data() + std::size_t(f) * (levels.size() / std::max(1, count)); }
+};
+
+// Runs kernel(lane type, l, l_end, family) over levels [l0, l1) of the block's
+// families: eight levels at a time for all families, then the rest. The
+// block's families walk side by side, so a block of levels' samples that one
+// family reads are still cached for its neighbours (at N = 256 a family's
+// levels span 10 MB, far beyond L2).
+template <class Kernel>
+void over_levels(const FamilyBlock& b, int l0, int l1, bool lanes, Kernel&& kernel) {
+  int l = l0;
+#ifdef NEB_HAVE_F8
+  if (lanes)
+    for (; l + 8 <= l1; l += 8)
+      for (int f = 0; f < b.count; ++f)
+        if (!b.cells[f].empty()) kernel(F8{}, l, l + 8, f);
+#endif
+  (void)lanes;
+  if (l < l1)
+    for (int f = 0; f < b.count; ++f)
+      if (!b.cells[f].empty()) kernel(0.0f, l, l1, f);
+}
+
+// Families [f0, f1) of a view that shares walks: one walk each, the levels'
+// sums G, then every member pixel from its two levels.
 void project_families(const RayGrid& g, const float* field, const ViewRays& r, const FamilyPlan& p, int f0, int f1,
                       bool lanes, float* image) {
-  thread_local std::vector<FamilyCell> cells;
-  thread_local std::vector<float> G;
-  G.resize(std::size_t(level_count(g, p.axis)));
-  for (int f = f0; f < f1; ++f) {
-    family_cells(g, r, p, f, cells);
-    if (!cells.empty()) levels_forward(field, cells, g, p, 0, int(G.size()), lanes, G.data());
+  thread_local FamilyBlock b;
+  const int levels = level_count(g, p.axis);
+  b.count = f1 - f0;
+  b.cells.resize(b.count);
+  b.levels.assign(std::size_t(b.count) * levels, 0.0f);
+  for (int f = 0; f < b.count; ++f) family_cells(g, r, p, f0 + f, b.cells[f]);
+  const std::int64_t sa = g.stride[p.axis], sp = g.stride[p.plane[0]], sq = g.stride[p.plane[1]];
+  over_levels(b, 0, levels, lanes, [&](auto lane, int l, int l_end, int f) {
+    family_levels_forward<decltype(lane)>(field, b.cells[f].data(), int(b.cells[f].size()), sa, sp, sq, l, l_end,
+                                          b.of(f));
+  });
+  for (int f = 0; f < b.count; ++f) {
+    const float* G = b.of(f);
     for (int k = 0; k < p.members; ++k) {
       int l;
       float fr;
-      float& out = image[f * p.family_stride + k * p.member_stride];
-      out = (!cells.empty() && member_level(g, r, p, k, l, fr)) ? r.scale * ((1.0f - fr) * G[l] + fr * G[l + 1]) : 0.0f;
+      image[(f0 + f) * p.family_stride + k * p.member_stride] =
+          member_level(g, r, p, k, l, fr) ? r.scale * ((1.0f - fr) * G[l] + fr * G[l + 1]) : 0.0f;
     }
   }
 }
 
 // The transpose over levels [l0, l1) of g: each family's pixels spread onto
-// their two levels, then onto the cells of the family's walk.
+// their two levels, V, then onto the cells of the family's walk.
 void backproject_families(const RayGrid& g, float* field, const ViewRays& r, const FamilyPlan& p, int l0, int l1,
                           bool lanes, const float* image) {
-  thread_local std::vector<FamilyCell> cells;
-  thread_local std::vector<float> V;
-  V.resize(std::size_t(level_count(g, p.axis)));
-  for (int f = 0; f < p.families; ++f) {
-    std::fill(V.begin(), V.end(), 0.0f);
-    bool any = false;
-    for (int k = 0; k < p.members; ++k) {
-      const float value = image[f * p.family_stride + k * p.member_stride];
-      int l;
-      float fr;
-      if (value == 0.0f || !member_level(g, r, p, k, l, fr)) continue;
-      V[l] += r.scale * value * (1.0f - fr);
-      V[l + 1] += r.scale * value * fr;
-      any |= (l + 1 >= l0 && l < l1);
+  thread_local FamilyBlock b;
+  const int levels = level_count(g, p.axis);
+  const std::int64_t sa = g.stride[p.axis], sp = g.stride[p.plane[0]], sq = g.stride[p.plane[1]];
+  for (int f0 = 0; f0 < p.families; f0 += kFamilyBlock) {
+    b.count = std::min(p.families, f0 + kFamilyBlock) - f0;
+    b.cells.resize(b.count);
+    b.levels.assign(std::size_t(b.count) * levels, 0.0f);
+    for (int f = 0; f < b.count; ++f) {
+      float* V = b.of(f);
+      bool any = false;
+      for (int k = 0; k < p.members; ++k) {
+        const float value = image[(f0 + f) * p.family_stride + k * p.member_stride];
+        int l;
+        float fr;
+        if (value == 0.0f || !member_level(g, r, p, k, l, fr)) continue;
+        V[l] += r.scale * value * (1.0f - fr);
+        V[l + 1] += r.scale * value * fr;
+        any |= (l + 1 >= l0 && l < l1);
+      }
+      if (any)
+        family_cells(g, r, p, f0 + f, b.cells[f]);
+      else
+        b.cells[f].clear();
     }
-    if (!any) continue;
-    family_cells(g, r, p, f, cells);
-    if (!cells.empty()) levels_backward(field, cells, g, p, l0, l1, lanes, V.data());
+    over_levels(b, l0, l1, lanes, [&](auto lane, int l, int l_end, int f) {
+      family_levels_backward<decltype(lane)>(field, b.cells[f].data(), int(b.cells[f].size()), sa, sp, sq, l, l_end,
+                                             b.of(f));
+    });
   }
 }
 
@@ -236,7 +256,8 @@ void Projector::forward(const Field& x, float* images) const {
   std::int64_t walked = 0;  // pixels of views that walk ray by ray
   for (std::size_t k = 0; k < views_.size(); ++k) {
     const int units = plans_[k].shared ? plans_[k].families : views_[k].height;
-    first.push_back(first.back() + (units + kRowBlock - 1) / kRowBlock);
+    const int block = plans_[k].shared ? kFamilyBlock : kRowBlock;
+    first.push_back(first.back() + (units + block - 1) / block);
     if (!plans_[k].shared) walked += views_[k].pixel_count();
   }
   const float* field = x.data();
@@ -256,8 +277,8 @@ void Projector::forward(const Field& x, float* images) const {
     const ViewRays& vr = rays_[k];
     const FamilyPlan& plan = plans_[k];
     if (plan.shared) {
-      const int f0 = int(i - first[k]) * kRowBlock;
-      project_families(grid, field, vr, plan, f0, std::min(plan.families, f0 + kRowBlock), lanes,
+      const int f0 = int(i - first[k]) * kFamilyBlock;
+      project_families(grid, field, vr, plan, f0, std::min(plan.families, f0 + kFamilyBlock), lanes,
                        images + offsets_[k]);
       return;
     }
