@@ -64,22 +64,17 @@ NEB_CPU_GPU NEB_INLINE float lane_load<float>(const float* p) {
 }
 NEB_CPU_GPU NEB_INLINE void lane_store(float* p, float x) { *p = x; }
 
-// The four in-plane corners (offsets 0, sp, sq, sp + sq) of one cell at
-// consecutive levels (storage stride sa), one level per lane: the walk that
-// rays translated by whole cells share (ray_families.h).
-NEB_CPU_GPU NEB_INLINE void lane_level_corners(const float* p, std::int64_t i, std::int64_t, std::int64_t sp,
-                                               std::int64_t sq, float c[4]) {
-  c[0] = p[i];
-  c[1] = p[i + sp];
-  c[2] = p[i + sq];
-  c[3] = p[i + sp + sq];
+// A family tap (ray_families.h) at consecutive levels of storage stride sa,
+// one level per lane: samples i and i + 1 when the levels are not along x,
+// sample i alone when they are (sa = 1; second is then 0 and unused).
+NEB_CPU_GPU NEB_INLINE void lane_level_tap(const float* p, std::int64_t i, std::int64_t sa, float& first,
+                                           float& second) {
+  first = p[i];
+  second = sa == 1 ? 0.0f : p[i + 1];
 }
-NEB_CPU_GPU NEB_INLINE void lane_level_add(float* p, std::int64_t i, std::int64_t, std::int64_t sp, std::int64_t sq,
-                                           const float a[4]) {
-  p[i] += a[0];
-  p[i + sp] += a[1];
-  p[i + sq] += a[2];
-  p[i + sp + sq] += a[3];
+NEB_CPU_GPU NEB_INLINE void lane_level_tap_add(float* p, std::int64_t i, std::int64_t sa, float first, float second) {
+  p[i] += first;
+  if (sa != 1) p[i + 1] += second;
 }
 
 // Adds to samples: plainly on the CPU, where the caller owns the cells it
@@ -198,42 +193,36 @@ inline F8 lane_load<F8>(const float* p) {
 }
 inline void lane_store(float* p, F8 x) { __builtin_memcpy(p, &x, sizeof x); }
 
-// Lane l holds level l: contiguous when the levels are (sa = 1), else x-pairs
-// (sp = 1, which holds whenever the levels are not along x).
-inline void lane_level_corners(const float* p, std::int64_t i, std::int64_t sa, std::int64_t sp, std::int64_t sq,
-                               F8 c[4]) {
+// Lane l holds level l: contiguous loads when the levels are (sa = 1), else
+// one x-pair per lane.
+inline void lane_level_tap(const float* p, std::int64_t i, std::int64_t sa, F8& first, F8& second) {
   if (sa == 1) {
-    const std::int64_t off[4] = {0, sp, sq, sp + sq};
-    for (int k = 0; k < 4; ++k) c[k] = lane_load<F8>(p + i + off[k]);
+    first = lane_load<F8>(p + i);
+    second = F8{};
   } else {
     const I8 at = std::int32_t(i) + std::int32_t(sa) * I8{0, 1, 2, 3, 4, 5, 6, 7};
-    lane_gather_pair(p, at, at, c[0], c[1]);
-    lane_gather_pair(p, at + std::int32_t(sq), at, c[2], c[3]);
+    lane_gather_pair(p, at, at, first, second);
   }
 }
 // Levels never share a sample, so the lanes add in any order.
-inline void lane_level_add(float* p, std::int64_t i, std::int64_t sa, std::int64_t sp, std::int64_t sq,
-                           const F8 a[4]) {
+inline void lane_level_tap_add(float* p, std::int64_t i, std::int64_t sa, F8 first, F8 second) {
   if (sa == 1) {
-    const std::int64_t off[4] = {0, sp, sq, sp + sq};
-    for (int k = 0; k < 4; ++k) lane_store(p + i + off[k], lane_load<F8>(p + i + off[k]) + a[k]);
+    lane_store(p + i, lane_load<F8>(p + i) + first);
     return;
   }
-  // (a0, a1) and (a2, a3) of each lane as one 64-bit pair: unpacklo/hi give
-  // lanes 0 1 4 5 and 2 3 6 7.
-  const __m256 t[4] = {_mm256_unpacklo_ps(__m256(a[0]), __m256(a[1])), _mm256_unpackhi_ps(__m256(a[0]), __m256(a[1])),
-                       _mm256_unpacklo_ps(__m256(a[2]), __m256(a[3])), _mm256_unpackhi_ps(__m256(a[2]), __m256(a[3]))};
+  // (first, second) of each lane as one 64-bit pair: unpacklo gives lanes
+  // 0 1 4 5, unpackhi lanes 2 3 6 7.
+  const __m256 t[2] = {_mm256_unpacklo_ps(__m256(first), __m256(second)),
+                       _mm256_unpackhi_ps(__m256(first), __m256(second))};
   constexpr int lane_of[2][4] = {{0, 1, 4, 5}, {2, 3, 6, 7}};
-  for (int h = 0; h < 2; ++h)      // unpacklo, unpackhi
-    for (int q = 0; q < 2; ++q) {  // pair (0, sp) or (sq, sq + sp)
-      const __m256 v = t[2 * q + h];
-      const __m128 lo = _mm256_castps256_ps128(v), hi = _mm256_extractf128_ps(v, 1);
-      const __m128 pair[4] = {lo, _mm_movehl_ps(lo, lo), hi, _mm_movehl_ps(hi, hi)};
-      for (int k = 0; k < 4; ++k) {
-        float* d = p + i + lane_of[h][k] * sa + (q ? sq : 0);
-        store_pair(d, _mm_cvtsd_f64(_mm_castps_pd(_mm_add_ps(_mm_castpd_ps(_mm_set_sd(load_pair(d))), pair[k]))));
-      }
+  for (int h = 0; h < 2; ++h) {
+    const __m128 lo = _mm256_castps256_ps128(t[h]), hi = _mm256_extractf128_ps(t[h], 1);
+    const __m128 pair[4] = {lo, _mm_movehl_ps(lo, lo), hi, _mm_movehl_ps(hi, hi)};
+    for (int k = 0; k < 4; ++k) {
+      float* d = p + i + lane_of[h][k] * sa;
+      store_pair(d, _mm_cvtsd_f64(_mm_castps_pd(_mm_add_ps(_mm_castpd_ps(_mm_set_sd(load_pair(d))), pair[k]))));
     }
+  }
 }
 using CpuLanes = F8;  // the lane type CPU kernels use
 #else

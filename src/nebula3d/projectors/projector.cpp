@@ -150,7 +150,7 @@ constexpr int kFamilyBlock = NEB_FAMILY_BLOCK;
 // A block of neighbouring families (kFamilyBlock of them) and their walks.
 struct FamilyBlock {
   int f0 = 0, count = 0;
-  std::vector<std::vector<FamilyCell>> cells;
+  std::vector<std::vector<FamilyTap>> taps;
   std::vector<float> levels;  // count × level_count: G (forward) or V (backward)
   float* of(int f) { return levels.data() + std::size_t(f) * (levels.size() / std::max(1, count)); }
 };
@@ -167,12 +167,12 @@ void over_levels(const FamilyBlock& b, int l0, int l1, bool lanes, Kernel&& kern
   if (lanes)
     for (; l + 8 <= l1; l += 8)
       for (int f = 0; f < b.count; ++f)
-        if (!b.cells[f].empty()) kernel(F8{}, l, l + 8, f);
+        if (!b.taps[f].empty()) kernel(F8{}, l, l + 8, f);
 #endif
   (void)lanes;
   if (l < l1)
     for (int f = 0; f < b.count; ++f)
-      if (!b.cells[f].empty()) kernel(0.0f, l, l1, f);
+      if (!b.taps[f].empty()) kernel(0.0f, l, l1, f);
 }
 
 // Families [f0, f1) of a view that shares walks: one walk each, the levels'
@@ -182,13 +182,12 @@ void project_families(const RayGrid& g, const float* field, const ViewRays& r, c
   thread_local FamilyBlock b;
   const int levels = level_count(g, p.axis);
   b.count = f1 - f0;
-  b.cells.resize(b.count);
+  b.taps.resize(b.count);
   b.levels.assign(std::size_t(b.count) * levels, 0.0f);
-  for (int f = 0; f < b.count; ++f) family_cells(g, r, p, f0 + f, b.cells[f]);
-  const std::int64_t sa = g.stride[p.axis], sp = g.stride[p.plane[0]], sq = g.stride[p.plane[1]];
+  for (int f = 0; f < b.count; ++f) family_taps(g, r, p, f0 + f, b.taps[f]);
+  const std::int64_t sa = g.stride[p.axis];
   over_levels(b, 0, levels, lanes, [&](auto lane, int l, int l_end, int f) {
-    family_levels_forward<decltype(lane)>(field, b.cells[f].data(), int(b.cells[f].size()), sa, sp, sq, l, l_end,
-                                          b.of(f));
+    family_levels_forward<decltype(lane)>(field, b.taps[f].data(), int(b.taps[f].size()), sa, l, l_end, b.of(f));
   });
   for (int f = 0; f < b.count; ++f) {
     const float* G = b.of(f);
@@ -207,10 +206,10 @@ void backproject_families(const RayGrid& g, float* field, const ViewRays& r, con
                           bool lanes, const float* image) {
   thread_local FamilyBlock b;
   const int levels = level_count(g, p.axis);
-  const std::int64_t sa = g.stride[p.axis], sp = g.stride[p.plane[0]], sq = g.stride[p.plane[1]];
+  const std::int64_t sa = g.stride[p.axis];
   for (int f0 = 0; f0 < p.families; f0 += kFamilyBlock) {
     b.count = std::min(p.families, f0 + kFamilyBlock) - f0;
-    b.cells.resize(b.count);
+    b.taps.resize(b.count);
     b.levels.assign(std::size_t(b.count) * levels, 0.0f);
     for (int f = 0; f < b.count; ++f) {
       float* V = b.of(f);
@@ -225,13 +224,12 @@ void backproject_families(const RayGrid& g, float* field, const ViewRays& r, con
         any |= (l + 1 >= l0 && l < l1);
       }
       if (any)
-        family_cells(g, r, p, f0 + f, b.cells[f]);
+        family_taps(g, r, p, f0 + f, b.taps[f]);
       else
-        b.cells[f].clear();
+        b.taps[f].clear();
     }
     over_levels(b, l0, l1, lanes, [&](auto lane, int l, int l_end, int f) {
-      family_levels_backward<decltype(lane)>(field, b.cells[f].data(), int(b.cells[f].size()), sa, sp, sq, l, l_end,
-                                             b.of(f));
+      family_levels_backward<decltype(lane)>(field, b.taps[f].data(), int(b.taps[f].size()), sa, l, l_end, b.of(f));
     });
   }
 }

@@ -45,46 +45,55 @@ struct FamilyPlan {
 };
 FamilyPlan plan_families(const ViewRays& r);
 
-// One cell of a family's walk: its storage index at the lowest level of the
-// grid, and the weights of its in-plane corners (0, sp, sq, sp + sq).
-struct FamilyCell {
+// One tap of a family: the weights of samples base and base + 1 of the
+// lowest level (base alone when the levels run along x). A family's taps are
+// the corner weights of its cells, summed per sample: neighbouring cells
+// share corners, so there are about half as many samples as cell corners,
+// and pairs along x halve the loads again.
+struct FamilyTap {
   std::int64_t base;
-  float w[4];
+  float w[2];
 };
 
-// Walks family f's in-plane path through g (cells of every level) into cells.
-void family_cells(const RayGrid& g, const ViewRays& r, const FamilyPlan& p, int f, std::vector<FamilyCell>& cells);
+// Walks family f's in-plane path through g (cells of every level) into taps.
+void family_taps(const RayGrid& g, const ViewRays& r, const FamilyPlan& p, int f, std::vector<FamilyTap>& taps);
 
 // G(ℓ) for levels ℓ in [l0, l1) (ℓ counts from g.cell_lo[a]); l1 - l0 a
 // multiple of L's width.
 template <class L>
-void family_levels_forward(const float* v, const FamilyCell* cells, int n, std::int64_t sa, std::int64_t sp,
-                           std::int64_t sq, int l0, int l1, float* G) {
+void family_levels_forward(const float* v, const FamilyTap* taps, int n, std::int64_t sa, int l0, int l1, float* G) {
   constexpr int W = Lanes<L>::width;
   for (int l = l0; l < l1; l += W) {
-    L acc[4] = {};
-    for (int s = 0; s < n; ++s) {
-      L c[4];
-      lane_level_corners(v, cells[s].base + l * sa, sa, sp, sq, c);
-      for (int k = 0; k < 4; ++k) acc[k] += cells[s].w[k] * c[k];
+    L a0{}, a1{}, b0{}, b1{};  // two taps per step: four independent sums
+    int s = 0;
+    for (; s + 1 < n; s += 2) {
+      L c0, c1, d0, d1;
+      lane_level_tap(v, taps[s].base + l * sa, sa, c0, c1);
+      lane_level_tap(v, taps[s + 1].base + l * sa, sa, d0, d1);
+      a0 += taps[s].w[0] * c0;
+      a1 += taps[s].w[1] * c1;
+      b0 += taps[s + 1].w[0] * d0;
+      b1 += taps[s + 1].w[1] * d1;
     }
-    lane_store(G + l, (acc[0] + acc[1]) + (acc[2] + acc[3]));
+    if (s < n) {
+      L c0, c1;
+      lane_level_tap(v, taps[s].base + l * sa, sa, c0, c1);
+      a0 += taps[s].w[0] * c0;
+      a1 += taps[s].w[1] * c1;
+    }
+    lane_store(G + l, (a0 + a1) + (b0 + b1));
   }
 }
 
-// The transpose: adds W·V(ℓ) to the corners of levels [l0, l1).
+// The transpose: adds w·V(ℓ) to the taps' samples of levels [l0, l1).
 template <class L>
-void family_levels_backward(float* v, const FamilyCell* cells, int n, std::int64_t sa, std::int64_t sp,
-                            std::int64_t sq, int l0, int l1, const float* V) {
+void family_levels_backward(float* v, const FamilyTap* taps, int n, std::int64_t sa, int l0, int l1, const float* V) {
   constexpr int W = Lanes<L>::width;
   for (int l = l0; l < l1; l += W) {
     const L value = lane_load<L>(V + l);
     if (!lane_any(value != L{})) continue;
-    for (int s = 0; s < n; ++s) {
-      L add[4];
-      for (int k = 0; k < 4; ++k) add[k] = cells[s].w[k] * value;
-      lane_level_add(v, cells[s].base + l * sa, sa, sp, sq, add);
-    }
+    for (int s = 0; s < n; ++s)
+      lane_level_tap_add(v, taps[s].base + l * sa, sa, taps[s].w[0] * value, taps[s].w[1] * value);
   }
 }
 
