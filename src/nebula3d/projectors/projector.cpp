@@ -141,18 +141,22 @@ bool member_level(const RayGrid& g, const ViewRays& r, const FamilyPlan& p, int 
 
 int level_count(const RayGrid& g, int axis) { return g.cell_hi[axis] - g.cell_lo[axis] + 1; }
 
-// Families walked side by side (see over_levels).
-#ifndef NEB_FAMILY_BLOCK
-#define NEB_FAMILY_BLOCK 32
-#endif
-constexpr int kFamilyBlock = NEB_FAMILY_BLOCK;
+// Families walked side by side (see over_levels); 8 to 64 made no
+// measurable difference (docs/performance.md).
+constexpr int kFamilyBlock = 32;
 
 // A block of neighbouring families (kFamilyBlock of them) and their walks.
 struct FamilyBlock {
-  int f0 = 0, count = 0;
+  int count = 0, per_family = 0;
   std::vector<std::vector<FamilyTap>> taps;
-  std::vector<float> levels;  // count × level_count: G (forward) or V (backward)
-  float* of(int f) { return levels.data() + std::size_t(f) * (levels.size() / std::max(1, count)); }
+  std::vector<float> levels;  // per family, per_family sums: G (forward) or V (backward)
+  void reset(int families, int levels_per_family) {
+    count = families;
+    per_family = levels_per_family;
+    taps.resize(std::size_t(families));
+    levels.assign(std::size_t(families) * levels_per_family, 0.0f);
+  }
+  float* of(int f) { return levels.data() + std::size_t(f) * per_family; }
 };
 
 // Runs kernel(lane type, l, l_end, family) over levels [l0, l1) of the block's
@@ -181,9 +185,7 @@ void project_families(const RayGrid& g, const float* field, const ViewRays& r, c
                       bool lanes, float* image) {
   thread_local FamilyBlock b;
   const int levels = level_count(g, p.axis);
-  b.count = f1 - f0;
-  b.taps.resize(b.count);
-  b.levels.assign(std::size_t(b.count) * levels, 0.0f);
+  b.reset(f1 - f0, levels);
   for (int f = 0; f < b.count; ++f) family_taps(g, r, p, f0 + f, b.taps[f]);
   const std::int64_t sa = g.stride[p.axis];
   over_levels(b, 0, levels, lanes, [&](auto lane, int l, int l_end, int f) {
@@ -208,9 +210,7 @@ void backproject_families(const RayGrid& g, float* field, const ViewRays& r, con
   const int levels = level_count(g, p.axis);
   const std::int64_t sa = g.stride[p.axis];
   for (int f0 = 0; f0 < p.families; f0 += kFamilyBlock) {
-    b.count = std::min(p.families, f0 + kFamilyBlock) - f0;
-    b.taps.resize(b.count);
-    b.levels.assign(std::size_t(b.count) * levels, 0.0f);
+    b.reset(std::min(p.families, f0 + kFamilyBlock) - f0, levels);
     for (int f = 0; f < b.count; ++f) {
       float* V = b.of(f);
       bool any = false;
