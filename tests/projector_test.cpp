@@ -11,6 +11,7 @@
 
 #include "nebula3d/projectors/occupancy.h"
 #include "nebula3d/projectors/projector.h"
+#include "nebula3d/symmetry/cameras.h"
 #include "reference.h"
 
 namespace neb {
@@ -305,6 +306,28 @@ TEST(Projector, TranslatedRaysShareOneWalk) {
   plan.backward(y.data(), aty);
   const double lhs = dot_double(ax, y), rhs = dot_double(xd, aty.to_dense());
   EXPECT_LT(std::abs(lhs - rhs) / std::abs(lhs), 1e-5) << lhs << " vs " << rhs;
+}
+
+TEST(Projector, UnjitteredAxialViewsShareWalks) {
+  // Axial cameras about an axis along the image's up (θ = 0) or right
+  // (θ = 90°, where cos 90° leaves 6e-17 in the vectors) share walks when not
+  // jittered; with jitter only the Earth view among them does.
+  for (double theta : {0.0, 90.0, -90.0})
+    for (double jitter : {0.0, 4.0}) {
+      CameraSetup c;
+      c.axis_angle_deg = theta;
+      c.jitter = jitter;
+      c.views = 16;
+      c.width = c.height = 24;
+      const VolumeGeometry g{{24, 24, 24}, 1.0};
+      const Projector a(g, Box3::whole(g), make_symmetry_views(c));
+      int shared = 0;
+      for (int k = 0; k < int(a.views().size()); ++k) shared += a.family_plan(k).shared;
+      if (jitter == 0)
+        EXPECT_EQ(shared, int(a.views().size())) << "θ = " << theta;
+      else
+        EXPECT_LE(shared, 1) << "θ = " << theta;
+    }
 }
 
 TEST(Projector, SparseVolumesSkipEmptySpaceExactly) {
