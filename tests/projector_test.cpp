@@ -250,10 +250,11 @@ void expect_matches_single_rays(const VolumeGeometry& g, const Box3& box, const 
 }
 
 TEST(Projector, OneLaneAndEightLanesAgree) {
-  // The CPU projector walks eight rays per step (ray_walk.h with L = F8); the
-  // GPU walks one per thread (L = float). Both must give the same pixels and
-  // the same back projection: rows whose width is no multiple of 8 (spare
-  // lanes), rays along axes and diagonals, rays that miss, a sub-brick.
+  // The CPU projector walks 16 or 8 rays per step (ray_walk.h with L =
+  // CpuLanes); the GPU walks one per thread (L = float). Both must give the
+  // same pixels and the same back projection: rows whose width is no multiple
+  // of 8 or 16 (spare lanes), rays along axes and diagonals, rays that miss, a
+  // sub-brick.
   std::mt19937 rng(11);
   VolumeGeometry g{{11, 9, 13}, 1.0};
   std::vector<View> views;

@@ -1,15 +1,18 @@
 // Lane types for the write-once kernels (STYLE principles 1–2). A kernel is a
 // template over its lane type L and is written with the helpers below only:
 //   float — one ray: the GPU (one ray per thread) and the reference path;
-//   F8    — eight rays side by side in one AVX2 register: the CPU build.
-// The two instantiations run the same arithmetic, so the CPU tests check the
-// code the GPU runs. F8 uses GCC's vector extensions and AVX2; a
-// build for CPUs without AVX2 (NEB_NATIVE=OFF) walks one ray at a time.
+//   F8    — eight rays side by side in one AVX2 register;
+//   F16   — sixteen in one AVX-512 register.
+// CpuLanes names the widest the build's CPU has; the CPU projectors walk
+// that many pixels of an image row per step. All run the same arithmetic, so
+// the CPU tests check the code the GPU runs. F8 and F16 use GCC's vector
+// extensions; a build for CPUs without AVX2 (NEB_NATIVE=OFF) walks one ray
+// at a time.
 //
-// Why eight lanes and not sixteen: AVX2 runs on every x86-64 CPU of the last
-// decade; the forward walk is bound by its sample loads, which do not get
-// cheaper with wider registers (docs/performance.md); and wider packets waste
-// more lanes on rays that end early.
+// Sixteen lanes beat eight by about 20 % on the per-ray walk at N = 128
+// (docs/performance.md): the DDA's and the interpolation's instructions
+// halve, while the sample loads, one 64-bit load per lane and corner pair,
+// stay per lane.
 #pragma once
 #include <cfloat>
 #include <cmath>
@@ -50,6 +53,13 @@ NEB_CPU_GPU NEB_INLINE float lane_exp(float x) { return expf(x); }
 NEB_CPU_GPU NEB_INLINE void lane_set(float& v, int, float x) { v = x; }
 NEB_CPU_GPU NEB_INLINE void lane_set(bool& v, int, bool x) { v = x; }
 NEB_CPU_GPU NEB_INLINE float lane_get(float v, int) { return v; }
+// 0, 1, …, width - 1.
+template <class L>
+NEB_CPU_GPU NEB_INLINE L lane_iota();
+template <>
+NEB_CPU_GPU NEB_INLINE float lane_iota<float>() {
+  return 0.0f;
+}
 NEB_CPU_GPU NEB_INLINE void lane_gather_pair(const float* p, std::int64_t i, bool, float& first, float& second) {
   first = p[i];
   second = p[i + 1];
@@ -108,7 +118,10 @@ struct Lanes<F8> {
   static constexpr int width = 8;
 };
 
-inline F8 f8_iota() { return F8{0, 1, 2, 3, 4, 5, 6, 7}; }
+template <>
+inline F8 lane_iota<F8>() {
+  return F8{0, 1, 2, 3, 4, 5, 6, 7};
+}
 inline bool lane_any(I8 m) { return !_mm256_testz_si256(__m256i(m), __m256i(m)); }
 inline F8 lane_select(I8 m, F8 a, F8 b) { return m ? a : b; }
 inline I8 lane_select(I8 m, I8 a, I8 b) { return m ? a : b; }
@@ -224,7 +237,78 @@ inline void lane_level_tap_add(float* p, std::int64_t i, std::int64_t sa, F8 fir
     }
   }
 }
-using CpuLanes = F8;  // the lane type CPU kernels use
+#ifdef __AVX512F__
+// ---- sixteen lanes (AVX-512) ------------------------------------------------
+typedef float F16 __attribute__((vector_size(64)));
+typedef std::int32_t I16 __attribute__((vector_size(64)));  // also the mask type
+
+template <>
+struct Lanes<F16> {
+  using Mask = I16;
+  using Int = I16;
+  using IntElem = std::int32_t;
+  static constexpr int width = 16;
+};
+
+template <>
+inline F16 lane_iota<F16>() {
+  return F16{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
+}
+inline bool lane_any(I16 m) { return _mm512_test_epi32_mask(__m512i(m), __m512i(m)) != 0; }
+inline F16 lane_select(I16 m, F16 a, F16 b) { return m ? a : b; }
+inline I16 lane_select(I16 m, I16 a, I16 b) { return m ? a : b; }
+// (The masked form: GCC 12 warns about the unmasked one's undefined source.)
+inline F16 lane_floor(F16 x) {
+  return F16(_mm512_mask_roundscale_ps(__m512(x), 0xFFFF, __m512(x), _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC));
+}
+inline F16 lane_ceil(F16 x) {
+  return F16(_mm512_mask_roundscale_ps(__m512(x), 0xFFFF, __m512(x), _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC));
+}
+inline F16 lane_abs(F16 x) { return x < 0.0f ? -x : x; }
+inline F16 lane_min(F16 a, F16 b) { return b < a ? b : a; }
+inline F16 lane_max(F16 a, F16 b) { return a < b ? b : a; }
+inline F16 lane_exp(F16 x) {
+  for (int l = 0; l < 16; ++l) x[l] = expf(x[l]);
+  return x;
+}
+inline void lane_set(F16& v, int l, float x) { v[l] = x; }
+inline void lane_set(I16& v, int l, bool x) { v[l] = x ? -1 : 0; }
+inline float lane_get(F16 v, int l) { return v[l]; }
+inline I16 lane_to_int(F16 x) { return __builtin_convertvector(x, I16); }
+inline F16 lane_to_float(I16 i) { return __builtin_convertvector(i, F16); }
+
+// Memory work goes through the eight-lane halves: it is one operation per
+// lane either way.
+inline I8 lane_half(I16 v, int h) {
+  return h ? __builtin_shufflevector(v, v, 8, 9, 10, 11, 12, 13, 14, 15)
+           : __builtin_shufflevector(v, v, 0, 1, 2, 3, 4, 5, 6, 7);
+}
+inline F8 lane_half(F16 v, int h) {
+  return h ? __builtin_shufflevector(v, v, 8, 9, 10, 11, 12, 13, 14, 15)
+           : __builtin_shufflevector(v, v, 0, 1, 2, 3, 4, 5, 6, 7);
+}
+inline F16 lane_join(F8 lo, F8 hi) {
+  return __builtin_shufflevector(lo, hi, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+}
+inline void lane_gather_pair(const float* p, I16 i, I16 m, F16& first, F16& second) {
+  F8 f[2], s[2];
+  for (int h = 0; h < 2; ++h) lane_gather_pair(p, lane_half(i, h), lane_half(m, h), f[h], s[h]);
+  first = lane_join(f[0], f[1]);
+  second = lane_join(s[0], s[1]);
+}
+// Lanes 0-7, then 8-15: still one lane after another.
+inline void lane_scatter_add_corners(float* p, I16 base, std::int32_t sy, std::int32_t sz, const F16 w[8], I16 m) {
+  for (int h = 0; h < 2; ++h) {
+    F8 half[8];
+    for (int k = 0; k < 8; ++k) half[k] = lane_half(w[k], h);
+    lane_scatter_add_corners(p, lane_half(base, h), sy, sz, half, lane_half(m, h));
+  }
+}
+using CpuLanes = F16;  // the lane type CPU kernels use
+#else
+using CpuLanes = F8;
+#endif
+
 #else
 using CpuLanes = float;
 #endif

@@ -48,84 +48,71 @@ RayGrid ray_grid(const Field& f) {
 
 namespace {
 
-// Eight lanes address storage with 32-bit indices.
+// Packets of lanes address storage with 32-bit indices.
 bool lanes_fit(const Field& f) { return f.storage_size() < (std::size_t(1) << 31) - 1; }
 
-// Rows [r0, r1) of one view's image (first points at row r0). Packets go down
-// a column of the block before moving right: vertically adjacent rays share
-// half their cells' samples, which are then still in L1 (a whole row's rays
-// touch more samples than L1 holds).
+// Rows [r0, r1) of one view's image (first points at row r0), in packets of
+// P's width of neighbouring pixels of a row (P = float: one pixel, 64-bit
+// indices). Packets go down a column of the block before moving right:
+// vertically adjacent rays share half their cells' samples, which are then
+// still in L1 (a whole row's rays touch more samples than L1 holds).
 constexpr int kRowBlock = 8;
 
+template <class P>
 void project_rows(const RayGrid& g, const float* field, const ViewRays& vr, int r0, int r1, float* first,
-                  bool lanes, const Occupancy* occupancy) {
-#ifdef NEB_HAVE_F8
-  if (lanes) {
-    const F8 last = F8{} + float(vr.width - 1);
-    // The packet's rays are at most 3.5 pixels from its middle one.
-    const float du = std::sqrt(vr.du[0] * vr.du[0] + vr.du[1] * vr.du[1] + vr.du[2] * vr.du[2]);
-    const bool packet_span = 3.5f * du < 0.99f * Occupancy::kBlock;
-    for (int c0 = 0; c0 < vr.width; c0 += 8) {
-      const F8 c = lane_min(f8_iota() + float(c0), last);  // a short row's spare lanes repeat its last pixel
-      for (int r = r0; r < r1; ++r) {
-        F8 s{};
-        if (!occupancy) {
-          s = project_pixels<F8>(g, field, vr, c, r);
-        } else if (packet_span) {
-          // One span for the packet, from the ray through its middle.
+                  const Occupancy* occupancy) {
+  using M = typename Lanes<P>::Mask;
+  constexpr int W = Lanes<P>::width;
+  const P last = P{} + float(vr.width - 1);
+  // The packet's rays are at most (W - 1)/2 pixels from its middle one.
+  const float du = std::sqrt(vr.du[0] * vr.du[0] + vr.du[1] * vr.du[1] + vr.du[2] * vr.du[2]);
+  const bool packet_span = 0.5f * (W - 1) * du < 0.99f * Occupancy::kBlock;
+  for (int c0 = 0; c0 < vr.width; c0 += W) {
+    const P c = lane_min(lane_iota<P>() + float(c0), last);  // a short row's spare lanes repeat its last pixel
+    for (int r = r0; r < r1; ++r) {
+      P s{};
+      if (!occupancy) {
+        s = project_pixels<P>(g, field, vr, c, r);
+      } else if (packet_span) {
+        // One span for the packet, from the ray through its middle.
+        float o[3], d[3], ta = 0, tb = 0;
+        pixel_rays(vr, 0.5f * (float(c0) + std::min(float(c0 + W - 1), float(vr.width - 1))), r, o, d);
+        if (occupancy->span_near(o, d, ta, tb)) s = project_pixels<P>(g, field, vr, c, r, P{} + ta, P{} + tb);
+      } else {
+        P t_a{}, t_b{};
+        M start{};
+        for (int l = 0; l < W; ++l) {
           float o[3], d[3], ta = 0, tb = 0;
-          pixel_rays(vr, 0.5f * (float(c0) + std::min(float(c0 + 7), float(vr.width - 1))), r, o, d);
-          if (occupancy->span_near(o, d, ta, tb))
-            s = project_pixels<F8>(g, field, vr, c, r, F8{} + ta, F8{} + tb);
-        } else {
-          F8 t_a, t_b;
-          I8 start;
-          for (int l = 0; l < 8; ++l) {
-            float o[3], d[3], ta = 0, tb = 0;
-            pixel_rays(vr, c[l], r, o, d);
-            lane_set(start, l, occupancy->span(o, d, ta, tb));
-            lane_set(t_a, l, ta);
-            lane_set(t_b, l, tb);
-          }
-          if (lane_any(start)) s = project_pixels<F8>(g, field, vr, c, r, t_a, t_b, start);
+          pixel_rays(vr, lane_get(c, l), r, o, d);
+          lane_set(start, l, occupancy->span(o, d, ta, tb));
+          lane_set(t_a, l, ta);
+          lane_set(t_b, l, tb);
         }
-        float* out = first + std::int64_t(r - r0) * vr.width;
-        for (int l = 0; l < 8 && c0 + l < vr.width; ++l) out[c0 + l] = s[l];
+        if (lane_any(start)) s = project_pixels<P>(g, field, vr, c, r, t_a, t_b, start);
       }
+      float* out = first + std::int64_t(r - r0) * vr.width;
+      for (int l = 0; l < W && c0 + l < vr.width; ++l) out[c0 + l] = lane_get(s, l);
     }
-    return;
   }
-#endif
-  (void)lanes;
-  (void)occupancy;
-  for (int r = r0; r < r1; ++r)
-    for (int c = 0; c < vr.width; ++c) first[std::int64_t(r - r0) * vr.width + c] = project_pixel(g, field, vr, c, r);
 }
 
-void backproject_rows(const RayGrid& g, float* field, const ViewRays& vr, int r0, int r1, const float* first,
-                      bool lanes) {
-#ifdef NEB_HAVE_F8
-  if (lanes) {
-    const F8 last = F8{} + float(vr.width - 1);
-    for (int c0 = 0; c0 < vr.width; c0 += 8) {
-      const F8 c = lane_min(f8_iota() + float(c0), last);  // spare lanes repeat the last pixel with value 0
-      for (int r = r0; r < r1; ++r) {
-        const float* in = first + std::int64_t(r - r0) * vr.width;
-        F8 value{};
-        bool any = false;
-        for (int l = 0; l < 8 && c0 + l < vr.width; ++l) any |= (value[l] = in[c0 + l]) != 0.0f;
-        if (any) backproject_pixels<F8>(g, field, vr, c, r, value);
+template <class P>
+void backproject_rows(const RayGrid& g, float* field, const ViewRays& vr, int r0, int r1, const float* first) {
+  constexpr int W = Lanes<P>::width;
+  const P last = P{} + float(vr.width - 1);
+  for (int c0 = 0; c0 < vr.width; c0 += W) {
+    const P c = lane_min(lane_iota<P>() + float(c0), last);  // spare lanes repeat the last pixel with value 0
+    for (int r = r0; r < r1; ++r) {
+      const float* in = first + std::int64_t(r - r0) * vr.width;
+      P value{};
+      bool any = false;
+      for (int l = 0; l < W && c0 + l < vr.width; ++l) {
+        lane_set(value, l, in[c0 + l]);
+        any |= in[c0 + l] != 0.0f;
       }
+      if (any) backproject_pixels<P>(g, field, vr, c, r, value);
     }
-    return;
   }
-#endif
-  (void)lanes;
-  for (int r = r0; r < r1; ++r)
-    for (int c = 0; c < vr.width; ++c) {
-      const float value = first[std::int64_t(r - r0) * vr.width + c];
-      if (value != 0.0f) backproject_pixel(g, field, vr, c, r, value);
-    }
 }
 
 // Member k of a family: its cell level (from g.cell_lo[a]) and its fraction
@@ -281,7 +268,11 @@ void Projector::forward(const Field& x, float* images) const {
       return;
     }
     const int r0 = int(i - first[k]) * kRowBlock, r1 = std::min(vr.height, r0 + kRowBlock);
-    project_rows(grid, field, vr, r0, r1, images + offsets_[k] + std::int64_t(r0) * vr.width, lanes, skip);
+    float* out = images + offsets_[k] + std::int64_t(r0) * vr.width;
+    if (lanes)
+      project_rows<CpuLanes>(grid, field, vr, r0, r1, out, skip);
+    else
+      project_rows<float>(grid, field, vr, r0, r1, out, skip);
   });
 }
 
@@ -308,9 +299,13 @@ void Projector::backward(const float* images, Field& x) const {
         if (plans_[k].shared) continue;
         const ViewRays& vr = rays_[k];
         const float* img = images + offsets_[k];
-        for (int r0 = 0; r0 < vr.height; r0 += kRowBlock)
-          backproject_rows(g, field, vr, r0, std::min(vr.height, r0 + kRowBlock), img + std::int64_t(r0) * vr.width,
-                           lanes);
+        for (int r0 = 0; r0 < vr.height; r0 += kRowBlock) {
+          const int r1 = std::min(vr.height, r0 + kRowBlock);
+          if (lanes)
+            backproject_rows<CpuLanes>(g, field, vr, r0, r1, img + std::int64_t(r0) * vr.width);
+          else
+            backproject_rows<float>(g, field, vr, r0, r1, img + std::int64_t(r0) * vr.width);
+        }
       }
     });
   }

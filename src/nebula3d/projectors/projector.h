@@ -67,7 +67,7 @@ NEB_CPU_GPU NEB_INLINE void pixel_rays(const ViewRays& r, L c, int row, L o[3], 
 }
 
 // Pixels' line integrals (forward kernel, write-once: L = float on the GPU,
-// L = F8 for eight pixels of a row on the CPU). Test: tests/projector_test.cpp.
+// L = CpuLanes for 16 or 8 pixels of a row on the CPU). Test: tests/projector_test.cpp.
 // Only rays' stretches t_min ≤ t ≤ t_max (all of them by default) of the
 // lanes in start are walked: the CPU skips empty space (occupancy.h).
 template <class L>

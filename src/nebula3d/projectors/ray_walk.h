@@ -18,9 +18,10 @@
 // traversal algorithm for ray tracing", Eurographics.
 //
 // Every function here is a template over the lane type L (core/lanes.h): L =
-// float walks one ray (GPU threads, the reference), L = F8 walks eight rays in
-// lock step (the CPU projectors), each lane with its own DDA state; a lane
-// that has left the grid is masked off until the last one has.
+// float walks one ray (GPU threads, the reference), L = F16 or F8 walks
+// sixteen or eight rays in lock step (the CPU projectors), each lane with its
+// own DDA state; a lane that has left the grid is masked off until the last
+// one has.
 //
 // Tests: tests/projector_test.cpp (chord lengths, linear fields, single-voxel
 // hat integral, adjoint dot products, bricks summing to the whole, one lane
