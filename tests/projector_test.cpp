@@ -144,11 +144,27 @@ double dot_double(const std::vector<float>& a, const std::vector<float>& b) {
   return s;
 }
 
+// ⟨Ax, y⟩ = ⟨x, Aᵀy⟩ for random x and y over the whole volume, accumulated
+// in double: relative mismatch < 1e-5.
+void expect_adjoint(const Projector& a, std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(0, 1);
+  const VolumeGeometry& g = a.geometry();
+  std::vector<float> xd(std::size_t(g.voxel_count())), y(std::size_t(a.range_size()));
+  for (float& q : xd) q = u(rng);
+  for (float& q : y) q = u(rng);
+  Field x(g, Box3::whole(g)), aty(g, Box3::whole(g));
+  x.from_dense(xd.data());
+  std::vector<float> ax(y.size());
+  a.forward(x, ax.data());
+  a.backward(y.data(), aty);
+  const double lhs = dot_double(ax, y), rhs = dot_double(xd, aty.to_dense());
+  EXPECT_LT(std::abs(lhs - rhs) / std::abs(lhs), 1e-5) << lhs << " vs " << rhs;
+}
+
 TEST(Projector, AdjointDotProduct) {
   // ⟨Ax, y⟩ = ⟨x, Aᵀy⟩ for random x, y over random, axis-parallel and 45°
   // views, a non-cubic volume and pixel sizes ≠ h.
   std::mt19937 rng(11);
-  std::uniform_real_distribution<float> u(0, 1);
   VolumeGeometry g{{13, 17, 11}, 0.8};
   std::vector<View> views;
   for (int i = 0; i < 5; ++i) views.push_back(random_view(rng, 19, 15, 0.7 + 0.2 * i));
@@ -159,18 +175,7 @@ TEST(Projector, AdjointDotProduct) {
   views.push_back(make_view({1, 1, 0}, {0, 0, 1}, 21, 17, 1.1, {0.3, -0.2, 0.1}));
   views.push_back(make_view({1, 1, 1}, {1, -1, 0}, 21, 17, 0.75));
   Projector a(g, Box3::whole(g), views);
-  for (int trial = 0; trial < 3; ++trial) {
-    std::vector<float> xd(std::size_t(g.voxel_count())), y(std::size_t(a.range_size()));
-    for (float& q : xd) q = u(rng);
-    for (float& q : y) q = u(rng);
-    Field x(g, Box3::whole(g)), aty(g, Box3::whole(g));
-    x.from_dense(xd.data());
-    std::vector<float> ax(y.size());
-    a.forward(x, ax.data());
-    a.backward(y.data(), aty);
-    const double lhs = dot_double(ax, y), rhs = dot_double(xd, aty.to_dense());
-    EXPECT_LT(std::abs(lhs - rhs) / std::abs(lhs), 1e-5) << lhs << " vs " << rhs;
-  }
+  for (int trial = 0; trial < 3; ++trial) expect_adjoint(a, rng);
 }
 
 TEST(Projector, BricksSumToWhole) {
@@ -296,17 +301,7 @@ TEST(Projector, TranslatedRaysShareOneWalk) {
   expect_matches_single_rays(g, Box3::whole(g), views, rng);
   expect_matches_single_rays(g, {{3, 1, 2}, {11, 10, 7}}, views, rng);
 
-  std::uniform_real_distribution<float> u(0, 1);
-  std::vector<float> xd(std::size_t(g.voxel_count())), y(std::size_t(plan.range_size()));
-  for (float& q : xd) q = u(rng);
-  for (float& q : y) q = u(rng);
-  Field x(g, Box3::whole(g)), aty(g, Box3::whole(g));
-  x.from_dense(xd.data());
-  std::vector<float> ax(y.size());
-  plan.forward(x, ax.data());
-  plan.backward(y.data(), aty);
-  const double lhs = dot_double(ax, y), rhs = dot_double(xd, aty.to_dense());
-  EXPECT_LT(std::abs(lhs - rhs) / std::abs(lhs), 1e-5) << lhs << " vs " << rhs;
+  expect_adjoint(plan, rng);
 }
 
 TEST(Projector, UnjitteredAxialViewsShareWalks) {

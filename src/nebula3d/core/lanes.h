@@ -106,6 +106,43 @@ NEB_CPU_GPU NEB_INLINE void lane_scatter_add_corners(float* p, std::int64_t base
 }
 
 #ifdef NEB_HAVE_F8
+// ---- helpers that read the same for every vector lane type (F8, F16) ------
+template <class F>
+concept VectorLanes = requires { requires(Lanes<F>::width > 1); };
+template <VectorLanes F>
+inline F lane_select(typename Lanes<F>::Mask m, F a, F b) {
+  return m ? a : b;
+}
+template <VectorLanes F>
+inline F lane_abs(F x) {
+  return x < 0.0f ? -x : x;
+}
+template <VectorLanes F>
+inline F lane_min(F a, F b) {
+  return b < a ? b : a;
+}
+template <VectorLanes F>
+inline F lane_max(F a, F b) {
+  return a < b ? b : a;
+}
+template <VectorLanes F>
+inline F lane_exp(F x) {
+  for (int l = 0; l < Lanes<F>::width; ++l) x[l] = expf(x[l]);
+  return x;
+}
+template <VectorLanes F>
+inline void lane_set(F& v, int l, float x) {
+  v[l] = x;
+}
+template <VectorLanes F>
+inline float lane_get(F v, int l) {
+  return v[l];
+}
+template <VectorLanes F>
+inline typename Lanes<F>::Int lane_to_int(F x) {
+  return __builtin_convertvector(x, typename Lanes<F>::Int);
+}
+
 // ---- eight lanes -----------------------------------------------------------
 typedef float F8 __attribute__((vector_size(32)));
 typedef std::int32_t I8 __attribute__((vector_size(32)));  // also the mask type: all ones or zero
@@ -123,21 +160,10 @@ inline F8 lane_iota<F8>() {
   return F8{0, 1, 2, 3, 4, 5, 6, 7};
 }
 inline bool lane_any(I8 m) { return !_mm256_testz_si256(__m256i(m), __m256i(m)); }
-inline F8 lane_select(I8 m, F8 a, F8 b) { return m ? a : b; }
 inline I8 lane_select(I8 m, I8 a, I8 b) { return m ? a : b; }
 inline F8 lane_floor(F8 x) { return F8(_mm256_floor_ps(__m256(x))); }
 inline F8 lane_ceil(F8 x) { return F8(_mm256_ceil_ps(__m256(x))); }
-inline F8 lane_abs(F8 x) { return x < 0.0f ? -x : x; }
-inline F8 lane_min(F8 a, F8 b) { return b < a ? b : a; }
-inline F8 lane_max(F8 a, F8 b) { return a < b ? b : a; }
-inline F8 lane_exp(F8 x) {
-  for (int l = 0; l < 8; ++l) x[l] = expf(x[l]);
-  return x;
-}
-inline void lane_set(F8& v, int l, float x) { v[l] = x; }
 inline void lane_set(I8& v, int l, bool x) { v[l] = x ? -1 : 0; }
-inline float lane_get(F8 v, int l) { return v[l]; }
-inline I8 lane_to_int(F8 x) { return __builtin_convertvector(x, I8); }
 inline F8 lane_to_float(I8 i) { return __builtin_convertvector(i, F8); }
 // Two neighbouring floats as one 64-bit value, through a type that may alias
 // float storage (and needs only float alignment).
@@ -255,7 +281,6 @@ inline F16 lane_iota<F16>() {
   return F16{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
 }
 inline bool lane_any(I16 m) { return _mm512_test_epi32_mask(__m512i(m), __m512i(m)) != 0; }
-inline F16 lane_select(I16 m, F16 a, F16 b) { return m ? a : b; }
 inline I16 lane_select(I16 m, I16 a, I16 b) { return m ? a : b; }
 // (The masked form: GCC 12 warns about the unmasked one's undefined source.)
 inline F16 lane_floor(F16 x) {
@@ -264,17 +289,7 @@ inline F16 lane_floor(F16 x) {
 inline F16 lane_ceil(F16 x) {
   return F16(_mm512_mask_roundscale_ps(__m512(x), 0xFFFF, __m512(x), _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC));
 }
-inline F16 lane_abs(F16 x) { return x < 0.0f ? -x : x; }
-inline F16 lane_min(F16 a, F16 b) { return b < a ? b : a; }
-inline F16 lane_max(F16 a, F16 b) { return a < b ? b : a; }
-inline F16 lane_exp(F16 x) {
-  for (int l = 0; l < 16; ++l) x[l] = expf(x[l]);
-  return x;
-}
-inline void lane_set(F16& v, int l, float x) { v[l] = x; }
 inline void lane_set(I16& v, int l, bool x) { v[l] = x ? -1 : 0; }
-inline float lane_get(F16 v, int l) { return v[l]; }
-inline I16 lane_to_int(F16 x) { return __builtin_convertvector(x, I16); }
 inline F16 lane_to_float(I16 i) { return __builtin_convertvector(i, F16); }
 
 // Memory work goes through the eight-lane halves: it is one operation per
