@@ -44,8 +44,9 @@ class Projector {
   // images = A x: the brick's (partial) projection into every view.
   void forward(const Field& x, float* images) const;
   // x = Aᵀ images over the brick; the halo is left at zero. Race-free without
-  // atomics: per view, z-slabs of cells are processed in two phases (even, then
-  // odd slabs) so that no two threads ever touch the same sample plane.
+  // atomics: rays walked one by one go by z-slabs of cells in two phases (even,
+  // then odd slabs), so that no two threads ever touch the same sample plane;
+  // views that share walks go by slabs of levels, which share no sample.
   void backward(const float* images, Field& x) const;
 
  private:
