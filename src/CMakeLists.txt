@@ -7,7 +7,7 @@ add_library(nebula3d_core STATIC ${NEB_CORE_SOURCES})
 target_include_directories(nebula3d_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(nebula3d_core
   PUBLIC neb_flags OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json fmt::fmt
-  PRIVATE PNG::PNG JPEG::JPEG TIFF::TIFF PkgConfig::CFITSIO PkgConfig::TOMLPP z)
+  PRIVATE PNG::PNG JPEG::JPEG TIFF::TIFF PkgConfig::CFITSIO PkgConfig::TOMLPP z neb_opencv)
 if(NEB_HAVE_OPENVDB)
   target_compile_definitions(nebula3d_core PRIVATE NEB_HAVE_OPENVDB)
   target_include_directories(nebula3d_core PRIVATE ${OPENVDB_INCLUDE_DIR})

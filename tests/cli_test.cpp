@@ -84,10 +84,10 @@ TEST(Cli, AnimationWritesTheRequestedFrames) {
   for (const auto& e : std::filesystem::directory_iterator(dir + "/frames")) n += e.path().extension() == ".png";
   EXPECT_EQ(n, 7);
   EXPECT_EQ(read_image(dir + "/frames/frame_00006.png").width, 24);
-  // The comparison sheet: four tiles of the volume's size.
+  // The comparison sheet: the photograph, the Earth view and three novel views.
   write_png(dir + "/torus_in.png", read_image(dir + "/frames/frame_00000.png"));
   ASSERT_EQ(run("compare " + dir + "/torus_in.png " + dir + "/torus.nrrd -o " + dir + "/sheet.png").status, 0);
-  EXPECT_EQ(read_image(dir + "/sheet.png").width, 4 * 16);
+  EXPECT_EQ(read_image(dir + "/sheet.png").width, 5 * 16);
 }
 
 TEST(Cli, BadInputOneLineErrorNoOutput) {

@@ -64,7 +64,7 @@ TEST(ImageIO, PngRoundTrip8And16Bit) {
       Image img = ramp(7, 3, ch);
       const std::string p = dir + "/r" + std::to_string(bits) + std::to_string(ch) + ".png";
       write_png(p, img, bits);
-      const Image back = read_image(p);
+      const Image back = read_image(p, {.linear = true});
       ASSERT_EQ(back.channels, ch);
       const float q = bits == 8 ? 0.5f / 255 : 0.5f / 65535;
       for (std::size_t i = 0; i < img.data.size(); ++i) EXPECT_NEAR(back.data[i], img.data[i], q + 1e-7f);
@@ -86,10 +86,16 @@ TEST(ImageIO, TiffAndJpegScaledToUnitRange) {
   uint16_t rows[2][4] = {{65535, 0, 0, 0}, {0, 0, 0, 32768}};
   for (int r = 0; r < 2; ++r) TIFFWriteScanline(tif, rows[r], r);
   TIFFClose(tif);
-  const Image ti = read_image(t);
+  const Image ti = read_image(t, {.linear = true});
   EXPECT_FLOAT_EQ(ti.at(0, 0), 1.0f);
   EXPECT_NEAR(ti.at(3, 1), 32768.0f / 65535.0f, 1e-6);
   EXPECT_EQ(ti.at(3, 0), 0.0f);
+  // By default the stored values are sRGB-decoded: 32768/65535 = 0.50001
+  // encodes linear ((0.50001 + 0.055)/1.055)^2.4 = 0.21406.
+  const Image decoded = read_image(t);
+  EXPECT_FLOAT_EQ(decoded.at(0, 0), 1.0f);
+  EXPECT_NEAR(decoded.at(3, 1), 0.214055, 1e-5);
+  EXPECT_EQ(decoded.at(3, 0), 0.0f);
   // JPEG (lossy: a smooth ramp, top row bright, left column bright).
   {
     const int w = 32, h = 16;
@@ -118,7 +124,7 @@ TEST(ImageIO, TiffAndJpegScaledToUnitRange) {
     jpeg_finish_compress(&cinfo);
     jpeg_destroy_compress(&cinfo);
     std::fclose(f);
-    const Image ji = read_image(jp);
+    const Image ji = read_image(jp, {.linear = true});
     ASSERT_EQ(ji.width, w);
     ASSERT_EQ(ji.height, h);
     ASSERT_EQ(ji.channels, 3);
@@ -129,11 +135,14 @@ TEST(ImageIO, TiffAndJpegScaledToUnitRange) {
     std::filesystem::resize_file(dir + "/cut.jpg", std::filesystem::file_size(jp) / 2);
     EXPECT_THROW(read_image(dir + "/cut.jpg"), InputError);
   }
-  // sRGB decoding maps 0.5 (≈ 128/255) to ≈ 0.214.
+  // sRGB decoding (the default) maps 0.5 (≈ 128/255) to ≈ 0.2158, and the
+  // encoding inverts it.
   Image half(2, 2, 1);
   for (float& v : half.data) v = 128.0f / 255.0f;
   write_png(dir + "/half.png", half);
-  EXPECT_NEAR(read_image(dir + "/half.png", {true}).at(0, 0), 0.2158f, 1e-3);
+  EXPECT_NEAR(read_image(dir + "/half.png").at(0, 0), 0.2158f, 1e-3);
+  EXPECT_NEAR(read_image(dir + "/half.png", {.linear = true}).at(0, 0), 128.0f / 255.0f, 1e-6);
+  for (float v : {0.0f, 0.002f, 0.0031308f, 0.2f, 0.5f, 1.0f}) EXPECT_NEAR(srgb_to_linear(linear_to_srgb(v)), v, 1e-6);
 }
 
 TEST(ImageIO, ExrWritesFloatChannels) {

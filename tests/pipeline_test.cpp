@@ -1,6 +1,9 @@
 // Proves the photograph-to-volume steps: background levels recovered from
-// noisy skies, known stars removed while the nebula stays, area resampling
-// that keeps the mean, the axis estimate on a tilted elongated blob, and
+// noisy skies; planted stars found and removed while the nebula's flux stays
+// (and a central star kept, a nebula's knots left); the axis and the centre
+// of bipolar nebulae in star fields at five angles; the automatic crop and
+// crop boxes; the photograph metrics on exact cases; area resampling that
+// keeps the mean, the axis estimate on a tilted elongated blob, and
 // symmetric phantoms reconstructed from their Earth view alone (axial: the
 // bipolar phantom; spherical: a shell) to measured errors.
 #include <gtest/gtest.h>
@@ -10,7 +13,10 @@
 
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/pipeline/experiments.h"
+#include "nebula3d/core/error.h"
+#include "nebula3d/pipeline/photo_metrics.h"
 #include "nebula3d/pipeline/prepare.h"
+#include "nebula3d/pipeline/stars.h"
 #include "nebula3d/pipeline/reconstruct.h"
 #include "nebula3d/symmetry/cameras.h"
 
@@ -37,19 +43,246 @@ TEST(Prepare, BackgroundLevelFromNoisySky) {
   for (float v : img.data) EXPECT_GE(v, 0.0f);
 }
 
-TEST(Prepare, StarsRemovedNebulaKept) {
-  Image img = nebula_image(160, 0.0, 0.002, 2);
-  const Image clean = img;
-  const int stars[][2] = {{20, 30}, {130, 40}, {70, 120}, {85, 75}};  // the last on the nebula
-  for (auto s : stars)
-    for (int dr = -1; dr <= 1; ++dr)
-      for (int dc = -1; dc <= 1; ++dc) img.at(s[0] + dc, s[1] + dr) += (dr == 0 && dc == 0) ? 1.0f : 0.3f;
-  const int replaced = remove_stars(img);
-  EXPECT_GT(replaced, 4 * 9 - 1);
-  for (auto s : stars) EXPECT_NEAR(img.at(s[0], s[1]), clean.at(s[0], s[1]), 0.03) << s[0] << "," << s[1];
-  // The extended nebula is untouched away from the stars.
-  EXPECT_NEAR(img.at(80, 80), clean.at(80, 80), 1e-6);
-  EXPECT_LT(replaced, 200);
+// A Gaussian point-spread function of peak `peak` at (x, y), σ 1.1 px.
+void add_star(Image& img, double x, double y, double peak) {
+  for (int r = std::max(0, int(y) - 8); r < std::min(img.height, int(y) + 9); ++r)
+    for (int c = std::max(0, int(x) - 8); c < std::min(img.width, int(x) + 9); ++c) {
+      const double d2 = (c - x) * (c - x) + (r - y) * (r - y);
+      for (int ch = 0; ch < img.channels; ++ch) img.at(c, r, ch) += float(peak * std::exp(-d2 / (2 * 1.1 * 1.1)));
+    }
+}
+
+struct Planted {
+  double x, y, peak;
+};
+
+TEST(Stars, PlantedStarsRemovedNebulaKept) {
+  // 80 stars of peaks 0.08–0.8 over the sky and a Gaussian nebula (peak 0.8,
+  // σ 30 px), one saturated star with diffraction spikes; noise 0.002.
+  const int n = 256;
+  Image clean = nebula_image(n, 0.0, 0.002, 3);
+  for (float& v : clean.data) v = std::max(0.0f, v);
+  Image img = clean;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> pos(6, n - 6), bright(0.08, 0.8);
+  std::vector<Planted> planted;
+  double star_flux = 0;
+  for (int k = 0; k < 80; ++k) {
+    Planted p{pos(rng), pos(rng), bright(rng)};
+    // Stars on the nebula are planted bright enough to show on it (≥ half
+    // its level): fainter ones are left alone by design.
+    p.peak = std::max(p.peak, 0.5 * clean.at(int(p.x), int(p.y)) + 0.1);
+    add_star(img, p.x, p.y, p.peak);
+    planted.push_back(p);
+    star_flux += p.peak * 2 * M_PI * 1.1 * 1.1;
+  }
+  const double sx = 40.3, sy = 210.6;
+  add_star(img, sx, sy, 6.0);
+  for (int d = 4; d < 20; ++d) {
+    img.at(int(sx) + d, int(sy)) += 0.3f * float(20 - d) / 16;
+    img.at(int(sx) - d, int(sy)) += 0.3f * float(20 - d) / 16;
+    img.at(int(sx), int(sy) + d) += 0.3f * float(20 - d) / 16;
+    img.at(int(sx), int(sy) - d) += 0.3f * float(20 - d) / 16;
+  }
+  for (float& v : img.data) v = std::min(v, 1.0f);  // the photograph saturates
+
+  const StarField field = detect_stars(img);
+  auto near = [](const Star& s, double x, double y) { return std::hypot(s.x - x, s.y - y) <= 2.0; };
+  int found = 0;
+  for (const Planted& p : planted)
+    for (const Star& s : field.stars)
+      if (near(s, p.x, p.y)) {
+        ++found;
+        break;
+      }
+  bool saturated_found = false;
+  int spurious = 0;
+  for (const Star& s : field.stars) {
+    bool real = near(s, sx, sy);
+    saturated_found |= real;
+    for (const Planted& p : planted) real |= near(s, p.x, p.y);
+    spurious += !real;
+  }
+  EXPECT_GE(found, 72) << "of 80 planted stars";
+  EXPECT_TRUE(saturated_found);
+  EXPECT_LE(spurious, 3);
+  EXPECT_NEAR(field.fwhm, 2.355 * 1.1, 1.0);
+
+  Image removed = img;
+  inpaint(removed, field.mask());
+  double left = 0, nebula = 0, kept = 0;
+  for (std::size_t i = 0; i < clean.data.size(); ++i) {
+    left += std::max(0.0f, removed.data[i] - clean.data[i]);
+    nebula += clean.data[i];
+    kept += removed.data[i];
+  }
+  // At most 10 % of the stars' flux is left, and the nebula's flux is kept
+  // within 3 % (inpainting fills the footprints from their surroundings).
+  EXPECT_LT(left, 0.10 * star_flux);
+  EXPECT_NEAR(kept / nebula, 1.0, 0.03);
+  // Away from every footprint the image is untouched.
+  const auto mask = field.mask();
+  for (std::size_t i = 0; i < mask.size(); i += 97)
+    if (!mask[i]) {
+      bool near_footprint = false;
+      const int r = int(i) / n, c = int(i) % n;
+      for (int dr = -2; dr <= 2 && !near_footprint; ++dr)
+        for (int dc = -2; dc <= 2; ++dc)
+          if (r + dr >= 0 && r + dr < n && c + dc >= 0 && c + dc < n && mask[std::size_t(r + dr) * n + c + dc])
+            near_footprint = true;
+      if (!near_footprint) EXPECT_EQ(removed.data[i], img.data[i]);
+    }
+}
+
+TEST(Stars, CentralStarKeptNebulaKnotsKept) {
+  // A ring nebula with a central star, and small bright knots on the ring of
+  // 4 px σ (broader than the 1.1 px PSF): the central star is kept when asked,
+  // and no knot is taken for a star.
+  const int n = 200;
+  Image img(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double rad = std::hypot(c - 100.0, r - 100.0);
+      img.at(c, r) = float(0.5 * std::exp(-(rad - 50) * (rad - 50) / (2 * 8.0 * 8.0)));
+    }
+  for (int k = 0; k < 8; ++k) {
+    const double a = k * M_PI / 4, x = 100 + 50 * std::cos(a), y = 100 + 50 * std::sin(a);
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c)
+        img.at(c, r) += float(0.2 * std::exp(-((c - x) * (c - x) + (r - y) * (r - y)) / (2 * 4.0 * 4.0)));
+  }
+  add_star(img, 100.2, 99.7, 0.7);
+  add_star(img, 30.5, 170.5, 0.6);
+  add_star(img, 170.5, 20.5, 0.4);
+  const StarField field = detect_stars(img);
+  EXPECT_EQ(field.stars.size(), 3u);
+  Image kept = img;
+  EXPECT_EQ(remove_stars(kept, {}, std::make_pair(100.0, 100.0)), 2);
+  EXPECT_NEAR(kept.at(100, 100), img.at(100, 100), 1e-6);  // the central star stays
+  EXPECT_LT(kept.at(30, 170), 0.05f);                       // the others go
+  EXPECT_LT(kept.at(170, 20), 0.05f);
+}
+
+// A bipolar nebula (two lobes along the axis at θ, a waist between them),
+// centred at (cx, cy), with 200 random stars up to twice as bright as the
+// lobes, saturating at 1.
+Image bipolar_star_field(int w, int h, double theta, double cx, double cy, unsigned seed) {
+  Image img(w, h, 3);
+  const double t = theta * M_PI / 180, ax = -std::sin(t), ay = std::cos(t);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const double x = c - cx, y = cy - r, along = x * ax + y * ay, across = -x * ay + y * ax;
+      double v = 0;
+      for (double d : {-38.0, 38.0}) v += 0.45 * std::exp(-((along - d) * (along - d) / (2 * 22.0 * 22.0) +
+                                                          across * across / (2 * 14.0 * 14.0)));
+      v += 0.2 * std::exp(-(along * along + across * across) / (2 * 8.0 * 8.0));
+      for (int ch = 0; ch < 3; ++ch) img.at(c, r, ch) = float(v * (ch == 0 ? 1.0 : 0.7));
+    }
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> px(3, w - 3), py(3, h - 3), bright(0.05, 1.0);
+  for (int k = 0; k < 200; ++k) add_star(img, px(rng), py(rng), bright(rng));
+  std::normal_distribution<float> noise(0.0f, 0.003f);
+  for (float& v : img.data) v = std::clamp(v + noise(rng), 0.0f, 1.0f);
+  return img;
+}
+
+TEST(Prepare, AutoAxisAndCentreInAStarField) {
+  // Five angles, the nebula off the image centre: the axis within 3° and the
+  // centre within 2 px of the truth.
+  int seed = 11;
+  for (double theta : {0.0, 27.0, 64.0, 111.0, 158.0}) {
+    const double cx = 171.3, cy = 139.6;
+    const Image photo = bipolar_star_field(320, 300, theta, cx, cy, seed++);
+    PrepareOptions o;
+    o.size = 64;
+    o.auto_axis = true;
+    const PreparedImage p = prepare_photograph(photo, o);
+    const double diff = std::fmod(std::abs(p.axis_angle - theta) + 90.0, 180.0) - 90.0;
+    EXPECT_LT(std::abs(diff), 3.0) << theta << " estimated as " << p.axis_angle;
+    EXPECT_LT(std::hypot(p.centre_x - cx, p.centre_y - cy), 2.0) << theta;
+    EXPECT_GE(p.stars_removed, 150) << theta;
+  }
+}
+
+TEST(Prepare, AutomaticCropFramesTheNebula) {
+  const double cx = 171.3, cy = 139.6;
+  const Image photo = bipolar_star_field(320, 300, 30, cx, cy, 5);
+  PrepareOptions o;
+  o.size = 48;
+  o.auto_axis = true;
+  const PreparedImage p = prepare_photograph(photo, o);
+  const CropBox b = p.input_box;
+  EXPECT_EQ(b.width(), b.height());
+  // Centred on the symmetry centre within half a pixel.
+  EXPECT_NEAR(0.5 * (b.x0 + b.x1) - 0.5, p.centre_x, 0.5);
+  EXPECT_NEAR(0.5 * (b.y0 + b.y1) - 0.5, p.centre_y, 0.5);
+  // 8 % of white as displayed is 0.7 % in linear light: the lobes reach
+  // 38 + 3.1·22 ≈ 106 px from the centre above it, and the box is that
+  // radius with its margin (×1.15 + 2), inside the 320 × 300 image.
+  EXPECT_GT(b.width(), 2 * 100);
+  EXPECT_LT(b.width(), 2 * 135);
+  EXPECT_NEAR(p.nebula_radius, 48 * 0.5 / 1.15, 3.0);
+  // What the cameras see is the box resampled: its mean is the box's mean.
+  double box_sum = 0, img_sum = 0;
+  for (int r = std::max(0, b.y0); r < std::min(photo.height, b.y1); ++r)
+    for (int c = std::max(0, b.x0); c < std::min(photo.width, b.x1); ++c) box_sum += p.cleaned.at(c, r, 0);
+  for (int i = 0; i < 48 * 48; ++i) img_sum += p.image.data[i * 3];
+  EXPECT_NEAR(img_sum / (48.0 * 48.0), box_sum / (double(b.width()) * b.height()), 1e-4);
+  // --crop none frames the whole image about the centre.
+  o.crop = CropMode::none;
+  const CropBox whole = prepare_photograph(photo, o).input_box;
+  EXPECT_LE(whole.x0, 0);
+  EXPECT_LE(whole.y0, 0);
+  EXPECT_GE(whole.x1, 320);
+  EXPECT_GE(whole.y1, 300);
+}
+
+TEST(Prepare, CropBoxesParsedAndRefused) {
+  const CropBox b = parse_crop_box("10,20,110,70", 200, 100);
+  EXPECT_EQ(b.as_array(), (std::array<int, 4>{10, 20, 110, 70}));
+  EXPECT_THROW(parse_crop_box("10,20,10,70", 200, 100), InputError);    // empty
+  EXPECT_THROW(parse_crop_box("300,20,400,70", 200, 100), InputError);  // outside
+  EXPECT_THROW(parse_crop_box("-50,-50,0,0", 200, 100), InputError);    // outside
+  EXPECT_THROW(parse_crop_box("10,20,110", 200, 100), InputError);      // malformed
+  EXPECT_THROW(parse_crop_box("a,b,c,d", 200, 100), InputError);
+  // A box that reaches past the image is allowed (padded with zeros).
+  EXPECT_NO_THROW(parse_crop_box("-10,-10,50,50", 200, 100));
+  // square_box: the least square centred within half a pixel (both sides
+  // share the side's parity), within a quarter where the parities agree.
+  const CropBox s = square_box(99.5, 49.0, 30.2);
+  EXPECT_EQ(s.width(), s.height());
+  EXPECT_GE(s.width(), 61);
+  EXPECT_NEAR(0.5 * (s.x0 + s.x1) - 0.5, 99.5, 0.5);
+  EXPECT_NEAR(0.5 * (s.y0 + s.y1) - 0.5, 49.0, 0.5);
+  const CropBox t = square_box(99.4, 49.3, 30.2);
+  EXPECT_NEAR(0.5 * (t.x0 + t.x1) - 0.5, 99.4, 0.25);
+  EXPECT_NEAR(0.5 * (t.y0 + t.y1) - 0.5, 49.3, 0.25);
+}
+
+TEST(PhotoMetrics, ExactCases) {
+  // The same image: no error; the render at half the photograph's exposure:
+  // still none, the exposure being fitted.
+  Image a(20, 20, 3);
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (float& v : a.data) v = u(rng);
+  Image half = a;
+  for (float& v : half.data) v *= 0.5f;
+  EXPECT_NEAR(displayed_error(half, a, false), 0.0, 1e-6);
+  // 8-bit quantisation of the default tone map costs at most half a step
+  // per value, relative to values of mean ≈ 0.7 displayed.
+  EXPECT_LT(displayed_error(a, a, true), 0.03);
+  // A disc of radius 5 inside r = 6 leaves nothing outside; one pixel of
+  // value 1 outside, against 80 pixels of value 1 inside, is 1/81 of the flux.
+  Image disc(21, 21, 1);
+  for (int r = 0; r < 21; ++r)
+    for (int c = 0; c < 21; ++c) disc.at(c, r) = std::hypot(c - 10, r - 10) <= 5 ? 1.0f : 0.0f;
+  EXPECT_EQ(outside_flux_fraction(disc, 6), 0.0);
+  double inside = 0;
+  for (float v : disc.data) inside += v;
+  disc.at(0, 10) = 1;
+  EXPECT_NEAR(outside_flux_fraction(disc, 6), 1.0 / (inside + 1), 1e-9);
+  EXPECT_NEAR(outside_peak(disc, 6), 1.0, 1e-9);
 }
 
 TEST(Prepare, AreaResamplingKeepsMeanAndCentres) {

@@ -49,7 +49,7 @@ void add_animate(CLI::App& app) {
   sub->add_option("--distance", opt->render.camera.distance, "perspective/fly-by: eye distance in volume radii");
   sub->add_option("--absorption", opt->render.absorption, "emission-absorption factor");
   sub->add_option("--exposure", opt->tone.exposure, "stops over the automatic exposure");
-  sub->add_option("--gamma", opt->tone.gamma, "display gamma");
+  sub->add_option("--gamma", opt->tone.gamma, "display gamma instead of the sRGB curve (e.g. 2.2; 1: linear)");
   sub->add_flag("-q,--quiet", opt->quiet, "no progress output");
   sub->callback([opt] {
     const std::string ext = lower_extension(opt->out);
@@ -89,7 +89,7 @@ void add_animate(CLI::App& app) {
       if (i == 0) white = auto_white(raw, opt->tone.percentile);
       ToneMap t = opt->tone;
       t.white = white;
-      write_png(fmt::format("{}/frame_{:05d}.png", dir, i), tone_map(raw, t));
+      write_png(fmt::format("{}/frame_{:05d}.png", dir, i), tone_map(raw, t), 8, t.gamma == 0 && !t.log);
       progress.update(i + 1, "");
     }
     progress.finish();

@@ -1,53 +1,118 @@
+#include <cmath>
 #include <cstdio>
 #include <memory>
+#include <sstream>
 #include <string>
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
 
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
+#include "nebula3d/pipeline/photo_metrics.h"
 #include "nebula3d/pipeline/prepare.h"
 #include "nebula3d/render/render.h"
 
 namespace neb::cmd {
 
+namespace {
+
+// The novel views that `compare` scores and shows (azimuth, elevation).
+constexpr double kNovelViews[3][2] = {{90, 0}, {45, 30}, {0, 90}};
+
+}  // namespace
+
 void add_compare(CLI::App& app) {
   struct Options {
-    std::string image, volume, out;
-    bool no_background = false, srgb = false;
+    std::string image, volume, out, json;
+    bool no_background = false, linear = false;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* sub = app.add_subcommand(
-      "compare", "Sheet of the input, the Earth-view render and novel views; prints PSNR and SSIM of the Earth view");
+      "compare", "Sheet of the photograph, the Earth-view render and three novel views, with their figures");
   sub->add_option("image", opt->image, "the input photograph")->required();
   sub->add_option("volume", opt->volume, "its reconstruction")->required();
   sub->add_option("-o,--output", opt->out, "sheet (.png)")->required();
+  sub->add_option("--json", opt->json, "also write the figures as JSON");
   sub->add_flag("--no-background", opt->no_background, "the reconstruction kept the sky background");
-  sub->add_flag("--srgb", opt->srgb, "the reconstruction decoded sRGB");
+  sub->add_flag("--linear", opt->linear, "the reconstruction took 8/16-bit values as linear");
   sub->callback([opt] {
     require(lower_extension(opt->out) == ".png", "compare writes a .png sheet");
     check_writable(opt->out);
+    if (!opt->json.empty()) check_writable(opt->json);
     const Volume v = read_volume(opt->volume);
-    // The input as the reconstruction saw it: sky removed, square, N × N.
-    Image input = read_image(opt->image, {opt->srgb});
-    if (!opt->no_background) subtract_background(input, estimate_background(input));
-    input = square_and_resample(input, v.geometry.size.x);
     require(v.geometry.size.x == v.geometry.size.y, "compare needs a volume with Nx = Ny");
-    if (input.channels != v.channels) input = channel_mean(input);
-    RenderOptions ro;
+    const int n = v.geometry.size.x;
+    const Image photo = read_image(opt->image, {opt->linear});
+    // The region of the photograph that the Earth view covers: recorded by
+    // `reconstruct`, else the whole image padded about its centre.
+    CropBox box;
+    if (const std::string b = v.key("nebula3d_input_box"); !b.empty()) {
+      std::istringstream in(b);
+      require(bool(in >> box.x0 >> box.y0 >> box.x1 >> box.y1) && box.width() == box.height() && box.width() > 0,
+              "'" + opt->volume + "': malformed nebula3d_input_box '" + b + "'");
+    } else {
+      box = square_box(0.5 * photo.width - 0.5, 0.5 * photo.height - 0.5, 0.5 * std::max(photo.width, photo.height));
+    }
+    Image sky = photo;
+    if (!opt->no_background) subtract_background(sky, estimate_background(photo));
+    Image as_is = resample_box(photo, box, n), input = resample_box(sky, box, n);
+    if (input.channels != v.channels) {
+      as_is = channel_mean(as_is);
+      input = channel_mean(input);
+    }
     const Renderer renderer(v);
+    RenderOptions ro;
     const Image earth = renderer.render(ro);
-    ro.camera.azimuth = 60;
-    const Image side = renderer.render(ro);
-    ro.camera.azimuth = 30;
-    ro.camera.elevation = 45;
-    const Image top = renderer.render(ro);
-    const double p = psnr(input, earth), s = ssim(input, earth);
-    std::printf("Earth view against the input: PSNR = %.2f dB, SSIM = %.4f\n", p, s);
-    ToneMap same;
-    same.white = auto_white(input, same.percentile);  // input and Earth view on one scale
-    write_png(opt->out, side_by_side({tone_map(input, same), tone_map(earth, same), tone_map(side, {}), tone_map(top, {})}));
+    const double err_photo = displayed_error(earth, as_is), err_sky = displayed_error(earth, input);
+    const PointSourceCount stars = point_sources_left(input, earth, 1.5, 3.0);
+    double flux_render = 0, flux_input = 0;
+    for (float x : earth.data) flux_render += x;
+    for (float x : input.data) flux_input += x;
+    const double nebula_flux = flux_input - stars.star_flux * input.channels;
+    const std::string r = v.key("nebula3d_nebula_radius");
+    const double radius = (r.empty() ? 0.5 * n : std::stod(r)) + 1.5;
+    std::printf("Earth view, displayed, exposure fitted: relative error %.4f against the photograph, %.4f against it "
+                "with the sky subtracted\n",
+                err_photo, err_sky);
+    std::printf("point sources: %d in the photograph, %d left in the Earth view (%.1f %% gone); nebula flux kept "
+                "%.1f %%\n",
+                stars.in_photo, stars.in_render,
+                stars.in_photo ? 100.0 * (stars.in_photo - stars.in_render) / stars.in_photo : 100.0,
+                nebula_flux > 0 ? 100.0 * flux_render / nebula_flux : 0.0);
+    nlohmann::json novel = nlohmann::json::array();
+    std::vector<Image> tiles = {as_is, tone_map(earth, {})};
+    for (int i = 0; i < int(as_is.data.size()); ++i) tiles[0].data[i] = linear_to_srgb(as_is.data[i]);
+    double worst_clutter = 0;
+    for (const auto& nv : kNovelViews) {
+      ro.camera.azimuth = nv[0];
+      ro.camera.elevation = nv[1];
+      const Image view = renderer.render(ro);
+      const double clutter = outside_flux_fraction(view, radius), peak = outside_peak(view, radius);
+      worst_clutter = std::max(worst_clutter, clutter);
+      std::printf("novel view azimuth %g, elevation %g: %.2f %% of the flux outside the nebula's disc (r = %.1f), "
+                  "brightest pixel there %.1f %% of white\n",
+                  nv[0], nv[1], 100 * clutter, radius, 100 * peak);
+      novel.push_back({{"azimuth", nv[0]}, {"elevation", nv[1]}, {"clutter", clutter}, {"outside_peak", peak}});
+      tiles.push_back(tone_map(view, {}));
+    }
+    write_png(opt->out, side_by_side(tiles), 8, true);
+    if (!opt->json.empty()) {
+      const nlohmann::json doc = {{"earth_displayed_error", err_photo},
+                                  {"earth_displayed_error_sky_subtracted", err_sky},
+                                  {"point_sources_photo", stars.in_photo},
+                                  {"point_sources_render", stars.in_render},
+                                  {"nebula_flux_kept", nebula_flux > 0 ? flux_render / nebula_flux : 0.0},
+                                  {"nebula_radius", radius},
+                                  {"novel_views", novel},
+                                  {"worst_clutter", worst_clutter},
+                                  {"input_box", box.as_array()}};
+      const std::string text = doc.dump(1) + "\n";
+      write_file_atomically(opt->json, text.data(), text.size());
+    }
   });
 }
 

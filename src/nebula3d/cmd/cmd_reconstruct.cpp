@@ -26,11 +26,11 @@ namespace {
 struct Options {
   std::string image, out, views_file, save_views, log_json, checkpoint, config;
   std::string symmetry = "axial", axis_angle = "0", distribution = "random", tau = "auto", channels = "auto";
-  std::string centre;
+  std::string centre, crop = "auto";
   int views = 128, size = 128, iterations = 40, inner = 2, checkpoint_every = 5, cg_steps = 4;
   double jitter = -1, tolerance = 0, tau_scale = 0.02;
   std::uint64_t seed = 1;
-  bool remove_stars = false, srgb = false, no_background = false, resume = false, quiet = false;
+  bool keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;
 };
 
 // τ "auto": r·K with K chosen so that τ at the volume's edge (r = N/2) is
@@ -53,28 +53,40 @@ TauField automatic_tau(const ReconstructJob& job, bool axial, Vec3 axis, double 
   return t;
 }
 
-Image prepare_image(const Options& o, double& axis_angle) {
-  Image img = read_image(o.image, {o.srgb});
-  if (!o.no_background) subtract_background(img, estimate_background(img));
-  if (o.remove_stars) remove_stars(img);
-  std::optional<std::pair<double, double>> centre;
+// The photograph as every virtual camera sees it (pipeline/prepare.h).
+PreparedImage prepare_image(const Options& o, Symmetry sym) {
+  const Image photo = read_image(o.image, {o.linear});
+  PrepareOptions p;
+  p.size = o.size;
+  p.background = !o.no_background;
+  p.keep_stars = o.keep_stars;
+  p.axial = sym == Symmetry::axial;
+  if (o.crop == "auto") {
+    p.crop = CropMode::automatic;
+  } else if (o.crop == "none") {
+    p.crop = CropMode::none;
+  } else {
+    p.crop = CropMode::box;
+    p.box = parse_crop_box(o.crop, photo.width, photo.height);
+  }
   if (!o.centre.empty()) {
     double cx, cy;
     char comma;
     std::istringstream in(o.centre);
     require(bool(in >> cx >> comma >> cy) && comma == ',', "--centre must be X,Y in pixels");
-    centre = std::make_pair(cx, cy);
+    require(p.crop != CropMode::box, "give --centre or --crop X0,Y0,X1,Y1, not both (the box's centre is the symmetry centre)");
+    p.centre = std::make_pair(cx, cy);
   }
   if (o.axis_angle == "auto") {
-    axis_angle = estimate_axis_angle(img);
-    if (!centre) centre = intensity_centroid(img);
+    p.auto_axis = true;
   } else {
     char* end = nullptr;
-    axis_angle = std::strtod(o.axis_angle.c_str(), &end);
-    require(end && *end == '\0' && std::isfinite(axis_angle), "--axis-angle must be a number of degrees or 'auto'");
+    p.axis_angle = std::strtod(o.axis_angle.c_str(), &end);
+    require(end && *end == '\0' && std::isfinite(p.axis_angle), "--axis-angle must be a number of degrees or 'auto'");
   }
-  Image sq = square_and_resample(img, o.size, centre);
-  return o.channels == "luma" ? luminance(sq) : sq;
+  PreparedImage prep = prepare_photograph(photo, p);
+  if (o.channels == "luma") prep.image = luminance(prep.image);
+  return prep;
 }
 
 // Rank 0 reads and prepares; the others receive the result (the input is
@@ -112,6 +124,7 @@ void run(const Options& o) {
   bool axial = false;
   Vec3 axis{0, 1, 0};
   std::vector<std::string> fits_cards;
+  std::vector<std::pair<std::string, std::string>> keys;
   if (!o.views_file.empty()) {
     require(o.image.empty(), "give either IMAGE or --views-file, not both");
     ViewSet set = read_views_file(o.views_file);
@@ -146,12 +159,44 @@ void run(const Options& o) {
     require(o.size > 0 && o.size <= 2048, "--size must be between 1 and 2048");
     require(o.views >= 1, "--views must be at least 1");
     const Symmetry sym = parse_symmetry(o.symmetry);
-    double axis_angle = 0;
-    Image img;
-    if (comm.rank() == 0) img = prepare_image(o, axis_angle);
+    require(o.crop == "auto" || o.crop == "none" || o.crop.find(',') != std::string::npos,
+            "--crop must be auto, none or X0,Y0,X1,Y1, not '" + o.crop + "'");
+    PreparedImage prep;
+    if (comm.rank() == 0) prep = prepare_image(o, sym);
+    Image& img = prep.image;
     broadcast_image(img, comm);
-    comm.broadcast(&axis_angle, sizeof axis_angle);
-    if (is_fits_path(o.image)) fits_cards = read_fits_wcs_cards(o.image);
+    double shared[9] = {prep.axis_angle, prep.centre_x, prep.centre_y, prep.nebula_radius, prep.fwhm,
+                        double(prep.input_box.x0), double(prep.input_box.y0), double(prep.input_box.x1),
+                        double(prep.input_box.y1)};
+    comm.broadcast(shared, sizeof shared);
+    const double axis_angle = shared[0];
+    const CropBox box{int(shared[5]), int(shared[6]), int(shared[7]), int(shared[8])};
+    if (is_fits_path(o.image) && comm.rank() == 0) {
+      const Image header_only = read_image(o.image);
+      fits_cards = resample_wcs_cards(read_fits_wcs_cards(o.image), box.x0, box.y1, double(box.width()) / o.size,
+                                      header_only.height);
+    }
+    const std::string box_text = fmt::format("{} {} {} {}", box.x0, box.y0, box.x1, box.y1);
+    keys = {{"nebula3d_input_box", box_text},
+            {"nebula3d_symmetry", o.symmetry},
+            {"nebula3d_axis_angle", fmt::format("{:.3f}", axis_angle)},
+            {"nebula3d_centre", fmt::format("{:.2f} {:.2f}", shared[1], shared[2])},
+            {"nebula3d_nebula_radius", fmt::format("{:.2f}", shared[3])},
+            {"nebula3d_source", std::filesystem::absolute(o.image).string()}};
+    job.log_extra = {{"input_box", {box.x0, box.y0, box.x1, box.y1}},
+                     {"axis_angle_deg", axis_angle},
+                     {"centre", {shared[1], shared[2]}},
+                     {"nebula_radius_voxels", shared[3]},
+                     {"stars_found", prep.stars_found},
+                     {"stars_removed", prep.stars_removed},
+                     {"psf_fwhm_pixels", shared[4]}};
+    if (!o.quiet && comm.rank() == 0)
+      std::fprintf(stderr,
+                   "prepared: centre (%.1f, %.1f), %s %.2f deg, %d of %d point sources removed (FWHM %.1f px), "
+                   "input box [%d, %d, %d, %d] -> %dx%d\n",
+                   shared[1], shared[2], sym == Symmetry::axial ? "axis angle" : "spherical, axis unused",
+                   axis_angle, prep.stars_removed, prep.stars_found, shared[4], box.x0, box.y0, box.x1, box.y1,
+                   o.size, o.size);
     CameraSetup cs;
     cs.symmetry = sym;
     cs.distribution = parse_distribution(o.distribution);
@@ -188,7 +233,8 @@ void run(const Options& o) {
   else
     job.tau = parse_tau(o.tau, job.geometry, axial, {0, 0, 0}, axis);
   require(!comm.distributed() || ext == ".nrrd", "an MPI run writes NRRD volumes: use -o OUT.nrrd");
-  const BrickResult part = run_reconstruction(job, comm);
+  BrickResult part = run_reconstruction(job, comm);
+  part.keys = keys;
   VolumeWriteOptions wo;
   wo.fits_cards = fits_cards;
   write_bricks(o.out, part, comm, wo);
@@ -226,10 +272,12 @@ void add_reconstruct(CLI::App& app) {
   sub->add_option("--distribution", opt->distribution, "random or uniform")->capture_default_str();
   sub->add_option("--seed", opt->seed, "random seed")->capture_default_str();
   sub->add_option("--save-views", opt->save_views, "write the virtual cameras as a views file");
-  sub->add_option("--centre,--center", opt->centre, "symmetry centre X,Y in input pixels (default: image centre)");
+  sub->add_option("--centre,--center", opt->centre, "symmetry centre X,Y in input pixels (default: estimated)");
+  sub->add_option("--crop", opt->crop, "auto (frame the nebula), none (the whole image) or X0,Y0,X1,Y1")
+      ->capture_default_str();
   sub->add_option("--channels", opt->channels, "rgb (default for colour input) or luma")->capture_default_str();
-  sub->add_flag("--remove-stars", opt->remove_stars, "remove compact point sources before reconstructing");
-  sub->add_flag("--srgb", opt->srgb, "decode 8/16-bit sRGB values to linear light");
+  sub->add_flag("--keep-stars", opt->keep_stars, "leave point sources (stars) in the image");
+  sub->add_flag("--linear", opt->linear, "take 8/16-bit values as linear instead of decoding sRGB");
   sub->add_flag("--no-background", opt->no_background, "keep the sky background");
   sub->add_option("--tolerance", opt->tolerance, "stop when the relative change of x falls below")->capture_default_str();
   sub->add_option("--log-json", opt->log_json, "write the per-iteration log as JSON");

@@ -37,7 +37,7 @@ void add_render(CLI::App& app) {
   sub->add_option("--absorption", opt->render.absorption, "emission-absorption: optical depth per unit emission");
   sub->add_option("--exposure", opt->tone.exposure, "stops over the automatic exposure");
   sub->add_option("--percentile", opt->tone.percentile, "automatic exposure: percentile mapped to white");
-  sub->add_option("--gamma", opt->tone.gamma, "display gamma");
+  sub->add_option("--gamma", opt->tone.gamma, "display gamma instead of the sRGB curve (e.g. 2.2; 1: linear)");
   sub->add_flag("--log", opt->tone.log, "logarithmic stretch");
   sub->add_option("--bits", opt->bits, "PNG depth: 8 or 16");
   sub->callback([opt] {
@@ -54,7 +54,7 @@ void add_render(CLI::App& app) {
     else if (ext == ".exr")
       write_exr(opt->out, raw);
     else
-      write_png(opt->out, tone_map(raw, opt->tone), opt->bits);
+      write_png(opt->out, tone_map(raw, opt->tone), opt->bits, opt->tone.gamma == 0 && !opt->tone.log);
   });
 }
 

@@ -57,9 +57,13 @@ Image Image::channel(int ch) const {
   return out;
 }
 
-namespace {
-
 float srgb_to_linear(float v) { return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f); }
+float linear_to_srgb(float v) {
+  v = std::clamp(v, 0.0f, 1.0f);
+  return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+}
+
+namespace {
 
 // Keeps at most 3 colour channels: grey (1), grey+alpha (2→1), RGB (3), RGBA (4→3).
 int kept_channels(int channels) { return channels >= 3 ? 3 : 1; }
@@ -164,7 +168,7 @@ Image read_jpeg(const std::string& path) {
 }
 
 // ---- TIFF (libtiff) ----
-Image read_tiff(const std::string& path) {
+Image read_tiff(const std::string& path, bool& is_float) {
   open_for_reading(path);
   TIFFSetErrorHandler(nullptr);
   TIFFSetWarningHandler(nullptr);
@@ -183,6 +187,7 @@ Image read_tiff(const std::string& path) {
   const bool ok_format = (format == SAMPLEFORMAT_UINT && (bits == 8 || bits == 16)) ||
                          (format == SAMPLEFORMAT_IEEEFP && bits == 32);
   require(ok_format, "'" + path + "': only 8/16-bit integer and 32-bit float TIFF images are supported");
+  is_float = format == SAMPLEFORMAT_IEEEFP;
   const int keep = kept_channels(spp);
   Image img(int(w), int(h), keep);
   std::vector<unsigned char> line(TIFFScanlineSize(tif.get()));
@@ -258,18 +263,19 @@ Image read_fits(const std::string& path) {
 Image read_image(const std::string& path, const ImageReadOptions& options) {
   const std::string ext = lower_extension(path);
   Image img;
+  bool img_is_float = false;
   if (ext == ".png") {
     img = read_png(path);
   } else if (ext == ".jpg" || ext == ".jpeg") {
     img = read_jpeg(path);
   } else if (ext == ".tif" || ext == ".tiff") {
-    img = read_tiff(path);
+    img = read_tiff(path, img_is_float);
   } else if (is_fits_path(path)) {
     return read_fits(path);  // FITS values are verbatim (CONTRACT §2)
   } else {
     fail("unknown image extension '" + ext + "' of '" + path + "' (use .png, .jpg, .tif or .fits)");
   }
-  if (options.srgb)
+  if (!options.linear && !img_is_float)
     for (float& v : img.data) v = srgb_to_linear(v);
   return img;
 }
@@ -292,6 +298,34 @@ std::vector<std::string> read_fits_wcs_cards(const std::string& path) {
   status = 0;
   fits_close_file(f, &status);
   return cards;
+}
+
+std::vector<std::string> resample_wcs_cards(const std::vector<std::string>& cards, double x0, double y1,
+                                            double scale, int image_height) {
+  // Old FITS pixel X (1-based, centres at integers) of new pixel i is
+  // (x0 + 0.5) + (i − 0.5)·scale, so i = (X − x0 − 0.5)/scale + 0.5; rows
+  // likewise from the box's bottom edge, FITS H − y1 + 0.5.
+  const double ox = x0 + 0.5, oy = image_height - y1 + 0.5;
+  std::vector<std::string> out;
+  for (const std::string& card : cards) {
+    std::string key = card.substr(0, std::min<std::size_t>(8, card.size()));
+    while (!key.empty() && key.back() == ' ') key.pop_back();
+    const bool pixel = key == "CRPIX1" || key == "CRPIX2";
+    const bool step = key == "CDELT1" || key == "CDELT2" || key.rfind("CD1_", 0) == 0 || key.rfind("CD2_", 0) == 0;
+    const auto eq = card.find('=');
+    if ((!pixel && !step) || eq == std::string::npos) {
+      out.push_back(card);
+      continue;
+    }
+    double value = std::strtod(card.c_str() + eq + 1, nullptr);
+    if (key == "CRPIX1") value = (value - ox) / scale + 0.5;
+    else if (key == "CRPIX2") value = (value - oy) / scale + 0.5;
+    else value *= scale;
+    char buf[81];
+    std::snprintf(buf, sizeof buf, "%-8s= %20.12G", key.c_str(), value);
+    out.emplace_back(buf);
+  }
+  return out;
 }
 
 void write_fits_image(const std::string& path, const Image& image, const std::vector<std::string>& header_cards) {
@@ -321,7 +355,7 @@ void write_fits_image(const std::string& path, const Image& image, const std::ve
   });
 }
 
-void write_png(const std::string& path, const Image& image, int bits) {
+void write_png(const std::string& path, const Image& image, int bits, bool srgb) {
   require(bits == 8 || bits == 16, "PNG depth must be 8 or 16 bits");
   require(image.channels == 1 || image.channels == 3, "PNG output needs 1 or 3 channels");
   write_atomically(path, [&](const std::string& tmp) {
@@ -338,6 +372,7 @@ void write_png(const std::string& path, const Image& image, int bits) {
     png_init_io(png, f.get());
     png_set_IHDR(png, info, image.width, image.height, bits, image.channels == 3 ? PNG_COLOR_TYPE_RGB : PNG_COLOR_TYPE_GRAY,
                  PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    if (srgb) png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
     png_write_info(png, info);
     for (int r = 0; r < image.height; ++r) {
       for (int c = 0; c < image.width; ++c)

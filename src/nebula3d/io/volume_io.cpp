@@ -24,6 +24,12 @@ std::vector<float> Volume::channel(int c) const {
   return out;
 }
 
+std::string Volume::key(const std::string& name) const {
+  for (const auto& [k, v] : keys)
+    if (k == name) return v;
+  return "";
+}
+
 void Volume::set_channel(int c, const std::vector<float>& values) {
   if (data.size() != values.size() * channels) data.assign(values.size() * channels, 0.0f);
   for (std::size_t i = 0; i < values.size(); ++i) data[i * channels + c] = values[i];
@@ -56,7 +62,9 @@ std::string nrrd_header(const Volume& v) {
     hdr << "kinds: " << (v.channels == 3 ? "RGB-color" : "vector") << " domain domain domain\n";
   }
   hdr << "space origin: (" << fmt_double(origin.x) << "," << fmt_double(origin.y) << "," << fmt_double(origin.z)
-      << ")\nendian: little\nencoding: raw\n\n";
+      << ")\nendian: little\nencoding: raw\n";
+  for (const auto& [k, value] : v.keys) hdr << k << ":=" << value << "\n";
+  hdr << "\n";
   return hdr.str();
 }
 
@@ -96,14 +104,20 @@ Volume read_nrrd(const std::string& path) {
   int dimension = 0;
   std::vector<int> sizes;
   std::vector<double> origin;
+  std::vector<std::pair<std::string, std::string>> keys;
   while (std::getline(in, line) && !line.empty() && line != "\r") {
     if (line[0] == '#') continue;
     const auto colon = line.find(':');
     if (colon == std::string::npos) continue;
     std::string key = line.substr(0, colon), value = line.substr(colon + 1);
-    if (!value.empty() && value[0] == '=') value.erase(0, 1);  // key:=value
+    const bool key_value = !value.empty() && value[0] == '=';  // key:=value
+    if (key_value) value.erase(0, 1);
     while (!value.empty() && (value[0] == ' ')) value.erase(0, 1);
     while (!value.empty() && (value.back() == '\r' || value.back() == ' ')) value.pop_back();
+    if (key_value) {
+      keys.emplace_back(key, value);
+      continue;
+    }
     if (key == "type") type = value;
     else if (key == "dimension") dimension = std::stoi(value);
     else if (key == "sizes") for (double d : parse_vector(value)) sizes.push_back(int(d));
@@ -117,6 +131,7 @@ Volume read_nrrd(const std::string& path) {
   require(int(sizes.size()) == dimension, "'" + path + "': 'sizes' does not match 'dimension'");
   for (int s : sizes) require(s > 0, "'" + path + "': sizes must be positive");
   Volume v;
+  v.keys = keys;
   v.channels = dimension == 4 ? sizes[0] : 1;
   const int off = dimension == 4 ? 1 : 0;
   v.geometry.size = {sizes[off], sizes[off + 1], sizes[off + 2]};
@@ -183,6 +198,11 @@ void write_fits_cube(const std::string& path, const Volume& v, const VolumeWrite
     for (const std::string& card : options.fits_cards) fits_write_record(f, card.c_str(), &status);
     double h = v.geometry.voxel_size;
     fits_write_key(f, TDOUBLE, "VOXSIZE", &h, "voxel edge in world units", &status);
+    for (const auto& [k, value] : v.keys) {
+      std::string name = k;
+      for (char& c : name) c = char(std::toupper(static_cast<unsigned char>(c)));
+      fits_write_key_longstr(f, name.c_str(), value.c_str(), nullptr, &status);
+    }
     for (int a = 0; a < 3; ++a) {
       // Linear world coordinate of the z axis (x and y keep the input's WCS).
       if (a < 2 && !options.fits_cards.empty()) continue;

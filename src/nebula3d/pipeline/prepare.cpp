@@ -2,12 +2,17 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+
+#include <opencv2/imgproc.hpp>
 
 #include "nebula3d/core/error.h"
 
 namespace neb {
 
 namespace {
+
+constexpr double kPi = 3.14159265358979323846;
 
 double median(std::vector<float>& v) {
   if (v.empty()) return 0;
@@ -16,23 +21,95 @@ double median(std::vector<float>& v) {
   return *mid;
 }
 
+double percentile(std::vector<float> v, double p) {
+  if (v.empty()) return 0;
+  const auto k = v.begin() + std::ptrdiff_t(std::min(v.size() - 1, std::size_t(p / 100.0 * (v.size() - 1))));
+  std::nth_element(v.begin(), k, v.end());
+  return *k;
+}
+
+double wrap180(double deg) { return std::fmod(std::fmod(deg, 180.0) + 180.0, 180.0); }
+
+// The luminance inside `mask` (everything when empty), shrunk by area
+// averaging to at most 160 pixels a side: symmetry scores are smooth in the
+// centre and the angle, so a small copy is as good and fast.
+struct SymmetryScorer {
+  cv::Mat small;
+  double scale = 1;  // input pixels per small pixel
+
+  SymmetryScorer(const Image& img, const std::vector<std::uint8_t>& mask) {
+    Image lum = luminance(img);
+    for (std::size_t i = 0; i < lum.data.size(); ++i)
+      if (!mask.empty() && !mask[i]) lum.data[i] = 0;
+    const cv::Mat full(lum.height, lum.width, CV_32F, lum.data.data());
+    scale = std::max(1.0, std::max(lum.width, lum.height) / 160.0);
+    if (scale > 1)
+      cv::resize(full, small, cv::Size(std::max(1, int(lum.width / scale)), std::max(1, int(lum.height / scale))), 0, 0,
+                 cv::INTER_AREA);
+    else
+      small = full.clone();
+    scale = double(lum.width) / small.cols;
+  }
+
+  float sample(double x, double y) const {
+    if (x < 0 || y < 0 || x > small.cols - 1 || y > small.rows - 1) return 0;
+    const int c = std::max(0, std::min(int(x), small.cols - 2)), r = std::max(0, std::min(int(y), small.rows - 2));
+    const float fx = float(x - c), fy = float(y - r);
+    auto at = [&](int rr, int cc) { return small.at<float>(std::min(rr, small.rows - 1), std::min(cc, small.cols - 1)); };
+    return (1 - fy) * ((1 - fx) * at(r, c) + fx * at(r, c + 1)) + fy * ((1 - fx) * at(r + 1, c) + fx * at(r + 1, c + 1));
+  }
+
+  // Correlation of the image with its reflection across the line through the
+  // input-pixel point (cx, cy) with direction (ax, ay) in (column, row)
+  // coordinates; a zero direction reflects through the point.
+  double score(double cx, double cy, double ax, double ay) const {
+    // Small-image pixel centres sit at input (i + 0.5)·scale − 0.5.
+    const double sx = (cx + 0.5) / scale - 0.5, sy = (cy + 0.5) / scale - 0.5;
+    double num = 0, den = 0;
+    for (int r = 0; r < small.rows; ++r)
+      for (int c = 0; c < small.cols; ++c) {
+        const float v = small.at<float>(r, c);
+        if (v <= 0) continue;
+        const double x = c - sx, y = r - sy;
+        double mx = -x, my = -y;
+        if (ax != 0 || ay != 0) {
+          const double along = x * ax + y * ay;
+          mx = 2 * along * ax - x;
+          my = 2 * along * ay - y;
+        }
+        num += v * sample(sx + mx, sy + my);
+        den += double(v) * v;
+      }
+    return den > 0 ? num / den : 0.0;
+  }
+  // Mirror symmetry about the axis at θ through (cx, cy); with `equator`
+  // also about the perpendicular line.
+  double axial(double cx, double cy, double theta, bool equator) const {
+    const double t = theta * kPi / 180;
+    // The axis (−sin θ, cos θ) and the equator (cos θ, sin θ), x right and y
+    // up, in (column, row) coordinates, whose rows run downward.
+    const double s = score(cx, cy, -std::sin(t), -std::cos(t));
+    return equator ? s + score(cx, cy, std::cos(t), -std::sin(t)) : s;
+  }
+};
+
 }  // namespace
 
-std::vector<float> estimate_background(const Image& img, double frame) {
+std::vector<float> estimate_background(const Image& img, double frame, std::vector<float>* sigma_out) {
   const int f = std::max(1, int(frame * std::min(img.width, img.height)));
-  std::vector<float> level(img.channels);
+  std::vector<float> level(img.channels), sig(img.channels);
   for (int ch = 0; ch < img.channels; ++ch) {
     std::vector<float> v;
     for (int r = 0; r < img.height; ++r)
       for (int c = 0; c < img.width; ++c)
         if (r < f || r >= img.height - f || c < f || c >= img.width - f) v.push_back(img.at(c, r, ch));
-    double med = 0;
+    double med = 0, sigma = 0;
     for (int round = 0; round < 5; ++round) {
       std::vector<float> w = v;
       med = median(w);
       std::vector<float> dev;
       for (float x : v) dev.push_back(std::abs(x - float(med)));
-      const double sigma = 1.4826 * median(dev);
+      sigma = 1.4826 * median(dev);
       std::vector<float> kept;
       for (float x : v)
         if (std::abs(x - med) <= 3 * sigma) kept.push_back(x);
@@ -40,94 +117,15 @@ std::vector<float> estimate_background(const Image& img, double frame) {
       v.swap(kept);
     }
     level[ch] = float(med);
+    sig[ch] = float(sigma);
   }
+  if (sigma_out) *sigma_out = sig;
   return level;
 }
 
 void subtract_background(Image& img, const std::vector<float>& level) {
   for (std::size_t i = 0; i < img.data.size(); ++i)
     img.data[i] = std::max(0.0f, img.data[i] - level[i % img.channels]);
-}
-
-int remove_stars(Image& img, double sigma, int window) {
-  const Image lum = luminance(img);
-  const int h = window / 2, w = img.width, ht = img.height;
-  // Median filter of the luminance and of each channel.
-  auto median_filter = [&](const Image& src, int ch) {
-    Image out(w, ht, 1);
-#pragma omp parallel for schedule(dynamic, 8)
-    for (int r = 0; r < ht; ++r) {
-      std::vector<float> buf;
-      for (int c = 0; c < w; ++c) {
-        buf.clear();
-        for (int dr = -h; dr <= h; ++dr)
-          for (int dc = -h; dc <= h; ++dc) {
-            const int rr = std::clamp(r + dr, 0, ht - 1), cc = std::clamp(c + dc, 0, w - 1);
-            buf.push_back(src.at(cc, rr, ch));
-          }
-        out.at(c, r) = float(median(buf));
-      }
-    }
-    return out;
-  };
-  const Image med = median_filter(lum, 0);
-  std::vector<float> resid(lum.data.size()), absr;
-  for (std::size_t i = 0; i < resid.size(); ++i) resid[i] = lum.data[i] - med.data[i];
-  absr.reserve(resid.size());
-  for (float x : resid) absr.push_back(std::abs(x));
-  const double robust = std::max(1e-12, 1.4826 * median(absr));
-  // Candidates above the threshold, grouped into 8-connected components; only
-  // compact ones (at most a quarter of the filter window) are stars, broad
-  // ones are nebular structure that the median filter does not follow.
-  std::vector<unsigned char> hot(resid.size(), 0), mask(resid.size(), 0);
-  // A star also stands out by at least 10% over its local median: the
-  // curvature of a bright smooth peak leaves small residuals that noise would
-  // otherwise push over the threshold.
-  for (std::size_t i = 0; i < resid.size(); ++i)
-    hot[i] = resid[i] > sigma * robust && resid[i] > 0.1f * std::abs(med.data[i]);
-  const std::size_t max_star = std::size_t(window * window / 4);
-  std::vector<int> stack, comp;
-  std::vector<unsigned char> seen(resid.size(), 0);
-  for (std::size_t start = 0; start < hot.size(); ++start) {
-    if (!hot[start] || seen[start]) continue;
-    comp.clear();
-    stack.assign(1, int(start));
-    seen[start] = 1;
-    while (!stack.empty()) {
-      const int p = stack.back();
-      stack.pop_back();
-      comp.push_back(p);
-      const int pr = p / w, pc = p % w;
-      for (int dr = -1; dr <= 1; ++dr)
-        for (int dc = -1; dc <= 1; ++dc) {
-          const int rr = pr + dr, cc = pc + dc;
-          if (rr < 0 || rr >= ht || cc < 0 || cc >= w) continue;
-          const std::size_t q = std::size_t(rr) * w + cc;
-          if (hot[q] && !seen[q]) {
-            seen[q] = 1;
-            stack.push_back(int(q));
-          }
-        }
-    }
-    if (comp.size() > max_star) continue;
-    for (int p : comp) {
-      const int r = p / w, c = p % w;
-      for (int dr = -1; dr <= 1; ++dr)
-          for (int dc = -1; dc <= 1; ++dc) {
-            const int rr = r + dr, cc = c + dc;
-            if (rr >= 0 && rr < ht && cc >= 0 && cc < w) mask[std::size_t(rr) * w + cc] = 1;
-          }
-    }
-  }
-  int replaced = 0;
-  for (unsigned char m : mask) replaced += m;
-  if (!replaced) return 0;
-  for (int ch = 0; ch < img.channels; ++ch) {
-    const Image mc = img.channels == 1 ? med : median_filter(img, ch);
-    for (std::size_t i = 0; i < mask.size(); ++i)
-      if (mask[i]) img.data[i * img.channels + ch] = mc.data[i];
-  }
-  return replaced;
 }
 
 std::pair<double, double> intensity_centroid(const Image& img) {
@@ -144,13 +142,83 @@ std::pair<double, double> intensity_centroid(const Image& img) {
   return {sx / s, sy / s};
 }
 
-double estimate_axis_angle(const Image& img) {
+NebulaRegion find_nebula(const Image& starless) {
+  Image lum = luminance(starless);
+  const int w = lum.width, h = lum.height;
+  cv::Mat l(h, w, CV_32F, lum.data.data()), g;
+  const double blur = std::max(1.0, 0.004 * std::max(w, h));
+  cv::GaussianBlur(l, g, cv::Size(0, 0), blur);
+  // Threshold, on the smoothed luminance as displayed (sRGB, the 99.9th
+  // percentile white) as for the stars: 5σ of the sky (border frame), and at
+  // least 8 % of white, a dark grey (clipped, quantised skies have no
+  // measurable noise, and a faint glow would frame the whole image).
+  std::vector<float> smooth(g.begin<float>(), g.end<float>());
+  const double bright = percentile(smooth, 99.9);
+  require(bright > 0, "the image is black after background subtraction: nothing to reconstruct");
+  Image shown(w, h, 1);
+  for (std::size_t i = 0; i < smooth.size(); ++i) shown.data[i] = linear_to_srgb(float(smooth[i] / bright));
+  std::vector<float> sigma;
+  const std::vector<float> sky = estimate_background(shown, 0.05, &sigma);
+  const double threshold = sky[0] + std::max(5.0 * sigma[0], 0.08);
+  const cv::Mat d(h, w, CV_32F, shown.data.data());
+  cv::Mat labels, stats, centroids;
+  const int count = cv::connectedComponentsWithStats(d > threshold, labels, stats, centroids, 8, CV_32S);
+  std::vector<double> flux(count, 0.0);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) flux[labels.at<int>(r, c)] += g.at<float>(r, c);
+  int main = 0;
+  for (int k = 1; k < count; ++k)
+    if (flux[k] > (main ? flux[main] : 0)) main = k;
+  require(main > 0, "no nebula stands out of the sky background: nothing to reconstruct");
+  NebulaRegion region;
+  region.mask.assign(std::size_t(w) * h, 0);
+  // Detached parts (lobes) join the main region when they are substantial
+  // and near it: within 1.5 of its radius (from its centroid and extent).
+  const double mx = centroids.at<double>(main, 0), my = centroids.at<double>(main, 1);
+  const double main_radius = 0.5 * std::hypot(stats.at<int>(main, cv::CC_STAT_WIDTH), stats.at<int>(main, cv::CC_STAT_HEIGHT));
+  std::vector<std::uint8_t> keep(count, 0);
+  for (int k = 1; k < count; ++k)
+    keep[k] = k == main || (flux[k] >= 0.03 * flux[main] && stats.at<int>(k, cv::CC_STAT_AREA) >= 16 &&
+                            std::hypot(centroids.at<double>(k, 0) - mx, centroids.at<double>(k, 1) - my) <=
+                                1.5 * main_radius);
+  double s = 0, sx = 0, sy = 0;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c)
+      if (keep[labels.at<int>(r, c)]) {
+        region.mask[std::size_t(r) * w + c] = 1;
+        const double v = l.at<float>(r, c);
+        s += v;
+        sx += v * c;
+        sy += v * r;
+      }
+  require(s > 0, "no nebula stands out of the sky background: nothing to reconstruct");
+  region.flux = s;
+  region.cx = sx / s;
+  region.cy = sy / s;
+  return region;
+}
+
+namespace {
+
+double region_radius(const NebulaRegion& region, int w, double cx, double cy) {
+  double r2 = 0;
+  for (std::size_t i = 0; i < region.mask.size(); ++i)
+    if (region.mask[i]) {
+      const double dx = double(i % w) - cx, dy = double(i / w) - cy;
+      r2 = std::max(r2, dx * dx + dy * dy);
+    }
+  return std::sqrt(r2) + 0.5;
+}
+
+}  // namespace
+
+double estimate_axis_angle(const Image& img, double cx, double cy, const std::vector<std::uint8_t>& mask) {
   const Image lum = luminance(img);
-  const auto [cx, cy] = intensity_centroid(img);
   // Second moments in display coordinates (x right, y up).
   double sxx = 0, syy = 0, sxy = 0;
   for (int r = 0; r < lum.height; ++r)
     for (int c = 0; c < lum.width; ++c) {
+      if (!mask.empty() && !mask[std::size_t(r) * lum.width + c]) continue;
       const double v = std::max(0.0f, lum.at(c, r)), x = c - cx, y = cy - r;
       sxx += v * x * x;
       syy += v * y * y;
@@ -159,59 +227,102 @@ double estimate_axis_angle(const Image& img) {
   // Major axis direction (cos α, sin α) from the x axis; θ from up, CCW: the
   // axis a = (−sin θ, cos θ) so θ = α − 90°.
   const double alpha = 0.5 * std::atan2(2 * sxy, sxx - syy);
-  double theta0 = std::fmod(alpha * 180.0 / M_PI - 90.0 + 360.0, 180.0);
-  // Mirror-symmetry score of the axis at θ: correlation of the image with its
-  // reflection across the axis line (sampled on a coarse grid).
-  auto score = [&](double theta) {
-    const double t = theta * M_PI / 180.0, ax = -std::sin(t), ay = std::cos(t);
-    double num = 0, den = 0;
-    const int step = std::max(1, std::max(lum.width, lum.height) / 96);
-    for (int r = 0; r < lum.height; r += step)
-      for (int c = 0; c < lum.width; c += step) {
-        const double x = c - cx, y = cy - r, along = x * ax + y * ay;
-        const double mx = 2 * along * ax - x, my = 2 * along * ay - y;  // reflection across the axis
-        const int mc = int(std::lround(cx + mx)), mr = int(std::lround(cy - my));
-        if (mc < 0 || mr < 0 || mc >= lum.width || mr >= lum.height) continue;
-        const double v = lum.at(c, r), m = lum.at(mc, mr);
-        num += v * m;
-        den += v * v;
+  const double theta0 = wrap180(alpha * 180.0 / kPi - 90.0);
+  const SymmetryScorer scorer(img, mask);
+  double best = theta0, best_score = scorer.axial(cx, cy, theta0, false);
+  auto search = [&](double from, double span, double step) {
+    const double centre = from;
+    for (double d = -span; d <= span + 1e-9; d += step) {
+      const double th = wrap180(centre + d), sc = scorer.axial(cx, cy, th, false);
+      if (sc > best_score + 1e-9) {
+        best_score = sc;
+        best = th;
       }
-    return den > 0 ? num / den : 0.0;
+    }
   };
-  double best = theta0, best_score = score(theta0);
-  for (double d = -20; d <= 20; d += 1.0) {
-    const double th = std::fmod(theta0 + d + 180.0, 180.0), sc = score(th);
-    if (sc > best_score + 1e-9) {
-      best_score = sc;
-      best = th;
-    }
-  }
-  for (double d = -1; d <= 1; d += 0.1) {
-    const double th = std::fmod(best + d + 180.0, 180.0), sc = score(th);
-    if (sc > best_score + 1e-9) {
-      best_score = sc;
-      best = th;
-    }
-  }
+  search(theta0, 20, 1.0);
+  search(best, 1, 0.1);
   return best;
 }
 
-Image square_and_resample(const Image& img, int n, std::optional<std::pair<double, double>> centre) {
+double estimate_axis_angle(const Image& img) {
+  const auto [cx, cy] = intensity_centroid(img);
+  return estimate_axis_angle(img, cx, cy);
+}
+
+std::pair<double, double> refine_centre(const Image& img, double cx, double cy, double reach,
+                                        std::optional<double> axis_angle, const std::vector<std::uint8_t>& mask) {
+  const SymmetryScorer scorer(img, mask);
+  auto score = [&](double x, double y) {
+    return axis_angle ? scorer.axial(x, y, *axis_angle, true) : scorer.score(x, y, 0, 0);
+  };
+  double bx = cx, by = cy, best = score(cx, cy);
+  // Coarse to fine: 9 × 9 candidates per level, the step shrinking 4× each time.
+  for (double step = reach / 4; step >= 0.1 * scorer.scale; step /= 4) {
+    const double ox = bx, oy = by;
+    for (int i = -4; i <= 4; ++i)
+      for (int j = -4; j <= 4; ++j) {
+        const double x = ox + i * step, y = oy + j * step;
+        if (std::hypot(x - cx, y - cy) > reach) continue;
+        const double s = score(x, y);
+        if (s > best + 1e-9) {
+          best = s;
+          bx = x;
+          by = y;
+        }
+      }
+  }
+  return {bx, by};
+}
+
+CropBox parse_crop_box(const std::string& text, int image_width, int image_height) {
+  int v[4];
+  char extra = 0;
+  require(std::sscanf(text.c_str(), "%d,%d,%d,%d%c", &v[0], &v[1], &v[2], &v[3], &extra) == 4,
+          "--crop must be auto, none or X0,Y0,X1,Y1 in input pixels, not '" + text + "'");
+  CropBox b{v[0], v[1], v[2], v[3]};
+  require(b.x1 > b.x0 && b.y1 > b.y0, "--crop " + text + " is empty (X1 must exceed X0 and Y1 exceed Y0)");
+  require(b.x0 < image_width && b.y0 < image_height && b.x1 > 0 && b.y1 > 0,
+          "--crop " + text + " lies outside the " + std::to_string(image_width) + "x" + std::to_string(image_height) +
+              " image");
+  return b;
+}
+
+CropBox square_box(double cx, double cy, double half) {
+  // Edge coordinates: pixel c spans [c, c + 1), so the centre is at cx + 0.5.
+  const double ex = cx + 0.5, ey = cy + 0.5;
+  int side = std::max(1, int(std::ceil(2 * half - 1e-9)));
+  // An even side centres on a pixel edge, an odd one on a pixel centre: take
+  // the parity whose centre is nearer the symmetry centre.
+  auto miss = [](double e, int s) {
+    const double target = s % 2 ? std::floor(e) + 0.5 : std::round(e);
+    return std::abs(target - e);
+  };
+  if (miss(ex, side + 1) + miss(ey, side + 1) < miss(ex, side) + miss(ey, side)) ++side;
+  auto start = [&](double e) { return int(std::lround((side % 2 ? std::floor(e) + 0.5 : std::round(e)) - side / 2.0)); };
+  CropBox b;
+  b.x0 = start(ex);
+  b.y0 = start(ey);
+  b.x1 = b.x0 + side;
+  b.y1 = b.y0 + side;
+  return b;
+}
+
+namespace {
+
+// Area averaging of the square [x0, x0 + side) × [y0, y0 + side) (pixel-edge
+// coordinates) to n × n.
+Image resample_square(const Image& img, double x0, double y0, double side, int n) {
   require(n > 0, "--size must be positive");
-  // Square [x0, x0 + side) × [y0, y0 + side) in pixel-edge coordinates.
-  const double cx = centre ? centre->first + 0.5 : img.width * 0.5;
-  const double cy = centre ? centre->second + 0.5 : img.height * 0.5;
-  const double half = std::max({cx, img.width - cx, cy, img.height - cy});
-  const double side = 2 * half, x0 = cx - half, y0 = cy - half, scale = side / n;
+  const double scale = side / n;
   Image out(n, n, img.channels);
-  // Exact area averaging: each output pixel is the mean over its footprint of
-  // the piecewise-constant input (zero outside).
 #pragma omp parallel for schedule(dynamic, 4)
   for (int r = 0; r < n; ++r) {
     const double ya = y0 + r * scale, yb = ya + scale;
+    std::vector<double> acc(img.channels);
     for (int c = 0; c < n; ++c) {
       const double xa = x0 + c * scale, xb = xa + scale;
-      std::vector<double> acc(img.channels, 0.0);
+      std::fill(acc.begin(), acc.end(), 0.0);
       for (int ir = std::max(0, int(std::floor(ya))); ir < std::min(img.height, int(std::ceil(yb))); ++ir) {
         const double wy = std::min(yb, ir + 1.0) - std::max(ya, double(ir));
         if (wy <= 0) continue;
@@ -224,6 +335,84 @@ Image square_and_resample(const Image& img, int n, std::optional<std::pair<doubl
       for (int ch = 0; ch < img.channels; ++ch) out.at(c, r, ch) = float(acc[ch] / (scale * scale));
     }
   }
+  return out;
+}
+
+}  // namespace
+
+Image resample_box(const Image& img, const CropBox& box, int n) {
+  require(box.width() == box.height() && box.width() > 0, "the resampled box must be a non-empty square");
+  return resample_square(img, box.x0, box.y0, box.width(), n);
+}
+
+Image square_and_resample(const Image& img, int n, std::optional<std::pair<double, double>> centre) {
+  const double cx = centre ? centre->first + 0.5 : img.width * 0.5;
+  const double cy = centre ? centre->second + 0.5 : img.height * 0.5;
+  const double half = std::max({cx, img.width - cx, cy, img.height - cy});
+  return resample_square(img, cx - half, cy - half, 2 * half, n);
+}
+
+PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
+  require(o.size > 0, "--size must be positive");
+  PreparedImage out;
+  Image img = photo;
+  if (o.background) subtract_background(img, estimate_background(img));
+
+  // Stars first, so that the region, the centre and the axis see the nebula alone.
+  StarField stars = detect_stars(img);
+  out.fwhm = stars.fwhm;
+  out.stars_found = int(stars.stars.size());
+  Image starless = img;
+  inpaint(starless, stars.mask());
+  const NebulaRegion region = find_nebula(starless);
+
+  // Centre: the user's, the crop box's, or the region's refined by symmetry.
+  double cx = region.cx, cy = region.cy;
+  const double reach = std::max(2.0, 0.15 * region_radius(region, img.width, cx, cy));
+  const bool estimate_centre = !o.centre && o.crop != CropMode::box;
+  if (o.centre) {
+    cx = o.centre->first;
+    cy = o.centre->second;
+  } else if (o.crop == CropMode::box) {
+    cx = 0.5 * (o.box.x0 + o.box.x1) - 0.5;
+    cy = 0.5 * (o.box.y0 + o.box.y1) - 0.5;
+  }
+  double theta = o.axis_angle;
+  if (o.axial && o.auto_axis) theta = estimate_axis_angle(starless, cx, cy, region.mask);
+  if (estimate_centre) {
+    std::tie(cx, cy) = refine_centre(starless, cx, cy, reach, o.axial ? std::optional<double>(theta) : std::nullopt,
+                                     region.mask);
+    if (o.axial && o.auto_axis) theta = estimate_axis_angle(starless, cx, cy, region.mask);
+  }
+  out.axis_angle = theta;
+  out.centre_x = cx;
+  out.centre_y = cy;
+
+  // A planetary nebula's central star belongs to it.
+  if (!o.keep_stars) {
+    keep_stars_near(stars, cx, cy, std::max(4.0, 3 * stars.fwhm));
+    out.stars_removed = int(stars.stars.size());
+    img = out.stars_removed == out.stars_found ? starless : img;
+    if (out.stars_removed != out.stars_found) inpaint(img, stars.mask());
+  }
+  out.cleaned = img;
+
+  // Framing.
+  switch (o.crop) {
+    case CropMode::automatic:
+      out.input_box = square_box(cx, cy, region_radius(region, img.width, cx, cy) * (1 + o.margin) + 2);
+      break;
+    case CropMode::none:
+      out.input_box = square_box(cx, cy, std::max({cx + 0.5, img.width - cx - 0.5, cy + 0.5, img.height - cy - 0.5}));
+      break;
+    case CropMode::box: {
+      const int side = std::max(o.box.width(), o.box.height());
+      out.input_box = square_box(cx, cy, 0.5 * side);
+      break;
+    }
+  }
+  out.image = resample_box(img, out.input_box, o.size);
+  out.nebula_radius = region_radius(region, img.width, cx, cy) * o.size / out.input_box.width();
   return out;
 }
 

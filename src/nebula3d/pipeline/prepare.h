@@ -1,36 +1,104 @@
-// From a photograph to the data of the reconstruction (paper Fig. 2): sky
-// background subtraction, optional star removal, the symmetry axis estimate,
-// centring, padding to a square and area-averaged resampling (CONTRACT §6).
+// From a photograph to the data of the reconstruction (paper Fig. 2, issue
+// #11): sky background subtraction, star removal, the nebula's main region,
+// its centre and symmetry axis, the crop that frames it, and the area-
+// averaged resampling to N × N (CONTRACT §6, §7). `reconstruct` and `compare`
+// share this one recipe, so a comparison sees what the reconstruction saw.
 #pragma once
+#include <array>
 #include <optional>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "nebula3d/io/image.h"
+#include "nebula3d/pipeline/stars.h"
 
 namespace neb {
 
 // Robust sky level per channel: the sigma-clipped median (3σ, 5 rounds) of
-// a border frame `frame` (fraction of the shorter side) of the image.
-std::vector<float> estimate_background(const Image& img, double frame = 0.05);
+// a border frame `frame` (fraction of the shorter side) of the image. With
+// `sigma`, also the clipped noise σ per channel.
+std::vector<float> estimate_background(const Image& img, double frame = 0.05, std::vector<float>* sigma = nullptr);
 // Subtracts `level` per channel and clamps at zero (emission is non-negative).
 void subtract_background(Image& img, const std::vector<float>& level);
 
-// Removes compact point sources (stars): pixels standing more than `sigma`
-// robust deviations above a median-filtered copy (window `window`), and the
-// ring of pixels around them, are replaced by that local median. Returns the
-// number of pixels replaced.
-int remove_stars(Image& img, double sigma = 5.0, int window = 9);
+// The nebula in a starless, sky-subtracted image: the connected region of the
+// smoothed luminance above the noise that holds the most flux, with the
+// regions of at least 3 % of its flux (detached lobes).
+struct NebulaRegion {
+  double cx = 0, cy = 0;           // flux centroid, pixels (column, row from the top)
+  double radius = 0;               // largest distance of the region from (cx, cy), pixels
+  double flux = 0;                 // luminance summed over the region
+  std::vector<std::uint8_t> mask;  // 1 inside the region
+};
+NebulaRegion find_nebula(const Image& starless);
 
 // Symmetry-axis angle θ (degrees, counter-clockwise from image up, in
-// [0, 180)) about the intensity centroid: the principal axis of the second
-// moments, refined by maximising mirror symmetry about the axis.
+// [0, 180)) about (cx, cy): the principal axis of the second moments inside
+// `mask` (all pixels if empty), refined by maximising the mirror symmetry of
+// the image about the axis line.
+double estimate_axis_angle(const Image& img, double cx, double cy, const std::vector<std::uint8_t>& mask = {});
+// The same about the intensity centroid, over the whole image.
 double estimate_axis_angle(const Image& img);
 // Intensity centroid in pixels (column, row from the top).
 std::pair<double, double> intensity_centroid(const Image& img);
+// Refines a symmetry centre: axial (axis angle given) by the mirror symmetry
+// about the axis and about the equator, spherical (no angle) by the point
+// symmetry; searched within `reach` pixels of (cx, cy).
+std::pair<double, double> refine_centre(const Image& img, double cx, double cy, double reach,
+                                        std::optional<double> axis_angle, const std::vector<std::uint8_t>& mask = {});
 
+// A region of the input, input pixels, top-left origin, end exclusive
+// (CONTRACT §7 "input_box"); it may extend past the image (padded with zeros).
+struct CropBox {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  int width() const { return x1 - x0; }
+  int height() const { return y1 - y0; }
+  std::array<int, 4> as_array() const { return {x0, y0, x1, y1}; }
+};
+// "X0,Y0,X1,Y1"; one-line errors for malformed, empty or off-image boxes.
+CropBox parse_crop_box(const std::string& text, int image_width, int image_height);
+// The least integer square box whose half side is at least `half`, centred
+// on (cx, cy) (pixel centres at integers) within half a pixel: an even side
+// centres on a pixel edge, an odd one on a pixel centre, and the parity that
+// misses less is taken.
+CropBox square_box(double cx, double cy, double half);
+
+// Resamples a square box of the image to n × n by exact area averaging (each
+// output pixel the mean of the piecewise-constant input over its footprint,
+// zero outside the image), so the intensity scale is kept.
+Image resample_box(const Image& img, const CropBox& box, int n);
 // Crops or pads (with zeros) to the square of least size centred on
 // (cx, cy) (default: the image centre) that holds the whole image, then
-// resamples to n × n by exact area averaging. Values are means, so the
-// intensity scale is kept.
+// resamples to n × n by exact area averaging.
 Image square_and_resample(const Image& img, int n, std::optional<std::pair<double, double>> centre = {});
+
+enum class CropMode { automatic, none, box };
+
+struct PrepareOptions {
+  int size = 128;
+  bool background = true;   // subtract the sky level
+  bool keep_stars = false;  // leave point sources in
+  CropMode crop = CropMode::automatic;
+  CropBox box;                                    // CropMode::box
+  std::optional<std::pair<double, double>> centre;  // symmetry centre, input pixels
+  bool axial = true;                              // axial (else spherical) symmetry
+  bool auto_axis = false;                         // estimate the axis angle
+  double axis_angle = 0;                          // axial, when not estimated
+  double margin = 0.15;                           // automatic crop: radius · (1 + margin) + 2 px
+};
+
+struct PreparedImage {
+  Image image;          // n × n, what every virtual camera sees
+  Image cleaned;        // the full input, sky subtracted and stars removed (unless kept)
+  CropBox input_box;    // the region of the input that `image` covers
+  double axis_angle = 0;
+  double centre_x = 0, centre_y = 0;  // symmetry centre, input pixels
+  double nebula_radius = 0;           // the nebula's radius in output pixels (voxels)
+  int stars_found = 0, stars_removed = 0;
+  double fwhm = 0;                    // measured point-spread function, input pixels
+};
+
+PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& options);
 
 }  // namespace neb

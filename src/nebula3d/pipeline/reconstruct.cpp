@@ -31,6 +31,7 @@ Volume BrickResult::to_volume() const {
   v.geometry = geometry;
   v.channels = channels;
   v.data = data;
+  v.keys = keys;
   return v;
 }
 
@@ -188,7 +189,10 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
                                comm.distributed() ? fmt::format("mean of {} ranks", comm.size()) : "one process",
                                t[0], t[1], t[2], t[3], vector_ops, t[5] / 1048576.0, brick_bytes / 1048576.0));
   if (!job.log_json.empty() && comm.rank() == 0) {
-    const std::string text = nlohmann::json{{"iterations", log}, {"timers", timers}}.dump(1) + "\n";
+    nlohmann::json doc = job.log_extra.is_object() ? job.log_extra : nlohmann::json::object();
+    doc["iterations"] = log;
+    doc["timers"] = timers;
+    const std::string text = doc.dump(1) + "\n";
     write_file_atomically(job.log_json, text.data(), text.size());
   }
   return out;
@@ -207,6 +211,7 @@ void write_bricks(const std::string& path, const BrickResult& part, const Comm& 
   Volume header;
   header.geometry = part.geometry;
   header.channels = part.channels;
+  header.keys = part.keys;
   write_atomically(path, [&](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary);
     require(bool(out), "cannot write '" + path + "'");

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "nebula3d/distributed/distributed_operator.h"
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/solvers/fista.h"
@@ -20,7 +22,8 @@ struct ReconstructJob {
   TauField tau;
   FistaOptions options;
   bool quiet = false;
-  std::string log_json;  // path; empty: none
+  std::string log_json;     // path; empty: none
+  nlohmann::json log_extra; // top-level fields added to the log (e.g. "input_box")
 };
 
 // This process's part of the result: the brick `box` of the volume, dense
@@ -32,6 +35,7 @@ struct BrickResult {
   std::vector<float> data;
   PhaseTimes times;
   double solver_seconds = 0;
+  std::vector<std::pair<std::string, std::string>> keys;  // written to the volume's header
   Volume to_volume() const;  // the whole volume (one process only)
 };
 

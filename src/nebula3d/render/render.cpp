@@ -169,7 +169,9 @@ Image tone_map(const Image& raw, const ToneMap& t) {
   Image out(raw.width, raw.height, raw.channels);
   for (std::size_t i = 0; i < raw.data.size(); ++i) {
     const float v = std::max(0.0f, raw.data[i] * scale);
-    out.data[i] = t.log ? std::log1p(100.0f * v) / std::log1p(100.0f) : std::pow(std::min(v, 1.0f), float(1.0 / t.gamma));
+    out.data[i] = t.log         ? std::log1p(100.0f * v) / std::log1p(100.0f)
+                  : t.gamma > 0 ? std::pow(std::min(v, 1.0f), float(1.0 / t.gamma))
+                                : linear_to_srgb(v);
     out.data[i] = std::min(out.data[i], 1.0f);
   }
   return out;

@@ -54,10 +54,12 @@ struct ToneMap {
   double exposure = 0;      // stops added to the automatic exposure
   double percentile = 99.5; // automatic exposure maps this percentile of the luminance to 1
   double white = 0;         // > 0: use this value as white instead
-  double gamma = 2.2;
-  bool log = false;         // logarithmic stretch instead of gamma
+  double gamma = 0;         // 0: the sRGB curve (CONTRACT §7); > 0: v^(1/gamma) instead
+  bool log = false;         // logarithmic stretch instead of either
 };
-// To [0, 1] for PNG output; the same scale for every channel.
+// To [0, 1] for PNG output; the same scale for every channel. Emission is
+// linear light, so the default encoding is sRGB: the Earth-view render of a
+// reconstruction of an sRGB photograph then shows the photograph's values.
 Image tone_map(const Image& raw, const ToneMap& t);
 // The white level that tone_map would choose.
 double auto_white(const Image& raw, double percentile);

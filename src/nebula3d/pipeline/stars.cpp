@@ -1,0 +1,323 @@
+#include "nebula3d/pipeline/stars.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+#include <opencv2/photo.hpp>
+
+namespace neb {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double median_of(std::vector<float> v) {
+  if (v.empty()) return 0;
+  const auto mid = v.begin() + v.size() / 2;
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+double percentile_of(std::vector<float> v, double p) {
+  if (v.empty()) return 0;
+  const auto k = v.begin() + std::ptrdiff_t(std::min(v.size() - 1, std::size_t(p / 100.0 * (v.size() - 1))));
+  std::nth_element(v.begin(), k, v.end());
+  return *k;
+}
+
+float bilinear(const cv::Mat& m, double x, double y) {
+  x = std::clamp(x, 0.0, m.cols - 1.001);
+  y = std::clamp(y, 0.0, m.rows - 1.001);
+  const int c = int(x), r = int(y);
+  const float fx = float(x - c), fy = float(y - r);
+  const float a = m.at<float>(r, c), b = m.at<float>(r, c + 1), d = m.at<float>(r + 1, c), e = m.at<float>(r + 1, c + 1);
+  return (1 - fy) * ((1 - fx) * a + fx * b) + fy * ((1 - fx) * d + fx * e);
+}
+
+// Median of m on the ring of radius rho about (x, y).
+float ring_median(const cv::Mat& m, double x, double y, double rho) {
+  std::vector<float> v(32);
+  for (int k = 0; k < 32; ++k) v[k] = bilinear(m, x + rho * std::cos(2 * kPi * k / 32), y + rho * std::sin(2 * kPi * k / 32));
+  return float(median_of(v));
+}
+
+cv::Mat top_hat(const cv::Mat& lum, double fwhm) {
+  const int r = std::max(3, int(std::ceil(3 * fwhm)));
+  const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * r + 1, 2 * r + 1});
+  cv::Mat t;
+  cv::morphologyEx(lum, t, cv::MORPH_TOPHAT, disc);
+  return t;
+}
+
+// Half-maximum radius of T about a peak in each of 16 directions (walked in
+// quarter pixels, at most `limit`).
+std::vector<double> half_widths(const cv::Mat& t, int x, int y, double limit) {
+  const float half = 0.5f * t.at<float>(y, x);
+  std::vector<double> out(16, limit);
+  for (int d = 0; d < 16; ++d) {
+    const double dx = std::cos(2 * kPi * d / 16), dy = std::sin(2 * kPi * d / 16);
+    for (double s = 0.25; s <= limit; s += 0.25)
+      if (bilinear(t, x + s * dx, y + s * dy) < half) {
+        out[d] = s;
+        break;
+      }
+  }
+  return out;
+}
+
+}  // namespace
+
+StarField detect_stars(const Image& img, const StarOptions& o) {
+  Image lum = luminance(img);
+  const int w = lum.width, h = lum.height;
+  StarField field;
+  field.width = w;
+  field.height = h;
+  field.owner.assign(std::size_t(w) * h, 0);
+  if (w < 8 || h < 8) return field;
+  const double white = percentile_of(lum.data, 99.9) > 0 ? percentile_of(lum.data, 99.9)
+                                                          : *std::max_element(lum.data.begin(), lum.data.end());
+  if (!(white > 0)) return field;
+  // Detection runs on the luminance as displayed (sRGB-encoded, the 99.9th
+  // percentile white): a processed photograph's noise and its 8-bit steps
+  // are even there, and a star is what stands out to the eye. Fluxes are
+  // measured on the linear luminance.
+  Image shown = lum;
+  for (float& v : shown.data) v = linear_to_srgb(v / float(white));
+  cv::Mat L(h, w, CV_32F, lum.data.data()), D(h, w, CV_32F, shown.data.data());
+  // Saturation: the linear maximum (8-bit photographs clip stars at 1).
+  double lmin = 0, saturation = 0;
+  cv::minMaxLoc(L, &lmin, &saturation);
+
+  // Noise: the top-hat's RMS about zero after 3σ clipping (stars are
+  // sparse; the top-hat of noise is skewed, so its MAD would understate
+  // it), at least one 8-bit step.
+  auto noise_of = [&](const cv::Mat& t) {
+    std::vector<float> v(t.begin<float>(), t.end<float>());
+    double rms = 0;
+    for (int round = 0; round < 5 && !v.empty(); ++round) {
+      double s2 = 0;
+      for (float x : v) s2 += double(x) * x;
+      const double next = std::sqrt(s2 / v.size());
+      std::vector<float> kept;
+      for (float x : v)
+        if (x <= 3 * next) kept.push_back(x);
+      rms = next;
+      if (kept.size() == v.size()) break;
+      v.swap(kept);
+    }
+    return std::max(1.0 / 255.0, rms);
+  };
+
+  // PSF scale: the half-maximum width, in linear light, of the brightest
+  // unsaturated peaks on dark sky (chosen by their displayed significance).
+  double fwhm = o.fwhm;
+  if (fwhm <= 0) {
+    const cv::Mat t = top_hat(D, 2.5), tl = top_hat(L, 2.5);
+    const double sigma = o.noise > 0 ? o.noise : noise_of(t);
+    cv::Mat dil;
+    cv::dilate(t, dil, cv::Mat());
+    std::vector<std::pair<float, cv::Point>> peaks;
+    for (int r = 6; r < h - 6; ++r)
+      for (int c = 6; c < w - 6; ++c) {
+        const float v = t.at<float>(r, c);
+        if (v > 10 * sigma && v >= dil.at<float>(r, c) && L.at<float>(r, c) < 0.95 * saturation &&
+            L.at<float>(r, c) - tl.at<float>(r, c) < 0.1 * tl.at<float>(r, c))
+          peaks.push_back({v, {c, r}});
+      }
+    std::sort(peaks.begin(), peaks.end(), [](auto& a, auto& b) { return a.first > b.first; });
+    std::vector<float> widths;
+    for (std::size_t i = 0; i < peaks.size() && widths.size() < 100; ++i) {
+      const auto hw = half_widths(tl, peaks[i].second.x, peaks[i].second.y, 8);
+      widths.push_back(float(2 * median_of(std::vector<float>(hw.begin(), hw.end()))));
+    }
+    fwhm = widths.size() >= 3 ? std::clamp(median_of(widths), 1.2, 8.0) : 2.5;
+  }
+  field.fwhm = fwhm;
+
+  // 1. Top-hat at the PSF scale and its noise: the global level, and a map
+  // of the local one (the MAD per tile, interpolated, as Source Extractor's
+  // background RMS map), so that a nebula's own texture is not taken for
+  // stars.
+  const cv::Mat t = top_hat(D, fwhm), t_linear = top_hat(L, fwhm);
+  const double sigma = o.noise > 0 ? o.noise : noise_of(t);
+  field.noise = sigma;
+  const int tile = std::max(32, int(16 * fwhm));
+  const int tx = std::max(1, w / tile), ty = std::max(1, h / tile);
+  cv::Mat tiles(ty, tx, CV_32F), local;
+  for (int j = 0; j < ty; ++j)
+    for (int i = 0; i < tx; ++i) {
+      const cv::Rect rect(i * w / tx, j * h / ty, (i + 1) * w / tx - i * w / tx, (j + 1) * h / ty - j * h / ty);
+      tiles.at<float>(j, i) = float(std::max(sigma, noise_of(t(rect).clone())));
+    }
+  cv::resize(tiles, local, cv::Size(w, h), 0, 0, cv::INTER_LINEAR);
+  cv::Mat dil;
+  cv::dilate(t, dil, cv::Mat());
+
+  // 2. Point-like local maxima, strongest first; plateaus and close pairs keep one.
+  std::vector<std::pair<float, cv::Point>> seeds;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const float v = t.at<float>(r, c);
+      if (v > o.sigma * local.at<float>(r, c) && v >= dil.at<float>(r, c)) seeds.push_back({v, {c, r}});
+    }
+  std::sort(seeds.begin(), seeds.end(), [](auto& a, auto& b) { return a.first > b.first; });
+  cv::Mat taken(h, w, CV_8U, cv::Scalar(0));
+  cv::Mat labels;  // connected top-hat structure: the halo and spikes of bright stars
+  cv::connectedComponents(t > 3 * sigma, labels, 8, CV_32S);
+  // 3. Footprint: out to where the displayed profile has come down to the
+  // local sky (the ring median far out) within max(2σ, 2 %), or has
+  // flattened onto the nebula under the star. Unsaturated stars are
+  // PSF-shaped: 2 % of the peak is reached at 2.4 half-widths for a
+  // Gaussian, so their footprint stays within 3 displayed half-widths.
+  auto add_star = [&](cv::Point p, double peak, double core, bool saturated) {
+    const double r_max = saturated ? std::max(6.0, std::min(10 * fwhm + 4 * core, 0.06 * std::max(w, h)))
+                                   : 3 * core + 1;
+    const float sky = ring_median(D, p.x, p.y, r_max);
+    const double level = std::max(2 * sigma, 0.02);
+    double radius = r_max;
+    for (double rho = std::max(1.0, core); rho <= r_max; rho += 0.5) {
+      // A star's profile falls faster and faster; the nebula's slope under
+      // it falls by a small fraction over 1.5 pixels.
+      const float here = ring_median(D, p.x, p.y, rho), next = ring_median(D, p.x, p.y, rho + 1.5);
+      if (here - sky < level || (rho >= 1.5 * core && here - next < std::max(0.5 * sigma, 0.15 * (here - sky)))) {
+        radius = rho;
+        break;
+      }
+    }
+    radius += 1;
+    Star s;
+    s.x = p.x;
+    s.y = p.y;
+    s.peak = peak;
+    s.radius = radius;
+    // Diffraction spikes: the connected top-hat structure within 4 radii of
+    // a saturated star on dark sky (on a nebula that structure is the
+    // nebula's).
+    const bool spikes = saturated && L.at<float>(p.y, p.x) - t_linear.at<float>(p.y, p.x) < 0.05 * saturation;
+    const int label = labels.at<int>(p.y, p.x);
+    const double reach = spikes ? 4 * radius : radius;
+    const int rr = int(std::ceil(reach));
+    for (int dy = -rr; dy <= rr; ++dy)
+      for (int dx = -rr; dx <= rr; ++dx) {
+        const int x = p.x + dx, y = p.y + dy;
+        if (x < 0 || y < 0 || x >= w || y >= h) continue;
+        const double d2 = dx * dx + dy * dy;
+        const bool in_disc = d2 <= radius * radius;
+        const bool in_spike = spikes && label > 0 && d2 <= reach * reach && labels.at<int>(y, x) == label;
+        if (in_disc || in_spike) {
+          int& m = field.owner[std::size_t(y) * w + x];
+          if (!m) {
+            s.flux += t_linear.at<float>(y, x);
+            m = int(field.stars.size()) + 1;
+          }
+          taken.at<std::uint8_t>(y, x) = 1;
+        }
+      }
+    field.stars.push_back(s);
+  };
+
+  // Saturated regions are stars when they are round blobs of at most 0.3 %
+  // of the image on a dark surrounding; a clipped nebula core or rim is
+  // larger, elongated, or surrounded by bright nebula.
+  cv::Mat blobs, stats, centres;
+  const int nblobs = cv::connectedComponentsWithStats(L >= 0.95 * saturation, blobs, stats, centres, 8, CV_32S);
+  auto star_like_blob = [&](int k) {
+    const int area = stats.at<int>(k, cv::CC_STAT_AREA);
+    const int side = std::max(stats.at<int>(k, cv::CC_STAT_WIDTH), stats.at<int>(k, cv::CC_STAT_HEIGHT));
+    if (area > 0.003 * w * h || area < 0.5 * kPi * 0.25 * side * side) return false;
+    return ring_median(L, centres.at<double>(k, 0), centres.at<double>(k, 1), 2.5 * std::sqrt(area / kPi) + 2) <=
+           0.3 * saturation;
+  };
+
+  const double walk_limit = std::max(4.0, 6 * fwhm);
+  for (const auto& [peak, p] : seeds) {
+    if (taken.at<std::uint8_t>(p.y, p.x)) continue;
+    const bool saturated = L.at<float>(p.y, p.x) >= 0.95 * saturation;
+    if (saturated && !star_like_blob(blobs.at<int>(p.y, p.x))) continue;
+    // The shape tests run in linear light, where an unsaturated star has the
+    // PSF's width whatever its brightness (displayed, brighter stars look
+    // wider): round (spikes or a close companion may break 6 of 16
+    // directions, 8 for saturated stars), PSF-sized, and falling off. A
+    // filament or a broad, low-contrast knot is nebula.
+    const float linear_peak = t_linear.at<float>(p.y, p.x);
+    const auto hw = half_widths(t_linear, p.x, p.y, walk_limit);
+    const double med_hw = median_of(std::vector<float>(hw.begin(), hw.end()));
+    int round = 0;
+    for (double x : hw) round += x <= 2 * med_hw + 0.5 && x >= 0.5 * med_hw - 0.5;
+    if (round < (saturated ? 8 : 10)) continue;
+    // Wider than the PSF (processed photographs widen bright stars) only on
+    // dark sky (5× what lies under it), where no nebula's knot is.
+    const float under = L.at<float>(p.y, p.x) - linear_peak;
+    // PSF-sized ones must add a quarter to it: fainter ones on a bright
+    // nebula hardly show, and the nebula's own fine knots do not.
+    if (!saturated && linear_peak < 0.25 * under) continue;
+    if (!saturated && med_hw > 0.65 * fwhm + 0.5 && (med_hw > 1.5 * fwhm + 0.5 || linear_peak < 5 * under)) continue;
+    if (ring_median(t_linear, p.x, p.y, std::max(2.0, 3 * med_hw)) > 0.25 * linear_peak) continue;
+    // A saturated star sits at its clipped core's centroid, not at the
+    // plateau pixel that sorted first.
+    const cv::Point at = saturated ? cv::Point(int(std::lround(centres.at<double>(blobs.at<int>(p.y, p.x), 0))),
+                                               int(std::lround(centres.at<double>(blobs.at<int>(p.y, p.x), 1))))
+                                   : p;
+    // Compact as displayed too: a peak of fine structure on a broad bright
+    // feature is narrow in linear light and broad once displayed.
+    const auto shown_hw = half_widths(t, p.x, p.y, walk_limit);
+    const double shown = median_of(std::vector<float>(shown_hw.begin(), shown_hw.end()));
+    if (!saturated && shown > 2 * fwhm + 2) continue;
+    add_star(at, peak, shown, saturated);
+  }
+
+  // 4. Saturated stars wider than the top-hat's disc have a flat core that
+  // the top-hat misses.
+  for (int k = 1; k < nblobs; ++k) {
+    const cv::Point p(int(std::lround(centres.at<double>(k, 0))), int(std::lround(centres.at<double>(k, 1))));
+    if (star_like_blob(k) && !taken.at<std::uint8_t>(p.y, p.x))
+      add_star(p, D.at<float>(p.y, p.x), std::sqrt(stats.at<int>(k, cv::CC_STAT_AREA) / kPi), true);
+  }
+  return field;
+}
+
+std::vector<std::uint8_t> StarField::mask() const {
+  std::vector<std::uint8_t> m(owner.size());
+  for (std::size_t i = 0; i < m.size(); ++i) m[i] = owner[i] != 0;
+  return m;
+}
+
+void keep_stars_near(StarField& field, double x, double y, double radius) {
+  std::vector<int> renumber(field.stars.size() + 1, 0);
+  std::vector<Star> kept;
+  for (std::size_t i = 0; i < field.stars.size(); ++i)
+    if (const double d = std::hypot(field.stars[i].x - x, field.stars[i].y - y); d > radius && d > field.stars[i].radius) {
+      kept.push_back(field.stars[i]);
+      renumber[i + 1] = int(kept.size());
+    }
+  for (int& o : field.owner) o = renumber[o];
+  field.stars.swap(kept);
+}
+
+void inpaint(Image& img, const std::vector<std::uint8_t>& mask) {
+  cv::Mat m(img.height, img.width, CV_8U, const_cast<std::uint8_t*>(mask.data()));
+  if (cv::countNonZero(m) == 0) return;
+  cv::Mat grown;
+  cv::dilate(m, grown, cv::Mat());
+  for (int ch = 0; ch < img.channels; ++ch) {
+    Image plane = img.channel(ch);
+    cv::Mat src(img.height, img.width, CV_32F, plane.data.data()), dst;
+    // Navier–Stokes inpainting (Bertalmio et al. 2001); OpenCV 4.6's Telea
+    // path returns wrong values on float images (e.g. 2.05 for a flat 0.3).
+    cv::inpaint(src, grown, dst, 3, cv::INPAINT_NS);
+    for (int r = 0; r < img.height; ++r)
+      for (int c = 0; c < img.width; ++c)
+        if (grown.at<std::uint8_t>(r, c)) img.at(c, r, ch) = std::max(0.0f, dst.at<float>(r, c));
+  }
+}
+
+int remove_stars(Image& img, const StarOptions& options, std::optional<std::pair<double, double>> keep_centre) {
+  StarField field = detect_stars(img, options);
+  if (keep_centre) keep_stars_near(field, keep_centre->first, keep_centre->second, std::max(4.0, 3 * field.fwhm));
+  inpaint(img, field.mask());
+  return int(field.stars.size());
+}
+
+}  // namespace neb

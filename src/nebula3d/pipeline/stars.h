@@ -1,0 +1,75 @@
+// Point sources (foreground stars) in a photograph of a nebula: detected at
+// the scale of the point-spread function, separated from the nebula's
+// extended emission, and filled from their surroundings (issue #11).
+//
+// Why: every virtual camera sees the same photograph, so a star becomes a
+// sphere (spherical setup) or a ring about the axis (axial) in the volume,
+// and novel views show it as a ring or a streak. A planetary nebula's central
+// star belongs to it and is kept (`keep_near`).
+//
+// Method (in the spirit of DAOFIND / Source Extractor, with OpenCV's
+// morphology, connected components and inpainting):
+//  1. The white top-hat T = L − opening(L, disc of radius ≈ 3 FWHM) of the
+//     luminance keeps what is narrower than the disc (stars, their spikes)
+//     and drops the nebula's extended emission.
+//  2. A star is a local maximum of T standing k·σ over the noise with a
+//     point-like profile: the median of T on a ring at 3 half-widths is a small
+//     fraction of the peak (a filament or a ridge crossing the ring is not).
+//  3. Its footprint grows with its brightness: the radius where its radial
+//     profile has come down to the local sky, plus, for saturated stars, the
+//     connected top-hat pixels near it (halo and diffraction spikes).
+//  4. Saturated stars wider than the disc (a flat core the top-hat misses)
+//     are the round saturated blobs.
+//  5. The footprints are inpainted per channel (Navier–Stokes, Bertalmio
+//     et al. 2001, cv::INPAINT_NS) from the surrounding nebula.
+// Detection works on the luminance as displayed (sRGB-encoded), where a
+// processed photograph's noise is even and a star is what the eye sees.
+//
+// Tests: pipeline_test Stars.* (planted stars of known flux on a known
+// nebula, bright stars with spikes, the central star kept).
+#pragma once
+#include <cstdint>
+#include <optional>
+#include <utility>
+#include <vector>
+
+#include "nebula3d/io/image.h"
+
+namespace neb {
+
+struct Star {
+  double x = 0, y = 0;  // peak, pixels (column, row from the top)
+  double peak = 0;      // top-hat peak above the local sky (displayed luminance)
+  double flux = 0;      // top-hat flux inside the footprint (linear luminance)
+  double radius = 0;    // footprint radius, pixels
+};
+
+struct StarOptions {
+  double sigma = 5;    // detection threshold in noise σ of the top-hat
+  double fwhm = 0;     // point-spread function FWHM in pixels; 0: measured
+  double noise = 0;    // noise σ of the displayed top-hat; 0: measured (MAD)
+};
+
+struct StarField {
+  int width = 0, height = 0;
+  std::vector<Star> stars;
+  std::vector<int> owner;  // per pixel: 1 + the index of the star whose footprint holds it, or 0
+  double fwhm = 0, noise = 0;
+  std::vector<std::uint8_t> mask() const;  // 1 where a footprint lies
+};
+
+// Detects the point sources of a background-subtracted linear image.
+StarField detect_stars(const Image& img, const StarOptions& options = {});
+
+// Drops the stars within `radius` pixels of (x, y) or whose footprint holds
+// it, and their footprints (a planetary nebula's central star).
+void keep_stars_near(StarField& field, double x, double y, double radius);
+
+// Fills the masked pixels of every channel from their surroundings.
+void inpaint(Image& img, const std::vector<std::uint8_t>& mask);
+
+// Detects and removes the stars; returns the number removed.
+int remove_stars(Image& img, const StarOptions& options = {},
+                 std::optional<std::pair<double, double>> keep_centre = {});
+
+}  // namespace neb
