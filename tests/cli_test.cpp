@@ -1,13 +1,17 @@
 // Proves the command line of CONTRACT §6 end to end: phantom → project →
 // reconstruct --views-file round trip, reconstruct IMAGE with --save-views
 // reproduced exactly by reconstruct --views-file, and bad input answered by a
-// one-line message, a non-zero exit and no output file.
+// one-line message, a non-zero exit and no output file. A photograph is
+// framed about its nebula and the box recorded in the volume and the log.
 #include <gtest/gtest.h>
 
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
 
 #include "nebula3d/geometry/view.h"
 #include "nebula3d/io/image.h"
@@ -90,9 +94,60 @@ TEST(Cli, AnimationWritesTheRequestedFrames) {
   EXPECT_EQ(read_image(dir + "/sheet.png").width, 5 * 16);
 }
 
+// A small photograph as an 8-bit sRGB PNG: a nebula (Gaussian, σ 9 px) at
+// (70, 40) of a 120 × 90 frame, and a few stars.
+void write_photograph(const std::string& path) {
+  Image img(120, 90, 3);
+  for (int r = 0; r < 90; ++r)
+    for (int c = 0; c < 120; ++c) {
+      double v = 0.7 * std::exp(-((c - 70.0) * (c - 70.0) + (r - 40.0) * (r - 40.0)) / (2 * 81.0));
+      for (auto [x, y] : {std::pair{15.0, 70.0}, {100.0, 12.0}, {30.0, 20.0}})
+        v += 0.8 * std::exp(-((c - x) * (c - x) + (r - y) * (r - y)) / 2.4);
+      for (int ch = 0; ch < 3; ++ch) img.at(c, r, ch) = linear_to_srgb(float(v));
+    }
+  write_png(path, img, 8, true);
+}
+
+std::array<int, 4> box_of(const Volume& v) {
+  std::array<int, 4> b{};
+  std::istringstream in(v.key("nebula3d_input_box"));
+  in >> b[0] >> b[1] >> b[2] >> b[3];
+  return b;
+}
+
+TEST(Cli, PhotographFramedAndTheBoxRecorded) {
+  const std::string dir = test_dir();
+  write_photograph(dir + "/photo.png");
+  const std::string common = " --symmetry spherical --size 16 --views 4 --iterations 2 -q";
+  ASSERT_EQ(run("reconstruct " + dir + "/photo.png -o " + dir + "/auto.nrrd --log-json " + dir + "/auto.json" + common)
+                .status,
+            0);
+  const std::array<int, 4> b = box_of(read_volume(dir + "/auto.nrrd"));
+  // Square, about the nebula at (70, 40), smaller than the frame.
+  EXPECT_EQ(b[2] - b[0], b[3] - b[1]);
+  EXPECT_NEAR(0.5 * (b[0] + b[2]) - 0.5, 70.0, 1.0);
+  EXPECT_NEAR(0.5 * (b[1] + b[3]) - 0.5, 40.0, 1.0);
+  EXPECT_LT(b[2] - b[0], 90);
+  EXPECT_GT(b[2] - b[0], 30);
+  std::ifstream log(dir + "/auto.json");
+  const nlohmann::json j = nlohmann::json::parse(log);
+  EXPECT_EQ(j.at("input_box").get<std::vector<int>>(), std::vector<int>(b.begin(), b.end()));
+  EXPECT_EQ(j.at("stars_removed").get<int>(), 3);
+  // A given box is kept as it is; --crop none frames the whole image.
+  ASSERT_EQ(run("reconstruct " + dir + "/photo.png -o " + dir + "/box.nrrd --crop 10,4,70,64" + common).status, 0);
+  EXPECT_EQ(box_of(read_volume(dir + "/box.nrrd")), (std::array<int, 4>{10, 4, 70, 64}));
+  ASSERT_EQ(run("reconstruct " + dir + "/photo.png -o " + dir + "/none.nrrd --crop none" + common).status, 0);
+  const std::array<int, 4> w = box_of(read_volume(dir + "/none.nrrd"));
+  EXPECT_LE(w[0], 0);
+  EXPECT_LE(w[1], 0);
+  EXPECT_GE(w[2], 120);
+  EXPECT_GE(w[3], 90);
+}
+
 TEST(Cli, BadInputOneLineErrorNoOutput) {
   const std::string dir = test_dir();
   write_png(dir + "/blob.png", Image(8, 8, 1), 8);
+  write_photograph(dir + "/photo.png");
   std::ofstream(dir + "/trunc.png") << "\x89PNG\r\n\x1a\n garbage";
   const std::string out = dir + "/never.nrrd";
   const char* cases[] = {
@@ -105,6 +160,13 @@ TEST(Cli, BadInputOneLineErrorNoOutput) {
       "reconstruct DIR/blob.png -o /no/such/dir/x.nrrd --symmetry axial",
       "reconstruct DIR/blob.png -o OUT --symmetry axial --tau banana",
       "reconstruct DIR/blob.png -o OUT --symmetry axial --bogus-flag",
+      "reconstruct DIR/photo.png -o OUT --symmetry axial --crop 10,10,10,40",
+      "reconstruct DIR/photo.png -o OUT --symmetry axial --crop 200,10,300,100",
+      "reconstruct DIR/photo.png -o OUT --symmetry axial --crop 1,2,3",
+      "reconstruct DIR/photo.png -o OUT --symmetry axial --crop tight",
+      "reconstruct DIR/photo.png -o OUT --symmetry axial --crop 0,0,50,50 --centre 20,20",
+      "reconstruct DIR/blob.png -o OUT --symmetry axial",
+      "render DIR/ball.nrrd -o OUT.png --gamma -1",
       "project DIR/ball.nrrd --views-file /no/views.json --out-dir DIR",
       "render /no/vol.nrrd -o DIR/x.png",
   };
@@ -123,6 +185,7 @@ TEST(Cli, BadInputOneLineErrorNoOutput) {
     for (std::size_t p = 0; (p = r.err.find("nebula3d: ", p)) != std::string::npos; ++p) ++errors;
     EXPECT_EQ(errors, 1u) << c << "\n" << r.err;
     EXPECT_FALSE(std::filesystem::exists(out)) << c;
+    EXPECT_FALSE(std::filesystem::exists(out + ".png")) << c;
   }
 }
 

@@ -209,6 +209,40 @@ TEST(VolumeIO, NrrdAndFitsRoundTrip) {
   EXPECT_NE(text.find("space directions: (0.5,0,0) (0,0.5,0) (0,0,0.5)"), std::string::npos);
 }
 
+TEST(FitsWcs, CropAndResamplingMoveTheReferencePixel) {
+  // Box [20, 20 + 2·80) × [180 − 2·80, 180) of a 200-row image, resampled by
+  // 2: new pixel i's centre is old FITS X = 20.5 + (i − 0.5)·2, so CRPIX1 100
+  // becomes (100 − 20.5)/2 + 0.5 = 40.25; rows count from the box's bottom
+  // edge, old Y = 200 − 180 + 0.5 = 20.5, so CRPIX2 50 becomes 15.25. Pixel
+  // steps double; other cards are kept.
+  const std::vector<std::string> cards = {"CRPIX1  =                100.0 / ref", "CRPIX2  =                 50.0",
+                                          "CDELT1  =               -0.001", "CD1_2   =               0.0002",
+                                          "CTYPE1  = 'RA---TAN'"};
+  const auto out = resample_wcs_cards(cards, 20, 180, 2.0, 200);
+  ASSERT_EQ(out.size(), cards.size());
+  auto value = [](const std::string& c) { return std::stod(c.substr(c.find('=') + 1)); };
+  EXPECT_DOUBLE_EQ(value(out[0]), 40.25);
+  EXPECT_DOUBLE_EQ(value(out[1]), 15.25);
+  EXPECT_DOUBLE_EQ(value(out[2]), -0.002);
+  EXPECT_DOUBLE_EQ(value(out[3]), 0.0004);
+  EXPECT_EQ(out[4], cards[4]);
+  EXPECT_EQ(out[0].substr(0, 10), "CRPIX1  = ");
+}
+
+TEST(VolumeIO, NrrdKeysRoundTrip) {
+  const std::string dir = test_dir();
+  Volume v;
+  v.geometry = {{3, 2, 2}, 1.0};
+  v.data.assign(12, 1.5f);
+  v.keys = {{"nebula3d_input_box", "-4 7 120 131"}, {"nebula3d_axis_angle", "30.000"}};
+  write_volume(dir + "/k.nrrd", v);
+  const Volume back = read_volume(dir + "/k.nrrd");
+  EXPECT_EQ(back.key("nebula3d_input_box"), "-4 7 120 131");
+  EXPECT_EQ(back.key("nebula3d_axis_angle"), "30.000");
+  EXPECT_EQ(back.key("absent"), "");
+  EXPECT_EQ(back.data, v.data);
+}
+
 TEST(VolumeIO, VtiHeaderAndAtomicWrites) {
   const std::string dir = test_dir();
   const Volume v = small_volume(1);

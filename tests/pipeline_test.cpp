@@ -285,6 +285,21 @@ TEST(PhotoMetrics, ExactCases) {
   EXPECT_NEAR(outside_peak(disc, 6), 1.0, 1e-9);
 }
 
+TEST(PhotoMetrics, PointSourcesLeftInTheRender) {
+  // Six stars in a 200² photograph, five inside the box [40, 40, 160, 160]
+  // and one of them at its centre (kept, not counted); the render (the box at
+  // half resolution) shows two of the four others.
+  Image photo(200, 200, 1), render(60, 60, 1);
+  const double stars[][2] = {{100, 100}, {60, 70}, {140, 60}, {80, 150}, {150, 140}, {20, 20}};
+  for (const auto& s : stars) add_star(photo, s[0], s[1], 0.6);
+  for (int k : {1, 2}) add_star(render, (stars[k][0] - 40 + 0.5) * 0.5 - 0.5, (stars[k][1] - 40 + 0.5) * 0.5 - 0.5, 0.6);
+  const PointSourceCount n = point_sources_left(photo, CropBox{40, 40, 160, 160}, render, 4.0);
+  EXPECT_EQ(n.in_photo, 4);
+  EXPECT_EQ(n.in_render, 2);
+  // Four stars of flux 0.6·2π·1.1², a quarter of it per render pixel area.
+  EXPECT_NEAR(n.star_flux, 4 * 0.6 * 2 * M_PI * 1.21 * 0.25, 0.15 * n.star_flux);
+}
+
 TEST(Prepare, AreaResamplingKeepsMeanAndCentres) {
   Image img(30, 20, 1);
   for (int r = 0; r < 20; ++r)

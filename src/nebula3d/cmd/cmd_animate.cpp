@@ -1,5 +1,6 @@
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -52,6 +53,7 @@ void add_animate(CLI::App& app) {
   sub->add_option("--gamma", opt->tone.gamma, "display gamma instead of the sRGB curve (e.g. 2.2; 1: linear)");
   sub->add_flag("-q,--quiet", opt->quiet, "no progress output");
   sub->callback([opt] {
+    require(opt->tone.gamma >= 0 && std::isfinite(opt->tone.gamma), "--gamma must be positive (0: the sRGB curve)");
     const std::string ext = lower_extension(opt->out);
     const bool video = ext == ".mp4" || ext == ".gif";
     require(video || ext.empty(), "animate writes .mp4, .gif or a folder of frames, not '" + ext + "'");

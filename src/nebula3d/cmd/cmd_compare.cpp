@@ -67,19 +67,31 @@ void add_compare(CLI::App& app) {
     const Renderer renderer(v);
     RenderOptions ro;
     const Image earth = renderer.render(ro);
-    const double err_photo = displayed_error(earth, as_is), err_sky = displayed_error(earth, input);
-    const PointSourceCount stars = point_sources_left(input, earth, 1.5, 3.0);
+    // And the input exactly as the reconstruction saw it: the same recipe
+    // (stars removed, the central one kept) over the same box.
+    PrepareOptions same;
+    same.size = n;
+    same.background = !opt->no_background;
+    same.crop = CropMode::box;
+    same.box = box;
+    Image seen = prepare_photograph(photo, same).image;
+    if (seen.channels != v.channels) seen = channel_mean(seen);
+    const double err_photo = displayed_error(earth, as_is), err_sky = displayed_error(earth, input),
+                 err_seen = displayed_error(earth, seen);
+    const PointSourceCount stars = point_sources_left(sky, box, earth, 4.0);
+    // The nebula's flux: the photograph's within the box less its stars'
+    // (luminance, in the render's units).
     double flux_render = 0, flux_input = 0;
-    for (float x : earth.data) flux_render += x;
-    for (float x : input.data) flux_input += x;
-    const double nebula_flux = flux_input - stars.star_flux * input.channels;
+    for (float x : luminance(earth).data) flux_render += x;
+    for (float x : luminance(input).data) flux_input += x;
+    const double nebula_flux = flux_input - stars.star_flux;
     const std::string r = v.key("nebula3d_nebula_radius");
     const double radius = (r.empty() ? 0.5 * n : std::stod(r)) + 1.5;
     std::printf("Earth view, displayed, exposure fitted: relative error %.4f against the photograph, %.4f against it "
-                "with the sky subtracted\n",
-                err_photo, err_sky);
-    std::printf("point sources: %d in the photograph, %d left in the Earth view (%.1f %% gone); nebula flux kept "
-                "%.1f %%\n",
+                "with the sky subtracted, %.4f against the input as reconstructed (stars removed)\n",
+                err_photo, err_sky, err_seen);
+    std::printf("point sources: %d in the photograph's box, %d left in the Earth view (%.1f %% gone); nebula flux "
+                "(the box's less its stars') kept %.1f %%\n",
                 stars.in_photo, stars.in_render,
                 stars.in_photo ? 100.0 * (stars.in_photo - stars.in_render) / stars.in_photo : 100.0,
                 nebula_flux > 0 ? 100.0 * flux_render / nebula_flux : 0.0);
@@ -103,6 +115,7 @@ void add_compare(CLI::App& app) {
     if (!opt->json.empty()) {
       const nlohmann::json doc = {{"earth_displayed_error", err_photo},
                                   {"earth_displayed_error_sky_subtracted", err_sky},
+                                  {"earth_displayed_error_input_as_reconstructed", err_seen},
                                   {"point_sources_photo", stars.in_photo},
                                   {"point_sources_render", stars.in_render},
                                   {"nebula_flux_kept", nebula_flux > 0 ? flux_render / nebula_flux : 0.0},

@@ -1,3 +1,4 @@
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -45,6 +46,7 @@ void add_render(CLI::App& app) {
     require(ext == ".png" || ext == ".exr" || is_fits_path(opt->out),
             "unknown image extension '" + ext + "' (use .png, .fits or .exr)");
     require(ext != ".exr" || openexr_available(), "cannot write '" + opt->out + "': this build has no OpenEXR");
+    require(opt->tone.gamma >= 0 && std::isfinite(opt->tone.gamma), "--gamma must be positive (0: the sRGB curve)");
     check_writable(opt->out);
     if (!opt->size.empty()) parse_image_size(opt->size, opt->render.camera.width, opt->render.camera.height);
     const Volume v = read_volume(opt->volume);

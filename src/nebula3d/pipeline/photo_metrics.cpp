@@ -65,22 +65,22 @@ double outside_peak(const Image& view, double radius) {
   return peak / auto_white(view, 99.5);
 }
 
-PointSourceCount point_sources_left(const Image& photo, const Image& render, double tolerance, double keep_radius) {
+PointSourceCount point_sources_left(const Image& photo, const CropBox& box, const Image& render, double keep_radius) {
   const StarField in_photo = detect_stars(photo);
-  // The render's own noise is far below the photograph's: detect at the
-  // photograph's noise and PSF so that the same stars pass the same test.
-  StarOptions same;
-  same.fwhm = in_photo.fwhm;
-  same.noise = in_photo.noise;
-  const StarField in_render = detect_stars(render, same);
-  const double cx = 0.5 * (photo.width - 1), cy = 0.5 * (photo.height - 1);
+  const double scale = double(render.width) / box.width();  // render pixels per input pixel
+  StarOptions at_render;
+  at_render.fwhm = std::max(1.2, in_photo.fwhm * scale);
+  const StarField in_render = detect_stars(render, at_render);
+  const double cx = 0.5 * (box.x0 + box.x1) - 0.5, cy = 0.5 * (box.y0 + box.y1) - 0.5;
   PointSourceCount n;
   for (const Star& s : in_photo.stars) {
+    if (s.x < box.x0 || s.y < box.y0 || s.x >= box.x1 || s.y >= box.y1) continue;
     if (std::hypot(s.x - cx, s.y - cy) <= keep_radius) continue;
     ++n.in_photo;
-    n.star_flux += s.flux;
+    n.star_flux += s.flux * scale * scale;
+    const double rx = (s.x - box.x0 + 0.5) * scale - 0.5, ry = (s.y - box.y0 + 0.5) * scale - 0.5;
     for (const Star& t : in_render.stars)
-      if (std::hypot(s.x - t.x, s.y - t.y) <= tolerance) {
+      if (std::hypot(rx - t.x, ry - t.y) <= 1.5) {
         ++n.in_render;
         break;
       }

@@ -6,6 +6,7 @@
 // Tests: pipeline_test PhotoMetrics.*.
 #pragma once
 #include "nebula3d/io/image.h"
+#include "nebula3d/pipeline/prepare.h"
 
 namespace neb {
 
@@ -26,14 +27,16 @@ double outside_flux_fraction(const Image& view, double radius);
 // visible the worst streak or ring is.
 double outside_peak(const Image& view, double radius);
 
-// Point sources of `photo` (sky subtracted) that are still point sources,
-// within `tolerance` pixels, in `render` (same size); stars within
-// `keep_radius` of the centre (a nebula's central star) are not counted.
+// The photograph's point sources (detected at full resolution in the
+// sky-subtracted `photo`) inside `box`, and how many of them are still point
+// sources, within 1.5 pixels, in `render` (the Earth view of the box at its
+// own resolution). Stars within `keep_radius` input pixels of the box's
+// centre (a nebula's central star) are not counted. `star_flux` is their
+// top-hat luminance flux in the render's units (summed over its pixels).
 struct PointSourceCount {
   int in_photo = 0, in_render = 0;
-  double star_flux = 0;  // the photograph's point-source flux (top-hat), luminance
+  double star_flux = 0;
 };
-PointSourceCount point_sources_left(const Image& photo, const Image& render, double tolerance = 1.5,
-                                    double keep_radius = 0);
+PointSourceCount point_sources_left(const Image& photo, const CropBox& box, const Image& render, double keep_radius);
 
 }  // namespace neb
