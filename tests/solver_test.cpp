@@ -253,5 +253,32 @@ TEST(Solver, MarschnerLobbSmall) {
   EXPECT_TRUE(nonnegative(x));
 }
 
+TEST(Fista, WarmStartKeepsAGoodStartAndConvergesFaster) {
+  // From the truth itself the iterates stay there (consistent data: F = 0 is
+  // the minimum); from a start 20 % off they reach in 5 iterations an error
+  // that 5 iterations from zero do not; restart and the Lipschitz estimate
+  // behave as from zero.
+  Problem p = make_problem("ball", 16, 12);
+  FistaOptions o;
+  o.iterations = 5;
+  TauField tau;
+  Field zero_start;
+  const double from_zero = relative_squared_error((fista(*p.a, p.b, tau, nullptr, zero_start, o), zero_start), p.truth);
+  o.warm_start = true;
+  Field exact(p.g, Box3::whole(p.g));
+  exact.from_dense(p.truth.data());
+  const FistaResult r = fista(*p.a, p.b, tau, nullptr, exact, o);
+  EXPECT_LT(relative_squared_error(exact, p.truth), 1e-8);
+  double b2 = 0;  // ‖b‖² = F(0)
+  for (const float v : p.b.flatten()) b2 += double(v) * v;
+  EXPECT_LT(r.log.back().data_term, 1e-6 * b2);
+  Field off(p.g, Box3::whole(p.g));
+  std::vector<float> scaled = p.truth;
+  for (float& v : scaled) v *= 0.8f;
+  off.from_dense(scaled.data());
+  fista(*p.a, p.b, tau, nullptr, off, o);
+  EXPECT_LT(relative_squared_error(off, p.truth), 0.5 * from_zero);
+}
+
 }  // namespace
 }  // namespace neb

@@ -2,11 +2,17 @@
 // their (jittered) axis and within ±90° of the Earth view; without jitter they
 // are rotations about the axis itself; spherical directions are uniform (a
 // χ² test over octants and a mean-vector test); the Earth view is view 0; the
-// same seed gives the same views.
+// same seed gives the same views. The symmetric (Abel) inversion: the
+// transforms of a Gaussian and of a uniform ball against their closed forms,
+// exact round trips, and axisymmetric fields at any axis angle recovered from
+// their Earth view, whose exact projection they then reproduce.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 
+#include "nebula3d/projectors/projector.h"
+#include "nebula3d/symmetry/abel.h"
 #include "nebula3d/symmetry/cameras.h"
 
 namespace neb {
@@ -84,6 +90,115 @@ TEST(Cameras, SameSeedSameViews) {
     EXPECT_LE(norm(v.offset), 2.0 + 1e-12);
     EXPECT_NEAR(dot(v.offset, v.direction), 0.0, 1e-12);
   }
+}
+
+TEST(Abel, GaussianProjectsToAGaussian) {
+  // f(r) = exp(−r²/2σ²) projects to √(2π)σ·exp(−x²/2σ²); the piecewise-linear
+  // profile's projection is within 0.2 % of the peak (σ = 6 nodes), and the
+  // inversion of the closed form returns f within 1 % of its peak.
+  const double sigma = 6, h = 1;
+  std::vector<double> f(60), exact(60);
+  for (int k = 0; k < 60; ++k) {
+    f[k] = std::exp(-k * k / (2 * sigma * sigma));
+    exact[k] = std::sqrt(2 * M_PI) * sigma * std::exp(-k * k / (2 * sigma * sigma));
+  }
+  const std::vector<double> p = abel_project(f, h);
+  for (int k = 0; k < 60; ++k) EXPECT_NEAR(p[k], exact[k], 2e-3 * exact[0]) << k;
+  const std::vector<double> back = abel_invert(exact, h);
+  for (int k = 0; k < 60; ++k) EXPECT_NEAR(back[k], f[k], 1e-2) << k;
+}
+
+TEST(Abel, UniformBallProjectsToItsChords) {
+  // A ball of radius R = 20 (spacing 0.5): chords 2√(R² − x²). Its inversion
+  // is 1 inside within 3 % (but for the last 4 nodes, where the linear
+  // profile cannot follow the step and rings) and 0 outside.
+  const double h = 0.5, R = 20;
+  std::vector<double> p(60);
+  for (int k = 0; k < 60; ++k) p[k] = k * h < R ? 2 * std::sqrt(R * R - k * h * k * h) : 0.0;
+  const std::vector<double> f = abel_invert(p, h);
+  for (int k = 0; k < 60; ++k) {
+    if (k * h < R - 4 * h) EXPECT_NEAR(f[k], 1.0, 0.03) << k;
+    if (k * h > R + h) EXPECT_EQ(f[k], 0.0) << k;
+  }
+}
+
+TEST(Abel, InversionUndoesTheProjection) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<double> f(40);
+  for (double& v : f) v = u(rng);
+  const std::vector<double> back = abel_invert(abel_project(f, 0.7), 0.7);
+  for (int k = 0; k < 40; ++k) EXPECT_NEAR(back[k], f[k], 1e-9) << k;
+}
+
+// Two Gaussian lobes along the axis at θ: f(s, ρ) = g(s)·exp(−ρ²/2a²) with
+// g(s) = exp(−(|s| − d)²/2b²); its Earth view is g(s)·√(2π)a·exp(−x²/2a²).
+double lobes(double s, double rho) {
+  const double a = 5, b = 6, d = 10;
+  return std::exp(-(std::abs(s) - d) * (std::abs(s) - d) / (2 * b * b)) * std::exp(-rho * rho / (2 * a * a));
+}
+
+TEST(Abel, AxisymmetricFieldRecoveredAtAnyAngle) {
+  const int n = 48;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  for (double theta : {0.0, 37.0, 120.0}) {
+    const double t = theta * M_PI / 180;
+    const Vec3 a{-std::sin(t), std::cos(t), 0};
+    Image img(n, n, 1);
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) {
+        const Vec3 p{c - (n - 1) / 2.0, (n - 1) / 2.0 - r, 0};
+        const double s = dot(p, a), x = norm(p - s * a);
+        img.at(c, r) = float(lobes(s, 0) * std::sqrt(2 * M_PI) * 5 * std::exp(-x * x / (2 * 25.0)));
+      }
+    Field f(g, Box3::whole(g));
+    axial_inversion(img, theta, f);
+    double err = 0, norm2 = 0;
+    for (int k = 0; k < n; ++k)
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) {
+          const Vec3 p = g.voxel_position(i, j, k);
+          const double s = dot(p, a), truth = lobes(s, norm(p - s * a));
+          err += (f.at(i, j, k) - truth) * (f.at(i, j, k) - truth);
+          norm2 += truth * truth;
+        }
+    EXPECT_LT(err / norm2, 1e-3) << theta;
+    // The exact projector reproduces the Earth view within 2 % (L2; measured
+    // 1.1 %: the sweep samples voxel centres, the projector integrates
+    // their trilinear interpolant).
+    Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
+    std::vector<float> back(std::size_t(n) * n);
+    earth.forward(f, back.data());
+    double d2 = 0, i2 = 0;
+    for (std::size_t i = 0; i < back.size(); ++i) {
+      d2 += (back[i] - img.data[i]) * (back[i] - img.data[i]);
+      i2 += double(img.data[i]) * img.data[i];
+    }
+    EXPECT_LT(std::sqrt(d2 / i2), 0.02) << theta;
+  }
+}
+
+TEST(Abel, SphericalFieldRecovered) {
+  // A Gaussian ball of σ 6 voxels: its Earth view is √(2π)·6·exp(−r²/72).
+  const int n = 40;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  Image img(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double x = c - (n - 1) / 2.0, y = (n - 1) / 2.0 - r;
+      img.at(c, r) = float(std::sqrt(2 * M_PI) * 6 * std::exp(-(x * x + y * y) / 72));
+    }
+  Field f(g, Box3::whole(g));
+  spherical_inversion(img, f);
+  double err = 0, norm2 = 0;
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const double truth = std::exp(-dot(g.voxel_position(i, j, k), g.voxel_position(i, j, k)) / 72);
+        err += (f.at(i, j, k) - truth) * (f.at(i, j, k) - truth);
+        norm2 += truth * truth;
+      }
+  EXPECT_LT(err / norm2, 1e-3);
 }
 
 }  // namespace

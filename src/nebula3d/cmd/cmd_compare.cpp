@@ -98,17 +98,24 @@ void add_compare(CLI::App& app) {
     nlohmann::json novel = nlohmann::json::array();
     std::vector<Image> tiles = {as_is, tone_map(earth, {})};
     for (int i = 0; i < int(as_is.data.size()); ++i) tiles[0].data[i] = linear_to_srgb(as_is.data[i]);
-    double worst_clutter = 0;
+    double worst_clutter = 0, worst_streaks = 0;
+    const double earth_fine = angular_fine_structure(earth, radius);
     for (const auto& nv : kNovelViews) {
       ro.camera.azimuth = nv[0];
       ro.camera.elevation = nv[1];
       const Image view = renderer.render(ro);
       const double clutter = outside_flux_fraction(view, radius), peak = outside_peak(view, radius);
+      const double streaks = angular_fine_structure(view, radius) / std::max(1e-12, earth_fine);
       worst_clutter = std::max(worst_clutter, clutter);
+      worst_streaks = std::max(worst_streaks, streaks);
       std::printf("novel view azimuth %g, elevation %g: %.2f %% of the flux outside the nebula's disc (r = %.1f), "
-                  "brightest pixel there %.1f %% of white\n",
-                  nv[0], nv[1], 100 * clutter, radius, 100 * peak);
-      novel.push_back({{"azimuth", nv[0]}, {"elevation", nv[1]}, {"clutter", clutter}, {"outside_peak", peak}});
+                  "brightest pixel there %.1f %% of white; streaks (angular fine structure) %.2f× the Earth view's\n",
+                  nv[0], nv[1], 100 * clutter, radius, 100 * peak, streaks);
+      novel.push_back({{"azimuth", nv[0]},
+                       {"elevation", nv[1]},
+                       {"clutter", clutter},
+                       {"outside_peak", peak},
+                       {"streak_ratio", streaks}});
       tiles.push_back(tone_map(view, {}));
     }
     write_png(opt->out, side_by_side(tiles), 8, true);
@@ -122,6 +129,7 @@ void add_compare(CLI::App& app) {
                                   {"nebula_radius", radius},
                                   {"novel_views", novel},
                                   {"worst_clutter", worst_clutter},
+                                  {"worst_streak_ratio", worst_streaks},
                                   {"input_box", box.as_array()}};
       const std::string text = doc.dump(1) + "\n";
       write_file_atomically(opt->json, text.data(), text.size());

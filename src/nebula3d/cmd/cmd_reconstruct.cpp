@@ -17,6 +17,7 @@
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/pipeline/prepare.h"
 #include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/symmetry/abel.h"
 #include "nebula3d/symmetry/cameras.h"
 
 namespace neb::cmd {
@@ -26,8 +27,8 @@ namespace {
 struct Options {
   std::string image, out, views_file, save_views, log_json, checkpoint, config;
   std::string symmetry = "axial", axis_angle = "0", distribution = "random", tau = "auto", channels = "auto";
-  std::string centre, crop = "auto";
-  int views = 128, size = 128, iterations = 40, inner = 2, checkpoint_every = 5, cg_steps = 4;
+  std::string centre, crop = "auto", init = "abel";
+  int views = 128, size = 128, iterations = 12, inner = 2, checkpoint_every = 5, cg_steps = 4;
   double jitter = -1, tolerance = 0, tau_scale = 0.02;
   std::uint64_t seed = 1;
   bool keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;
@@ -108,7 +109,10 @@ void run(const Options& o) {
   require(ext == ".nrrd" || ext == ".vti" || ext == ".vdb" || is_fits_path(o.out),
           "unknown volume extension '" + ext + "' of '" + o.out + "' (use .nrrd, .fits, .vti or .vdb)");
   require(ext != ".vdb" || openvdb_available(), "cannot write '" + o.out + "': this build has no OpenVDB");
-  require(o.iterations >= 1, "--iterations must be at least 1");
+  require(o.iterations >= 0, "--iterations must not be negative");
+  require(o.init == "abel" || o.init == "zero", "--init must be abel or zero, not '" + o.init + "'");
+  require(o.iterations >= 1 || (o.init == "abel" && o.views_file.empty()),
+          "--iterations 0 writes the symmetric inversion alone: it needs an IMAGE and --init abel");
   require(o.inner >= 0, "--inner must not be negative");
   require(o.channels == "auto" || o.channels == "rgb" || o.channels == "luma", "--channels must be rgb or luma");
   ReconstructJob job;
@@ -217,6 +221,17 @@ void run(const Options& o) {
       auto data = std::make_shared<const std::vector<float>>(img.channel(c).data);
       job.channel_images[c].assign(job.views.size(), data);  // the photograph, stored once
     }
+    if (o.init == "abel") {
+      // FISTA starts from the symmetric inversion of each channel (symmetry/abel.h).
+      const auto shared_img = std::make_shared<const Image>(img);
+      job.initial = [shared_img, axial_sym = axial, axis_angle](int ch, Field& x) {
+        const Image plane = shared_img->channel(ch);
+        if (axial_sym)
+          axial_inversion(plane, axis_angle, x);
+        else
+          spherical_inversion(plane, x);
+      };
+    }
     if (!o.save_views.empty() && comm.rank() == 0) {
       // The prepared image beside the views file, so that `reconstruct
       // --views-file` reproduces this run exactly.
@@ -262,7 +277,9 @@ void add_reconstruct(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--views", opt->views, "number of virtual cameras")->capture_default_str();
   sub->add_option("--size", opt->size, "volume edge N (N³ voxels)")->capture_default_str();
-  sub->add_option("--iterations", opt->iterations, "outer FISTA iterations")->capture_default_str();
+  sub->add_option("--iterations", opt->iterations, "outer FISTA iterations (0: the symmetric inversion alone)")
+      ->capture_default_str();
+  sub->add_option("--init", opt->init, "FISTA's start: abel (the symmetric inversion) or zero")->capture_default_str();
   sub->add_option("--inner", opt->inner, "Earth-view constraint iterations (0: none)")->capture_default_str();
   sub->add_option("--cg-steps", opt->cg_steps, "CG steps per constraint iteration")->capture_default_str();
   sub->add_option("--tau", opt->tau, "number, r*K, a volume file, or auto")->capture_default_str();

@@ -2,6 +2,7 @@
 
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/symmetry/abel.h"
 
 namespace neb {
 
@@ -29,6 +30,16 @@ ExperimentResult run_symmetric_experiment(const SymmetricExperiment& e) {
   job.tau.kind = e.symmetry == Symmetry::axial ? TauField::Kind::axial : TauField::Kind::radial;
   job.tau.value = e.tau_k;
   job.quiet = true;
+  if (e.abel_start) {
+    Image earth_image(n, n, 1);
+    earth_image.data = *img;
+    job.initial = [earth_image, e](int, Field& x) {
+      if (e.symmetry == Symmetry::axial)
+        axial_inversion(earth_image, 0.0, x);  // the phantoms' axis is +y
+      else
+        spherical_inversion(earth_image, x);
+    };
+  }
   Comm single;
   const BrickResult out = run_reconstruction(job, single);
   double err = 0, t = 0;

@@ -14,6 +14,7 @@ struct SymmetricExperiment {
   Distribution distribution = Distribution::uniform;
   int size = 32, views = 32, iterations = 40;
   double jitter = 0, tau_k = 0;  // τ = K·r (r to the axis or the centre)
+  bool abel_start = false;       // FISTA starts from the symmetric inversion (0 iterations: it alone)
 };
 
 struct ExperimentResult {

@@ -65,6 +65,35 @@ double outside_peak(const Image& view, double radius) {
   return peak / auto_white(view, 99.5);
 }
 
+double angular_fine_structure(const Image& view, double radius) {
+  const Image lum = luminance(view);
+  const double cx = 0.5 * (lum.width - 1), cy = 0.5 * (lum.height - 1);
+  constexpr int kAngles = 240, kHalf = 3;  // 1.5° steps, a 9° running mean
+  auto sample = [&](double x, double y) {
+    const int c = int(std::floor(x)), r = int(std::floor(y));
+    if (c < 0 || r < 0 || c + 1 >= lum.width || r + 1 >= lum.height) return 0.0;
+    const double fx = x - c, fy = y - r;
+    return (1 - fy) * ((1 - fx) * lum.at(c, r) + fx * lum.at(c + 1, r)) +
+           fy * ((1 - fx) * lum.at(c, r + 1) + fx * lum.at(c + 1, r + 1));
+  };
+  double fine = 0, all = 0;
+  std::vector<double> ring(kAngles);
+  for (double rho = 0.15 * radius; rho <= 0.95 * radius; rho += 1.0) {
+    for (int a = 0; a < kAngles; ++a) {
+      const double phi = 2 * 3.14159265358979323846 * a / kAngles;
+      ring[a] = sample(cx + rho * std::cos(phi), cy + rho * std::sin(phi));
+    }
+    for (int a = 0; a < kAngles; ++a) {
+      double mean = 0;
+      for (int d = -kHalf; d <= kHalf; ++d) mean += ring[(a + d + kAngles) % kAngles];
+      mean /= 2 * kHalf + 1;
+      fine += (ring[a] - mean) * (ring[a] - mean) * rho;
+      all += ring[a] * ring[a] * rho;
+    }
+  }
+  return all > 0 ? fine / all : 0.0;
+}
+
 PointSourceCount point_sources_left(const Image& photo, const CropBox& box, const Image& render, double keep_radius) {
   const StarField in_photo = detect_stars(photo);
   const double scale = double(render.width) / box.width();  // render pixels per input pixel

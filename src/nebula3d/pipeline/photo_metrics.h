@@ -27,6 +27,13 @@ double outside_flux_fraction(const Image& view, double radius);
 // visible the worst streak or ring is.
 double outside_peak(const Image& view, double radius);
 
+// Streaks: radial hair shows as fine structure along circles about the
+// centre. The share of a view's energy, on circles of radius 0.15 to 0.95 of
+// `radius`, above a running mean over 9° of arc. A novel view of a
+// symmetric reconstruction holds no finer angular detail than the Earth
+// view, so the ratio of the two measures the streaks.
+double angular_fine_structure(const Image& view, double radius);
+
 // The photograph's point sources (detected at full resolution in the
 // sky-subtracted `photo`) inside `box`, and how many of them are still point
 // sources, within 1.5 pixels, in `render` (the Earth view of the box at its

@@ -91,7 +91,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   using clock = std::chrono::steady_clock;
   const std::uint64_t need = job_memory_bytes(job, comm), have = available_memory_bytes();
   const bool talk = !job.quiet && comm.rank() == 0;
-  Progress progress("reconstruct", job.options.iterations, !talk);
+  Progress progress("reconstruct", std::max(1, job.options.iterations), !talk);
   const Box3 brick = brick_of(job.geometry, comm.rank(), comm.size());
   progress.message(fmt::format("volume {}x{}x{}, {} views, {} channel(s), {}; estimated memory {:.1f} MiB{} "
                                "(available {:.1f} MiB)",
@@ -159,8 +159,28 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
                      {"seconds", r.seconds}});
     };
     Field x;
-    lipschitz = fista(a, b, job.tau, bop ? &con : nullptr, x, o).lipschitz;
+    if (job.initial) {
+      x = a.make_domain();
+      job.initial(ch, x);
+      x.zero_halo();
+      o.warm_start = true;
+      if (bop) {
+        // How far the start is from the Earth view, before any iteration.
+        std::vector<float> bx(std::size_t(bop->range_size()));
+        bop->apply(x, bx.data());
+        double num = 0, den = 0;
+        for (std::size_t i = 0; i < bx.size(); ++i) {
+          num += double(bx[i] - con.data[i]) * (bx[i] - con.data[i]);
+          den += double(con.data[i]) * con.data[i];
+        }
+        const double residual = den > 0 ? std::sqrt(num / den) : 0.0;
+        progress.message(fmt::format("{}start: the symmetric inversion, |Bx-c|/|c| = {:.3g}", label, residual));
+        log.push_back({{"channel", ch}, {"iteration", 0}, {"constraint_residual", residual}, {"start", "abel"}});
+      }
+    }
+    if (o.iterations > 0) lipschitz = fista(a, b, job.tau, bop ? &con : nullptr, x, o).lipschitz;
     progress.finish();
+    if (x.storage_size() == 0) x = a.make_domain();
     const std::vector<float> dense = x.to_dense();
     for (std::size_t i = 0; i < dense.size(); ++i) out.data[i * out.channels + ch] = dense[i];
   }

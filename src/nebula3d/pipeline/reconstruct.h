@@ -3,6 +3,7 @@
 // FISTA per colour channel with progress and logs, on one process or on the
 // bricks of an MPI run, and returns this process's brick of the volume.
 #pragma once
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,10 @@ struct ReconstructJob {
   TauField tau;
   FistaOptions options;
   bool quiet = false;
+  // The start of FISTA per channel (e.g. the symmetric inversion), filling a
+  // zero field of this process's brick; empty: x = 0. With 0 iterations the
+  // start is the result.
+  std::function<void(int channel, Field& x)> initial;
   std::string log_json;     // path; empty: none
   nlohmann::json log_extra; // top-level fields added to the log (e.g. "input_box")
 };

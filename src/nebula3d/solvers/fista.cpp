@@ -227,8 +227,16 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
   FistaResult result;
   const std::int64_t m = a.range_size();
   Field xp = a.make_domain(), work = a.make_domain();
-  x = a.make_domain();
+  const bool warm = opt.warm_start && x.storage_size() == xp.storage_size() && x.box().lo == xp.box().lo &&
+                    x.box().hi == xp.box().hi;
+  if (!warm) x = a.make_domain();
   std::vector<float> ax(m, 0.0f), axp(m, 0.0f), r(m);
+  if (warm) {
+    // x_0 = x_{−1} = the start: no momentum at first, A x_0 once.
+    xp = x;
+    a.apply(x, ax.data());
+    axp = ax;
+  }
 
   CheckpointHeader state;
   state.problem_id = opt.problem_id;
@@ -245,13 +253,13 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     say("resumed from checkpoint '" + opt.checkpoint + "' at iteration " + std::to_string(state.iteration));
   } else if (opt.lipschitz > 0) {
     result.lipschitz = state.lipschitz = opt.lipschitz;
-    state.objective = residual_norm2(ax.data(), b);
+    state.objective = residual_norm2(ax.data(), b) + (warm ? a.sum_domain(l1_penalty(x, tau)) : 0.0);
   } else {
     const auto t0 = clock::now();
     const double lambda = largest_eigenvalue(a, opt.power_iterations);
     result.lipschitz = 2.0 * lambda * opt.lipschitz_margin;
     state.lipschitz = result.lipschitz;
-    state.objective = residual_norm2(ax.data(), b);  // F(0)
+    state.objective = residual_norm2(ax.data(), b) + (warm ? a.sum_domain(l1_penalty(x, tau)) : 0.0);  // F(x_0)
     say("Lipschitz constant L = 2·λmax(AᵀA)·" + std::to_string(opt.lipschitz_margin) + " = " +
         std::to_string(result.lipschitz) + " (power iteration, " +
         std::to_string(std::chrono::duration<double>(clock::now() - t0).count()) + " s)");

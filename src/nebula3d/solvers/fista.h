@@ -53,6 +53,7 @@ struct FistaOptions {
   int power_iterations = 30;    // at most; stops at 1e-4 relative change
   double lipschitz_margin = 1.05;
   double lipschitz = 0;          // > 0: use this L and skip the power iteration
+  bool warm_start = false;      // start from x as given (e.g. the Abel inversion) instead of 0
   std::string checkpoint;       // path; empty: no checkpoints
   int checkpoint_every = 5;
   bool resume = false;          // continue from `checkpoint` if it exists
@@ -86,7 +87,8 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
 // projection. Test: tests/solver_test.cpp (ConstraintResidualFalls).
 double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, int inner, int cg_steps);
 
-// Minimises F from x = 0 (or the checkpoint); x receives the result.
+// Minimises F from x = 0, from x as given (warm_start, when x has the
+// domain's layout), or from the checkpoint; x receives the result.
 FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& tau,
                   const EqualityConstraint* constraint, Field& x, const FistaOptions& options);
 

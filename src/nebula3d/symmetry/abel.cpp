@@ -1,0 +1,152 @@
+#include "nebula3d/symmetry/abel.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "nebula3d/core/error.h"
+#include "nebula3d/core/parallel.h"
+
+namespace neb {
+
+namespace {
+
+// ∫ from a to b of (α + βr)·r/√(r² − x²) dr for x ≤ a ≤ b (see abel.h).
+double segment(double alpha, double beta, double a, double b, double x) {
+  const double x2 = x * x;
+  auto prim = [&](double r) {
+    const double u = std::sqrt(std::max(0.0, r * r - x2));
+    const double log_term = x2 > 0 ? x2 * std::log(r + u) : 0.0;
+    return alpha * u + 0.5 * beta * (r * u + log_term);
+  };
+  return prim(b) - prim(a);
+}
+
+// The projection at x of the hat function of node k (nodes k·Δ; node 0's
+// hat is the half hat on [0, Δ]).
+double hat_projection(int k, double spacing, double x) {
+  const double rk = k * spacing, lo = std::max(0.0, rk - spacing), hi = rk + spacing;
+  if (x >= hi) return 0;
+  double s = 0;
+  // Rising part on [r_{k−1}, r_k]: (r − r_{k−1})/Δ; falling on [r_k, r_{k+1}]: (r_{k+1} − r)/Δ.
+  if (k > 0 && x < rk) s += segment(-lo / spacing, 1 / spacing, std::max(lo, x), rk, x);
+  s += segment(hi / spacing, -1 / spacing, std::max(rk, x), hi, x);
+  return 2 * s;
+}
+
+// Bilinear sample of a one-channel image at pixel coordinates (c, r), zero outside.
+double sample(const Image& img, double c, double r) {
+  const int c0 = int(std::floor(c)), r0 = int(std::floor(r));
+  const double fc = c - c0, fr = r - r0;
+  auto at = [&](int cc, int rr) {
+    return cc < 0 || rr < 0 || cc >= img.width || rr >= img.height ? 0.0 : double(img.at(cc, rr));
+  };
+  return (1 - fr) * ((1 - fc) * at(c0, r0) + fc * at(c0 + 1, r0)) + fr * ((1 - fc) * at(c0, r0 + 1) + fc * at(c0 + 1, r0 + 1));
+}
+
+// Linear interpolation of a profile on nodes k·Δ (zero beyond the last).
+double profile_at(const std::vector<double>& f, double rho, double spacing) {
+  const double u = rho / spacing;
+  const int k = int(u);
+  if (k + 1 >= int(f.size())) return k < int(f.size()) ? f[k] * (1 - (u - k)) : 0.0;
+  return f[k] + (u - k) * (f[k + 1] - f[k]);
+}
+
+}  // namespace
+
+std::vector<double> abel_matrix(int nodes, double spacing) {
+  std::vector<double> m(std::size_t(nodes) * nodes, 0.0);
+  for (int i = 0; i < nodes; ++i)
+    for (int k = i; k < nodes; ++k) m[std::size_t(i) * nodes + k] = hat_projection(k, spacing, i * spacing);
+  return m;
+}
+
+std::vector<double> abel_project(const std::vector<double>& f, double spacing) {
+  const int n = int(f.size());
+  const std::vector<double> m = abel_matrix(n, spacing);
+  std::vector<double> p(n, 0.0);
+  for (int i = 0; i < n; ++i)
+    for (int k = i; k < n; ++k) p[i] += m[std::size_t(i) * n + k] * f[k];
+  return p;
+}
+
+std::vector<double> abel_invert(const std::vector<double>& p, double spacing) {
+  const int n = int(p.size());
+  const std::vector<double> m = abel_matrix(n, spacing);
+  std::vector<double> f(n, 0.0);
+  for (int i = n - 1; i >= 0; --i) {
+    double rest = p[i];
+    for (int k = i + 1; k < n; ++k) rest -= m[std::size_t(i) * n + k] * f[k];
+    f[i] = std::max(0.0, rest / m[std::size_t(i) * n + i]);
+  }
+  return f;
+}
+
+void axial_inversion(const Image& image, double axis_angle_deg, Field& x) {
+  require(image.channels == 1, "axial_inversion takes one channel");
+  const VolumeGeometry& g = x.geometry();
+  const double h = g.voxel_size, t = axis_angle_deg * 3.14159265358979323846 / 180;
+  const double ax = -std::sin(t), ay = std::cos(t);  // the axis in the sky plane (x right, y up)
+  const double ex = std::cos(t), ey = std::sin(t);   // across it
+  const double cc = 0.5 * (image.width - 1), cr = 0.5 * (image.height - 1);
+  // Lines across the axis at every voxel step along it, reaching the image's corners.
+  const int reach = int(std::ceil(0.5 * std::hypot(image.width, image.height))) + 1;
+  const int lines = 2 * reach + 1, nodes = reach + 1;
+  std::vector<std::vector<double>> profiles(lines);
+  parallel_for(lines, [&](std::int64_t l) {
+    const double s = double(l - reach);
+    std::vector<double> p(nodes);
+    for (int k = 0; k < nodes; ++k) {
+      double sum = 0;
+      for (int side : {-1, 1}) {
+        const double wx = s * ax + side * k * ex, wy = s * ay + side * k * ey;  // pixel units
+        sum += sample(image, cc + wx, cr - wy);
+      }
+      p[k] = 0.5 * sum;
+    }
+    // Pixel values are line integrals in world units: the profile in the
+    // volume's units follows with Δ = h.
+    profiles[l] = abel_invert(p, h);
+  }, 1);
+  const Vec3 a{ax, ay, 0};
+  for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t row) {
+    float* out = x.data() + row;
+    for (int i = i0; i < i1; ++i) {
+      const Vec3 p = g.voxel_position(i, j, k);
+      const double s = dot(p, a) / h, rho = norm(p - (dot(p, a)) * a);
+      const double u = s + reach;
+      const int l = int(std::floor(u));
+      double v = 0;
+      if (l >= 0 && l + 1 < lines) {
+        const double f = u - l;
+        v = (1 - f) * profile_at(profiles[l], rho, h) + f * profile_at(profiles[l + 1], rho, h);
+      }
+      out[i - i0] = float(v);
+    }
+  });
+}
+
+void spherical_inversion(const Image& image, Field& x) {
+  require(image.channels == 1, "spherical_inversion takes one channel");
+  const VolumeGeometry& g = x.geometry();
+  const double h = g.voxel_size;
+  const double cc = 0.5 * (image.width - 1), cr = 0.5 * (image.height - 1);
+  const int nodes = int(std::ceil(0.5 * std::hypot(image.width, image.height))) + 2;
+  // The azimuthal mean at radius k pixels.
+  std::vector<double> p(nodes, 0.0);
+  for (int k = 0; k < nodes; ++k) {
+    const int m = std::max(8, int(std::ceil(2 * 3.14159265358979323846 * k)));
+    double sum = 0;
+    for (int q = 0; q < m; ++q) {
+      const double phi = 2 * 3.14159265358979323846 * (q + 0.5) / m;
+      sum += sample(image, cc + k * std::cos(phi), cr - k * std::sin(phi));
+    }
+    p[k] = sum / m;
+  }
+  const std::vector<double> f = abel_invert(p, h);
+  for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t row) {
+    float* out = x.data() + row;
+    for (int i = i0; i < i1; ++i) out[i - i0] = float(profile_at(f, norm(g.voxel_position(i, j, k)), h));
+  });
+}
+
+}  // namespace neb

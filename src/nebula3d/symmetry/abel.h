@@ -1,0 +1,49 @@
+// The symmetric inversion (issue #16): for an exactly axisymmetric or
+// spherically symmetric nebula, the Earth view alone determines the volume
+// through the inverse Abel transform. nebula3d uses it as an instant preview
+// (`--iterations 0`) and as FISTA's start (`--init abel`), which the
+// tomography then corrects towards the jittered, constrained, asymmetric
+// answer.
+//
+// Abel transform. A profile f(r) seen from the side projects to
+//     P(x) = ∫ f(√(x² + z²)) dz = 2 ∫ₓ^∞ f(r) r / √(r² − x²) dr.
+// Onion peeling with the exact chord integrals: f is piecewise linear on the
+// nodes r_k = k·Δ (f_K = 0 beyond the last), so on a segment f = α + βr and
+//     ∫ (α + βr) r / u dr = α·u + (β/2)(r·u + x² ln(r + u)),  u = √(r² − x²),
+// exactly. Sampling P at x_i = r_i makes the matrix M (P = M f) upper
+// triangular, and back substitution from the outside in, clamped at zero,
+// inverts it (Dasch 1992 compares onion peeling with the three-point and
+// other methods; the exact hat-function chords here avoid the annulus
+// approximation of the textbook version).
+//
+// Axial: the prepared image is sampled along lines across the axis (the
+// average of both sides, so a real image's left/right difference is split),
+// each line inverted, and the profiles swept about the axis. Spherical: the
+// azimuthal mean about the centre is inverted once and swept into a ball.
+// The sweep samples each voxel centre, the trilinear field's convention.
+//
+// Tests: symmetry_test Abel.* (the Abel transforms of a Gaussian and of a
+// uniform ball, round trips, phantoms at any axis angle).
+#pragma once
+#include <vector>
+
+#include "nebula3d/geometry/grid.h"
+#include "nebula3d/io/image.h"
+
+namespace neb {
+
+// M for nodes r_k = k·Δ, k < K, sampled at x_i = r_i: P = M f.
+std::vector<double> abel_matrix(int nodes, double spacing);
+// P(x_i) of the piecewise-linear profile f (f_K = 0).
+std::vector<double> abel_project(const std::vector<double>& f, double spacing);
+// The non-negative f whose projection is p, by back substitution.
+std::vector<double> abel_invert(const std::vector<double>& p, double spacing);
+
+// Fills `x` (any brick of the volume) with the axisymmetric field whose Earth
+// view is `image` (one channel, n × n, the volume's pixel grid), about the
+// axis at `axis_angle_deg` through the volume's centre.
+void axial_inversion(const Image& image, double axis_angle_deg, Field& x);
+// The same for a spherically symmetric field about the centre.
+void spherical_inversion(const Image& image, Field& x);
+
+}  // namespace neb
