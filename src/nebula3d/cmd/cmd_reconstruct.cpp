@@ -1,3 +1,4 @@
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -129,6 +130,7 @@ void run(const Options& o) {
   Vec3 axis{0, 1, 0};
   std::vector<std::string> fits_cards;
   std::vector<std::pair<std::string, std::string>> keys;
+  double prepare_seconds = 0;
   if (!o.views_file.empty()) {
     require(o.image.empty(), "give either IMAGE or --views-file, not both");
     ViewSet set = read_views_file(o.views_file);
@@ -166,7 +168,9 @@ void run(const Options& o) {
     require(o.crop == "auto" || o.crop == "none" || o.crop.find(',') != std::string::npos,
             "--crop must be auto, none or X0,Y0,X1,Y1, not '" + o.crop + "'");
     PreparedImage prep;
+    const auto t_prepare = std::chrono::steady_clock::now();
     if (comm.rank() == 0) prep = prepare_image(o, sym);
+    prepare_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_prepare).count();
     Image& img = prep.image;
     broadcast_image(img, comm);
     double shared[9] = {prep.axis_angle, prep.centre_x, prep.centre_y, prep.nebula_radius, prep.fwhm,
@@ -193,7 +197,8 @@ void run(const Options& o) {
                      {"nebula_radius_voxels", shared[3]},
                      {"stars_found", prep.stars_found},
                      {"stars_removed", prep.stars_removed},
-                     {"psf_fwhm_pixels", shared[4]}};
+                     {"psf_fwhm_pixels", shared[4]},
+                     {"prepare_s", prepare_seconds}};
     if (!o.quiet && comm.rank() == 0)
       std::fprintf(stderr,
                    "prepared: centre (%.1f, %.1f), %s %.2f deg, %d of %d point sources removed (FWHM %.1f px), "
@@ -252,14 +257,18 @@ void run(const Options& o) {
   part.keys = keys;
   VolumeWriteOptions wo;
   wo.fits_cards = fits_cards;
+  const auto t_write = std::chrono::steady_clock::now();
   write_bricks(o.out, part, comm, wo);
+  const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_write).count();
   // The result is safe on disk: the checkpoints are spent.
   if (!o.checkpoint.empty()) {
     const std::string rank = comm.distributed() ? ".rank" + std::to_string(comm.rank()) : "";
     std::filesystem::remove(o.checkpoint + rank);
     for (int c = 0; c < 3; ++c) std::filesystem::remove(o.checkpoint + ".c" + std::to_string(c) + rank);
   }
-  if (!o.quiet && comm.rank() == 0) std::fprintf(stderr, "wrote %s\n", o.out.c_str());
+  if (!o.quiet && comm.rank() == 0)
+    std::fprintf(stderr, "wrote %s (prepare %.2f s, solve %.2f s, write %.2f s)\n", o.out.c_str(), prepare_seconds,
+                 part.solver_seconds, write_seconds);
 }
 
 }  // namespace

@@ -384,13 +384,45 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
                                      region.mask);
     if (o.axial && o.auto_axis) theta = estimate_axis_angle(starless, cx, cy, region.mask);
   }
+  // A planetary nebula's central star belongs to it, and marks its centre:
+  // every virtual camera then sees the star at its own centre, so the star
+  // is consistent in 3D and draws no lines through the volume.
+  const double keep_radius = std::max(4.0, 3 * stars.fwhm);
+  if (estimate_centre) {
+    // Only a star close to the symmetry centre (within a FWHM, 2 px at
+    // least) moves it: a field star a little further off must not.
+    int central = -1;
+    double best = std::max(2.0, stars.fwhm);
+    for (std::size_t k = 0; k < stars.stars.size(); ++k) {
+      const double d = std::hypot(stars.stars[k].x - cx, stars.stars[k].y - cy);
+      if (d <= best) {
+        best = d;
+        central = int(k);
+      }
+    }
+    if (central >= 0) {
+      // Its light-weighted centroid: the image less its starless copy.
+      double s = 0, sx = 0, sy = 0;
+      const Image lum = luminance(img), bare = luminance(starless);
+      for (std::size_t i = 0; i < stars.owner.size(); ++i)
+        if (stars.owner[i] == central + 1) {
+          const double v = std::max(0.0f, lum.data[i] - bare.data[i]);
+          s += v;
+          sx += v * double(i % img.width);
+          sy += v * double(i / img.width);
+        }
+      if (s > 0) {
+        cx = sx / s;
+        cy = sy / s;
+      }
+    }
+  }
   out.axis_angle = theta;
   out.centre_x = cx;
   out.centre_y = cy;
 
-  // A planetary nebula's central star belongs to it.
   if (!o.keep_stars) {
-    keep_stars_near(stars, cx, cy, std::max(4.0, 3 * stars.fwhm));
+    keep_stars_near(stars, cx, cy, keep_radius);
     out.stars_removed = int(stars.stars.size());
     img = out.stars_removed == out.stars_found ? starless : img;
     if (out.stars_removed != out.stars_found) inpaint(img, stars.mask());

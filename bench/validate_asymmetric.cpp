@@ -1,0 +1,97 @@
+// Issue #16 validation: an asymmetric object (the bipolar phantom plus three
+// off-axis Gaussian clumps) seen only from Earth and reconstructed with the
+// axial setup, from zero and from the symmetric inversion. Prints, per
+// iteration, the Earth view's residual ‖M₀x − b₀‖/‖b₀‖ and the error against
+// the truth, and the iterations each start needs to bring the residual below
+// 1 %.
+// Usage: validate_asymmetric N VIEWS ITERATIONS INNER
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include "nebula3d/phantoms/phantom.h"
+#include "nebula3d/solvers/fista.h"
+#include "nebula3d/symmetry/abel.h"
+#include "nebula3d/symmetry/cameras.h"
+
+int main(int argc, char** argv) {
+  using namespace neb;
+  if (argc < 5) {
+    std::fprintf(stderr, "usage: validate_asymmetric N VIEWS ITERATIONS INNER\n");
+    return 2;
+  }
+  const int n = std::atoi(argv[1]), views = std::atoi(argv[2]), iterations = std::atoi(argv[3]);
+  const int inner = std::atoi(argv[4]);
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  std::vector<float> truth = make_phantom("bipolar", g);
+  float peak = 0;
+  for (float v : truth) peak = std::max(peak, v);
+  // Clumps at (x, y, z) in volume radii, σ = n/32.
+  const double clumps[3][3] = {{0.45, 0.2, 0.1}, {-0.3, -0.5, -0.2}, {0.15, 0.55, 0.35}};
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const Vec3 p = g.voxel_position(i, j, k);
+        for (const auto& c : clumps) {
+          const Vec3 q{c[0] * n / 2, c[1] * n / 2, c[2] * n / 2};
+          const double d2 = dot(p - q, p - q), s = n / 32.0;
+          truth[i + std::size_t(n) * (j + std::size_t(n) * k)] += float(0.5 * peak * std::exp(-d2 / (2 * s * s)));
+        }
+      }
+  Field xt(g, Box3::whole(g));
+  xt.from_dense(truth.data());
+  const Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
+  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
+  earth.forward(xt, img->data());
+  CameraSetup cs;
+  cs.symmetry = Symmetry::axial;
+  cs.distribution = Distribution::uniform;
+  cs.views = views;
+  cs.width = cs.height = n;
+  const std::vector<View> vs = make_symmetry_views(cs);
+  const ProjectionOperator a(Projector(g, Box3::whole(g), vs));
+  const ProjectionOperator b_op(Projector(g, Box3::whole(g), {vs[0]}));
+  ImageStack b;
+  b.offsets.push_back(0);
+  for (const View& v : vs) {
+    b.images.push_back(img);
+    b.offsets.push_back(b.offsets.back() + v.pixel_count());
+  }
+  EqualityConstraint con;
+  con.op = &b_op;
+  con.data = *img;
+  double b2 = 0;
+  for (float v : *img) b2 += double(v) * v;
+  double t2 = 0;
+  for (float v : truth) t2 += double(v) * v;
+  for (const bool abel : {false, true}) {
+    FistaOptions o;
+    o.iterations = iterations;
+    o.inner = inner;
+    int below = -1;
+    std::vector<float> bx(std::size_t(n) * n);
+    auto report = [&](int it, const Field& x) {
+      earth.forward(x, bx.data());
+      double r2 = 0;
+      for (std::size_t i = 0; i < bx.size(); ++i) r2 += double(bx[i] - (*img)[i]) * (bx[i] - (*img)[i]);
+      const auto d = x.to_dense();
+      double e2 = 0;
+      for (std::size_t i = 0; i < d.size(); ++i) e2 += (double(d[i]) - truth[i]) * (double(d[i]) - truth[i]);
+      const double r = std::sqrt(r2 / b2);
+      if (below < 0 && r < 0.01) below = it;
+      std::printf("%s iteration %d: Earth residual %.4f, error %.4g\n", abel ? "abel" : "zero", it, r, e2 / t2);
+    };
+    o.on_iteration = [&](const IterationRecord& rec, const Field& x) { report(rec.iteration, x); };
+    Field x;
+    if (abel) {
+      x = a.make_domain();
+      Image earth_image(n, n, 1);
+      earth_image.data = *img;
+      axial_inversion(earth_image, 0.0, x);
+      o.warm_start = true;
+      report(0, x);
+    }
+    fista(a, b, TauField{}, inner > 0 ? &con : nullptr, x, o);
+    std::printf("%s: Earth residual below 1%% after %d iterations\n", abel ? "abel" : "zero", below);
+  }
+}
