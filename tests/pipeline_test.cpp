@@ -228,9 +228,11 @@ TEST(Prepare, AutomaticCropFramesTheNebula) {
     for (int c = std::max(0, b.x0); c < std::min(photo.width, b.x1); ++c) box_sum += p.cleaned.at(c, r, 0);
   for (int i = 0; i < 48 * 48; ++i) img_sum += p.image.data[i * 3];
   EXPECT_NEAR(img_sum / (48.0 * 48.0), box_sum / (double(b.width()) * b.height()), 1e-4);
-  // --crop none frames the whole image about the centre.
+  // --crop none frames the whole image about its own centre (CONTRACT §6).
   o.crop = CropMode::none;
   const CropBox whole = prepare_photograph(photo, o).input_box;
+  EXPECT_NEAR(0.5 * (whole.x0 + whole.x1), 160.0, 0.5);
+  EXPECT_NEAR(0.5 * (whole.y0 + whole.y1), 150.0, 0.5);
   EXPECT_LE(whole.x0, 0);
   EXPECT_LE(whole.y0, 0);
   EXPECT_GE(whole.x1, 320);

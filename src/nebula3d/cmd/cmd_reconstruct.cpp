@@ -157,6 +157,20 @@ void run(const Options& o) {
     }
     if (o.channels == "luma") require(channels == 1, "--channels luma needs a single-channel views file");
     job.views = set.views;
+    if (!set.start.empty() && o.init == "abel") {
+      // The run this views file was saved from started here.
+      const auto start = std::make_shared<const Volume>(read_volume(resolve_image_path(o.views_file, set.start)));
+      require(start->geometry == job.geometry && start->channels == channels,
+              "'" + set.start + "': the start volume does not match the views file's volume and channels");
+      job.initial = [start](int ch, Field& x) {
+        const Box3 b = x.box();
+        const Index3 n = start->geometry.size;
+        for (int k = b.lo.z; k < b.hi.z; ++k)
+          for (int j = b.lo.y; j < b.hi.y; ++j)
+            for (int i = b.lo.x; i < b.hi.x; ++i)
+              x.at(i, j, k) = start->data[(i + std::size_t(n.x) * (j + std::size_t(n.y) * k)) * start->channels + ch];
+      };
+    }
     job.channel_images.resize(channels);
     for (auto& pv : per_view)
       for (int c = 0; c < channels; ++c) job.channel_images[c].push_back(pv[c]);
@@ -243,8 +257,21 @@ void run(const Options& o) {
       const std::filesystem::path vf(o.save_views);
       const std::string name = vf.stem().string() + "_input.fits";
       write_fits_image((vf.parent_path() / name).string(), img, fits_cards);
-      ViewSet set{job.geometry, job.views};
+      ViewSet set{job.geometry, job.views, ""};
       for (View& v : set.views) v.image = name;
+      if (job.initial) {
+        // FISTA's start too, so the replay starts where this run did.
+        Volume start;
+        start.geometry = job.geometry;
+        start.channels = img.channels;
+        for (int c = 0; c < img.channels; ++c) {
+          Field x(job.geometry, Box3::whole(job.geometry));
+          job.initial(c, x);
+          start.set_channel(c, x.to_dense());
+        }
+        set.start = vf.stem().string() + "_start.nrrd";
+        write_volume((vf.parent_path() / set.start).string(), start);
+      }
       write_views_file(o.save_views, set);
     }
   }

@@ -61,6 +61,10 @@ ViewSet read_views_file(const std::string& path) {
   ViewSet set;
   try {
     require(doc.is_object() && doc.contains("volume"), path + ": missing field 'volume'");
+    if (doc.contains("start")) {
+      require(doc["start"].is_string(), path + ": 'start' must be the path of a volume");
+      set.start = doc["start"].get<std::string>();
+    }
     const json& vol = doc.at("volume");
     require(vol.contains("size") && vol["size"].is_array() && vol["size"].size() == 3,
             path + ": volume.size must be an array of 3 integers");
@@ -109,6 +113,7 @@ void write_views_file(const std::string& path, const ViewSet& set) {
     views.push_back(jv);
   }
   doc["views"] = views;
+  if (!set.start.empty()) doc["start"] = set.start;
   const std::string text = doc.dump(1) + "\n";
   write_file_atomically(path, text.data(), text.size());
 }

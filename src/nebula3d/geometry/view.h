@@ -39,6 +39,7 @@ void validate_view(View& v, const std::string& where);
 struct ViewSet {
   VolumeGeometry volume;
   std::vector<View> views;
+  std::string start;  // optional "start": a volume FISTA starts from (path relative to the file)
 };
 
 // Views file (CONTRACT §4). Paths in "image" stay as written; resolve them

@@ -62,7 +62,7 @@ double outside_peak(const Image& view, double radius) {
   for_pixels_outside(view, radius, [&](bool outside, float v) {
     if (outside) peak = std::max(peak, double(v));
   });
-  return peak / auto_white(view, 99.5);
+  return peak / auto_white(view, ToneMap{}.percentile);
 }
 
 double angular_fine_structure(const Image& view, double radius) {

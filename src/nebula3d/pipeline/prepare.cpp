@@ -369,13 +369,18 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   // Centre: the user's, the crop box's, or the region's refined by symmetry.
   double cx = region.cx, cy = region.cy;
   const double reach = std::max(2.0, 0.15 * region_radius(region, img.width, cx, cy));
-  const bool estimate_centre = !o.centre && o.crop != CropMode::box;
+  // --crop none is CONTRACT §6's framing: the whole image padded about its
+  // own centre, which is then the symmetry centre.
+  const bool estimate_centre = !o.centre && o.crop == CropMode::automatic;
   if (o.centre) {
     cx = o.centre->first;
     cy = o.centre->second;
   } else if (o.crop == CropMode::box) {
     cx = 0.5 * (o.box.x0 + o.box.x1) - 0.5;
     cy = 0.5 * (o.box.y0 + o.box.y1) - 0.5;
+  } else if (o.crop == CropMode::none) {
+    cx = 0.5 * (img.width - 1);
+    cy = 0.5 * (img.height - 1);
   }
   double theta = o.axis_angle;
   if (o.axial && o.auto_axis) theta = estimate_axis_angle(starless, cx, cy, region.mask);

@@ -81,7 +81,8 @@ struct PrepareOptions {
   bool keep_stars = false;  // leave point sources in
   CropMode crop = CropMode::automatic;
   CropBox box;                                    // CropMode::box
-  std::optional<std::pair<double, double>> centre;  // symmetry centre, input pixels
+  std::optional<std::pair<double, double>> centre;  // symmetry centre, input pixels (default: estimated
+                                                  // with crop auto, the image's or the box's centre else)
   bool axial = true;                              // axial (else spherical) symmetry
   bool auto_axis = false;                         // estimate the axis angle
   double axis_angle = 0;                          // axial, when not estimated

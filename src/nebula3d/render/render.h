@@ -52,7 +52,12 @@ inline Image render(const Volume& v, const RenderOptions& o) { return Renderer(v
 
 struct ToneMap {
   double exposure = 0;      // stops added to the automatic exposure
-  double percentile = 99.5; // automatic exposure maps this percentile of the luminance to 1
+  // Automatic exposure maps this percentile of the luminance to 1: nearly the
+  // brightest pixel, as a photograph is displayed (99.5 clipped a shell's
+  // rim and its central star, and the Earth view no longer looked like the
+  // photograph: displayed error 0.096 against 0.032 on Abell 39), robust to
+  // a few hot pixels.
+  double percentile = 99.99;
   double white = 0;         // > 0: use this value as white instead
   double gamma = 0;         // 0: the sRGB curve (CONTRACT §7); > 0: v^(1/gamma) instead
   bool log = false;         // logarithmic stretch instead of either
