@@ -54,7 +54,7 @@ if(NOT OPENCV_INCLUDE_DIR OR NOT OPENCV_CORE_LIBRARY OR NOT OPENCV_IMGPROC_LIBRA
   message(FATAL_ERROR "nebula3d: OpenCV (core, imgproc, photo) not found (apt-get install libopencv-photo-dev)")
 endif()
 add_library(neb_opencv INTERFACE)
-target_include_directories(neb_opencv INTERFACE ${OPENCV_INCLUDE_DIR})
+target_include_directories(neb_opencv SYSTEM INTERFACE ${OPENCV_INCLUDE_DIR})
 target_link_libraries(neb_opencv INTERFACE ${OPENCV_PHOTO_LIBRARY} ${OPENCV_IMGPROC_LIBRARY} ${OPENCV_CORE_LIBRARY})
 
 # ---- Optional: OpenVDB ----

@@ -28,6 +28,7 @@ constexpr double kNovelViews[3][2] = {{90, 0}, {45, 30}, {0, 90}};
 void add_compare(CLI::App& app) {
   struct Options {
     std::string image, volume, out, json;
+    int tile = 0;
     bool no_background = false, linear = false;
   };
   auto opt = std::make_shared<Options>();
@@ -37,6 +38,7 @@ void add_compare(CLI::App& app) {
   sub->add_option("volume", opt->volume, "its reconstruction")->required();
   sub->add_option("-o,--output", opt->out, "sheet (.png)")->required();
   sub->add_option("--json", opt->json, "also write the figures as JSON");
+  sub->add_option("--tile", opt->tile, "sheet tiles of N x N pixels (default: the volume's size)");
   sub->add_flag("--no-background", opt->no_background, "the reconstruction kept the sky background");
   sub->add_flag("--linear", opt->linear, "the reconstruction took 8/16-bit values as linear");
   sub->callback([opt] {
@@ -95,9 +97,17 @@ void add_compare(CLI::App& app) {
                 stars.in_photo, stars.in_render,
                 stars.in_photo ? 100.0 * (stars.in_photo - stars.in_render) / stars.in_photo : 100.0,
                 nebula_flux > 0 ? 100.0 * flux_render / nebula_flux : 0.0);
+    // The sheet: the photograph as displayed and the default renders, at the
+    // tile size (the figures above are at the volume's own resolution).
+    require(opt->tile >= 0 && opt->tile <= 4096, "--tile must be between 1 and 4096");
+    const int t = opt->tile > 0 ? opt->tile : n;
+    Image shown = resample_box(photo, box, t);
+    if (shown.channels != v.channels) shown = channel_mean(shown);
+    for (float& x : shown.data) x = linear_to_srgb(x);
+    RenderOptions tile_camera;
+    tile_camera.camera.width = tile_camera.camera.height = t;
+    std::vector<Image> tiles = {shown, tone_map(renderer.render(tile_camera), {})};
     nlohmann::json novel = nlohmann::json::array();
-    std::vector<Image> tiles = {as_is, tone_map(earth, {})};
-    for (int i = 0; i < int(as_is.data.size()); ++i) tiles[0].data[i] = linear_to_srgb(as_is.data[i]);
     double worst_clutter = 0, worst_streaks = 0;
     const double earth_fine = angular_fine_structure(earth, radius);
     for (const auto& nv : kNovelViews) {
@@ -116,7 +126,9 @@ void add_compare(CLI::App& app) {
                        {"clutter", clutter},
                        {"outside_peak", peak},
                        {"streak_ratio", streaks}});
-      tiles.push_back(tone_map(view, {}));
+      tile_camera.camera.azimuth = nv[0];
+      tile_camera.camera.elevation = nv[1];
+      tiles.push_back(t == n ? tone_map(view, {}) : tone_map(renderer.render(tile_camera), {}));
     }
     write_png(opt->out, side_by_side(tiles), 8, true);
     if (!opt->json.empty()) {

@@ -7,26 +7,13 @@
 #include <opencv2/imgproc.hpp>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/statistics.h"
 
 namespace neb {
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-double median(std::vector<float>& v) {
-  if (v.empty()) return 0;
-  const auto mid = v.begin() + v.size() / 2;
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
-double percentile(std::vector<float> v, double p) {
-  if (v.empty()) return 0;
-  const auto k = v.begin() + std::ptrdiff_t(std::min(v.size() - 1, std::size_t(p / 100.0 * (v.size() - 1))));
-  std::nth_element(v.begin(), k, v.end());
-  return *k;
-}
 
 double wrap180(double deg) { return std::fmod(std::fmod(deg, 180.0) + 180.0, 180.0); }
 
@@ -106,10 +93,10 @@ std::vector<float> estimate_background(const Image& img, double frame, std::vect
     double med = 0, sigma = 0;
     for (int round = 0; round < 5; ++round) {
       std::vector<float> w = v;
-      med = median(w);
+      med = median_of(w);
       std::vector<float> dev;
       for (float x : v) dev.push_back(std::abs(x - float(med)));
-      sigma = 1.4826 * median(dev);
+      sigma = 1.4826 * median_of(dev);
       std::vector<float> kept;
       for (float x : v)
         if (std::abs(x - med) <= 3 * sigma) kept.push_back(x);
@@ -153,7 +140,7 @@ NebulaRegion find_nebula(const Image& starless) {
   // least 8 % of white, a dark grey (clipped, quantised skies have no
   // measurable noise, and a faint glow would frame the whole image).
   std::vector<float> smooth(g.begin<float>(), g.end<float>());
-  const double bright = percentile(smooth, 99.9);
+  const double bright = percentile_of(smooth, 99.9);
   require(bright > 0, "the image is black after background subtraction: nothing to reconstruct");
   Image shown(w, h, 1);
   for (std::size_t i = 0; i < smooth.size(); ++i) shown.data[i] = linear_to_srgb(float(smooth[i] / bright));

@@ -6,25 +6,13 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/photo.hpp>
 
+#include "nebula3d/core/statistics.h"
+
 namespace neb {
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-double median_of(std::vector<float> v) {
-  if (v.empty()) return 0;
-  const auto mid = v.begin() + v.size() / 2;
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
-double percentile_of(std::vector<float> v, double p) {
-  if (v.empty()) return 0;
-  const auto k = v.begin() + std::ptrdiff_t(std::min(v.size() - 1, std::size_t(p / 100.0 * (v.size() - 1))));
-  std::nth_element(v.begin(), k, v.end());
-  return *k;
-}
 
 float bilinear(const cv::Mat& m, double x, double y) {
   x = std::clamp(x, 0.0, m.cols - 1.001);
