@@ -156,9 +156,26 @@ NebulaRegion find_nebula(const Image& starless) {
   int main = 0;
   for (int k = 1; k < count; ++k)
     if (flux[k] > (main ? flux[main] : 0)) main = k;
-  require(main > 0, "no nebula stands out of the sky background: nothing to reconstruct");
   NebulaRegion region;
   region.mask.assign(std::size_t(w) * h, 0);
+  if (main == 0) {
+    // Nothing stands out (a faint, frame-filling nebula or a star field):
+    // the whole image is the region.
+    double s = 0, sx = 0, sy = 0;
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c) {
+        const double v = l.at<float>(r, c);
+        region.mask[std::size_t(r) * w + c] = 1;
+        s += v;
+        sx += v * c;
+        sy += v * r;
+      }
+    require(s > 0, "the image is black after background subtraction: nothing to reconstruct");
+    region.flux = s;
+    region.cx = sx / s;
+    region.cy = sy / s;
+    return region;
+  }
   // Detached parts (lobes) join the main region when they are substantial
   // and near it: within 1.5 of its radius (from its centroid and extent).
   const double mx = centroids.at<double>(main, 0), my = centroids.at<double>(main, 1);

@@ -4,7 +4,6 @@
 #include <cmath>
 
 #include <opencv2/imgproc.hpp>
-#include <opencv2/photo.hpp>
 
 #include "nebula3d/core/statistics.h"
 
@@ -287,17 +286,55 @@ void keep_stars_near(StarField& field, double x, double y, double radius) {
 void inpaint(Image& img, const std::vector<std::uint8_t>& mask) {
   cv::Mat m(img.height, img.width, CV_8U, const_cast<std::uint8_t*>(mask.data()));
   if (cv::countNonZero(m) == 0) return;
-  cv::Mat grown;
+  cv::Mat grown;  // the footprints and a pixel about them
   cv::dilate(m, grown, cv::Mat());
+  // Multi-scale normalized convolution (Knutsson & Westin 1993): a hole's
+  // pixel takes the Gaussian-weighted mean of the valid pixels around it, at
+  // the finest scale whose window holds enough of them (a quarter of its
+  // weight). Scales of 1.5 to 6 px are blurred directly, coarser ones on an
+  // area-shrunk copy, so the cost stays a few passes over the image however
+  // large or crowded the holes (cv::inpaint took 13 s per channel for the
+  // 220 000 masked pixels of a globular cluster).
+  cv::Mat valid(img.height, img.width, CV_32F);  // 1 outside the holes
+  for (int r = 0; r < img.height; ++r)
+    for (int c = 0; c < img.width; ++c) valid.at<float>(r, c) = grown.at<std::uint8_t>(r, c) ? 0.0f : 1.0f;
+  const std::vector<double> scales = {1.5, 3, 6, 12, 24, 48, 96, 192};
+  auto blurred = [&](const cv::Mat& src, double sigma) {
+    cv::Mat out;
+    if (sigma <= 6) {
+      cv::GaussianBlur(src, out, cv::Size(0, 0), sigma);
+      return out;
+    }
+    const double shrink = sigma / 3;
+    cv::Mat small;
+    cv::resize(src, small, cv::Size(std::max(1, int(src.cols / shrink)), std::max(1, int(src.rows / shrink))), 0, 0,
+               cv::INTER_AREA);
+    cv::GaussianBlur(small, small, cv::Size(0, 0), 3);
+    cv::resize(small, out, src.size(), 0, 0, cv::INTER_LINEAR);
+    return out;
+  };
+  std::vector<cv::Mat> weight;
+  for (double s : scales) weight.push_back(blurred(valid, s));
   for (int ch = 0; ch < img.channels; ++ch) {
     Image plane = img.channel(ch);
-    cv::Mat src(img.height, img.width, CV_32F, plane.data.data()), dst;
-    // Navier–Stokes inpainting (Bertalmio et al. 2001); OpenCV 4.6's Telea
-    // path returns wrong values on float images (e.g. 2.05 for a flat 0.3).
-    cv::inpaint(src, grown, dst, 3, cv::INPAINT_NS);
-    for (int r = 0; r < img.height; ++r)
-      for (int c = 0; c < img.width; ++c)
-        if (grown.at<std::uint8_t>(r, c)) img.at(c, r, ch) = std::max(0.0f, dst.at<float>(r, c));
+    cv::Mat p(img.height, img.width, CV_32F, plane.data.data());
+    const cv::Mat pv = p.mul(valid);
+    cv::Mat done(img.height, img.width, CV_8U, cv::Scalar(0));
+    for (std::size_t l = 0; l < scales.size(); ++l) {
+      const cv::Mat num = blurred(pv, scales[l]);
+      const bool last = l + 1 == scales.size();
+      for (int r = 0; r < img.height; ++r)
+        for (int c = 0; c < img.width; ++c) {
+          if (!grown.at<std::uint8_t>(r, c) || done.at<std::uint8_t>(r, c)) continue;
+          const float wgt = weight[l].at<float>(r, c);
+          if (wgt >= 0.25f || (last && wgt > 0)) {
+            img.at(c, r, ch) = std::max(0.0f, num.at<float>(r, c) / wgt);
+            done.at<std::uint8_t>(r, c) = 1;
+          } else if (last) {
+            img.at(c, r, ch) = 0;
+          }
+        }
+    }
   }
 }
 

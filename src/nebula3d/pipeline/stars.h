@@ -20,8 +20,8 @@
 //     connected top-hat pixels near it (halo and diffraction spikes).
 //  4. Saturated stars wider than the disc (a flat core the top-hat misses)
 //     are the round saturated blobs.
-//  5. The footprints are inpainted per channel (Navier–Stokes, Bertalmio
-//     et al. 2001, cv::INPAINT_NS) from the surrounding nebula.
+//  5. The footprints are filled per channel from the surrounding nebula
+//     (multi-scale normalized convolution, Knutsson & Westin 1993).
 // Detection works on the luminance as displayed (sRGB-encoded), where a
 // processed photograph's noise is even and a star is what the eye sees.
 //
@@ -65,7 +65,9 @@ StarField detect_stars(const Image& img, const StarOptions& options = {});
 // it, and their footprints (a planetary nebula's central star).
 void keep_stars_near(StarField& field, double x, double y, double radius);
 
-// Fills the masked pixels of every channel from their surroundings.
+// Fills the masked pixels of every channel from their surroundings: each
+// takes the Gaussian-weighted mean of the valid pixels about it at the finest
+// scale (1.5 to 192 px) whose window is at least a quarter valid.
 void inpaint(Image& img, const std::vector<std::uint8_t>& mask);
 
 // Detects and removes the stars; returns the number removed.
