@@ -43,19 +43,19 @@ find_package(TIFF REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CFITSIO REQUIRED IMPORTED_TARGET cfitsio)
 pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
-# OpenCV's core, imgproc and photo modules (star detection, morphology,
-# connected components, inpainting). Debian's libopencv-photo-dev ships them
-# without the CMake package file, so the headers and libraries are found directly.
-find_path(OPENCV_INCLUDE_DIR opencv2/photo.hpp PATH_SUFFIXES opencv4)
+# OpenCV's core and imgproc modules (star detection: morphology, connected
+# components, resampling, Gaussian filters). Debian's libopencv-imgproc-dev
+# ships them without the CMake package file (that comes with the whole
+# libopencv-dev), so the headers and libraries are found directly.
+find_path(OPENCV_INCLUDE_DIR opencv2/imgproc.hpp PATH_SUFFIXES opencv4)
 find_library(OPENCV_CORE_LIBRARY opencv_core)
 find_library(OPENCV_IMGPROC_LIBRARY opencv_imgproc)
-find_library(OPENCV_PHOTO_LIBRARY opencv_photo)
-if(NOT OPENCV_INCLUDE_DIR OR NOT OPENCV_CORE_LIBRARY OR NOT OPENCV_IMGPROC_LIBRARY OR NOT OPENCV_PHOTO_LIBRARY)
-  message(FATAL_ERROR "nebula3d: OpenCV (core, imgproc, photo) not found (apt-get install libopencv-photo-dev)")
+if(NOT OPENCV_INCLUDE_DIR OR NOT OPENCV_CORE_LIBRARY OR NOT OPENCV_IMGPROC_LIBRARY)
+  message(FATAL_ERROR "nebula3d: OpenCV (core, imgproc) not found (apt-get install libopencv-imgproc-dev)")
 endif()
 add_library(neb_opencv INTERFACE)
 target_include_directories(neb_opencv SYSTEM INTERFACE ${OPENCV_INCLUDE_DIR})
-target_link_libraries(neb_opencv INTERFACE ${OPENCV_PHOTO_LIBRARY} ${OPENCV_IMGPROC_LIBRARY} ${OPENCV_CORE_LIBRARY})
+target_link_libraries(neb_opencv INTERFACE ${OPENCV_IMGPROC_LIBRARY} ${OPENCV_CORE_LIBRARY})
 
 # ---- Optional: OpenVDB ----
 set(NEB_HAVE_OPENVDB OFF)

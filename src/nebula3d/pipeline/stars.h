@@ -8,7 +8,7 @@
 // star belongs to it and is kept (`keep_near`).
 //
 // Method (in the spirit of DAOFIND / Source Extractor, with OpenCV's
-// morphology, connected components and inpainting):
+// morphology and connected components):
 //  1. The white top-hat T = L − opening(L, disc of radius ≈ 3 FWHM) of the
 //     luminance keeps what is narrower than the disc (stars, their spikes)
 //     and drops the nebula's extended emission.
