@@ -1,4 +1,4 @@
-foreach(b projector_bench solver_bench render_bench validate_ml validate_symmetric validate_asymmetric)
+foreach(b projector_bench solver_bench render_bench validate_ml validate_symmetric validate_asymmetric validate_abel_colour)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${b}.cpp)
     add_executable(${b} ${b}.cpp)
     target_link_libraries(${b} PRIVATE nebula3d_core benchmark::benchmark)
