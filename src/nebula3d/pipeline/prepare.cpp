@@ -156,35 +156,22 @@ NebulaRegion find_nebula(const Image& starless) {
   int main = 0;
   for (int k = 1; k < count; ++k)
     if (flux[k] > (main ? flux[main] : 0)) main = k;
-  NebulaRegion region;
-  region.mask.assign(std::size_t(w) * h, 0);
-  if (main == 0) {
-    // Nothing stands out (a faint, frame-filling nebula or a star field):
-    // the whole image is the region.
-    double s = 0, sx = 0, sy = 0;
-    for (int r = 0; r < h; ++r)
-      for (int c = 0; c < w; ++c) {
-        const double v = l.at<float>(r, c);
-        region.mask[std::size_t(r) * w + c] = 1;
-        s += v;
-        sx += v * c;
-        sy += v * r;
-      }
-    require(s > 0, "the image is black after background subtraction: nothing to reconstruct");
-    region.flux = s;
-    region.cx = sx / s;
-    region.cy = sy / s;
-    return region;
-  }
   // Detached parts (lobes) join the main region when they are substantial
   // and near it: within 1.5 of its radius (from its centroid and extent).
-  const double mx = centroids.at<double>(main, 0), my = centroids.at<double>(main, 1);
-  const double main_radius = 0.5 * std::hypot(stats.at<int>(main, cv::CC_STAT_WIDTH), stats.at<int>(main, cv::CC_STAT_HEIGHT));
-  std::vector<std::uint8_t> keep(count, 0);
-  for (int k = 1; k < count; ++k)
-    keep[k] = k == main || (flux[k] >= 0.03 * flux[main] && stats.at<int>(k, cv::CC_STAT_AREA) >= 16 &&
-                            std::hypot(centroids.at<double>(k, 0) - mx, centroids.at<double>(k, 1) - my) <=
-                                1.5 * main_radius);
+  // When nothing stands out (a faint, frame-filling nebula or a star field),
+  // the whole image is the region.
+  std::vector<std::uint8_t> keep(count, main == 0);
+  if (main > 0) {
+    const double mx = centroids.at<double>(main, 0), my = centroids.at<double>(main, 1);
+    const double main_radius =
+        0.5 * std::hypot(stats.at<int>(main, cv::CC_STAT_WIDTH), stats.at<int>(main, cv::CC_STAT_HEIGHT));
+    for (int k = 1; k < count; ++k)
+      keep[k] = k == main || (flux[k] >= 0.03 * flux[main] && stats.at<int>(k, cv::CC_STAT_AREA) >= 16 &&
+                              std::hypot(centroids.at<double>(k, 0) - mx, centroids.at<double>(k, 1) - my) <=
+                                  1.5 * main_radius);
+  }
+  NebulaRegion region;
+  region.mask.assign(std::size_t(w) * h, 0);
   double s = 0, sx = 0, sy = 0;
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c)
@@ -195,7 +182,7 @@ NebulaRegion find_nebula(const Image& starless) {
         sx += v * c;
         sy += v * r;
       }
-  require(s > 0, "no nebula stands out of the sky background: nothing to reconstruct");
+  require(s > 0, "the image is black after background subtraction: nothing to reconstruct");
   region.flux = s;
   region.cx = sx / s;
   region.cy = sy / s;
