@@ -4,7 +4,7 @@
 // iteration, the Earth view's residual ‖M₀x − b₀‖/‖b₀‖ and the error against
 // the truth, and the iterations each start needs to bring the residual below
 // 1 %.
-// Usage: validate_asymmetric N VIEWS ITERATIONS INNER
+// Usage: validate_asymmetric N VIEWS ITERATIONS INNER [JITTER_DEG [random|uniform]]
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -17,7 +17,7 @@
 int main(int argc, char** argv) {
   using namespace neb;
   if (argc < 5) {
-    std::fprintf(stderr, "usage: validate_asymmetric N VIEWS ITERATIONS INNER\n");
+    std::fprintf(stderr, "usage: validate_asymmetric N VIEWS ITERATIONS INNER [JITTER_DEG [random|uniform]]\n");
     return 2;
   }
   const int n = std::atoi(argv[1]), views = std::atoi(argv[2]), iterations = std::atoi(argv[3]);
@@ -45,7 +45,8 @@ int main(int argc, char** argv) {
   earth.forward(xt, img->data());
   CameraSetup cs;
   cs.symmetry = Symmetry::axial;
-  cs.distribution = Distribution::uniform;
+  cs.distribution = argc > 6 ? parse_distribution(argv[6]) : Distribution::uniform;
+  cs.jitter = argc > 5 ? std::atof(argv[5]) : 0.0;
   cs.views = views;
   cs.width = cs.height = n;
   const std::vector<View> vs = make_symmetry_views(cs);
