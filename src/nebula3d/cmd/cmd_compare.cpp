@@ -45,6 +45,7 @@ void add_compare(CLI::App& app) {
     require(lower_extension(opt->out) == ".png", "compare writes a .png sheet");
     check_writable(opt->out);
     if (!opt->json.empty()) check_writable(opt->json);
+    require(opt->tile >= 0 && opt->tile <= 4096, "--tile must be between 1 and 4096");
     const Volume v = read_volume(opt->volume);
     require(v.geometry.size.x == v.geometry.size.y, "compare needs a volume with Nx = Ny");
     const int n = v.geometry.size.x;
@@ -99,14 +100,13 @@ void add_compare(CLI::App& app) {
                 nebula_flux > 0 ? 100.0 * flux_render / nebula_flux : 0.0);
     // The sheet: the photograph as displayed and the default renders, at the
     // tile size (the figures above are at the volume's own resolution).
-    require(opt->tile >= 0 && opt->tile <= 4096, "--tile must be between 1 and 4096");
     const int t = opt->tile > 0 ? opt->tile : n;
     Image shown = resample_box(photo, box, t);
     if (shown.channels != v.channels) shown = channel_mean(shown);
     for (float& x : shown.data) x = linear_to_srgb(x);
     RenderOptions tile_camera;
     tile_camera.camera.width = tile_camera.camera.height = t;
-    std::vector<Image> tiles = {shown, tone_map(renderer.render(tile_camera), {})};
+    std::vector<Image> tiles = {shown, tone_map(t == n ? earth : renderer.render(tile_camera), {})};
     nlohmann::json novel = nlohmann::json::array();
     double worst_clutter = 0, worst_streaks = 0;
     const double earth_fine = angular_fine_structure(earth, radius);

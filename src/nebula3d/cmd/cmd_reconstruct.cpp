@@ -193,11 +193,9 @@ void run(const Options& o) {
     comm.broadcast(shared, sizeof shared);
     const double axis_angle = shared[0];
     const CropBox box{int(shared[5]), int(shared[6]), int(shared[7]), int(shared[8])};
-    if (is_fits_path(o.image) && comm.rank() == 0) {
-      const Image header_only = read_image(o.image);
+    if (is_fits_path(o.image) && comm.rank() == 0)
       fits_cards = resample_wcs_cards(read_fits_wcs_cards(o.image), box.x0, box.y1, double(box.width()) / o.size,
-                                      header_only.height);
-    }
+                                      prep.cleaned.height);
     const std::string box_text = fmt::format("{} {} {} {}", box.x0, box.y0, box.x1, box.y1);
     keys = {{"nebula3d_input_box", box_text},
             {"nebula3d_symmetry", o.symmetry},

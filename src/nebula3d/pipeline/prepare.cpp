@@ -222,9 +222,8 @@ double estimate_axis_angle(const Image& img, double cx, double cy, const std::ve
   const SymmetryScorer scorer(img, mask);
   double best = theta0, best_score = scorer.axial(cx, cy, theta0, false);
   auto search = [&](double from, double span, double step) {
-    const double centre = from;
     for (double d = -span; d <= span + 1e-9; d += step) {
-      const double th = wrap180(centre + d), sc = scorer.axial(cx, cy, th, false);
+      const double th = wrap180(from + d), sc = scorer.axial(cx, cy, th, false);
       if (sc > best_score + 1e-9) {
         best_score = sc;
         best = th;
@@ -383,7 +382,6 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   // A planetary nebula's central star belongs to it, and marks its centre:
   // every virtual camera then sees the star at its own centre, so the star
   // is consistent in 3D and draws no lines through the volume.
-  const double keep_radius = std::max(4.0, 3 * stars.fwhm);
   if (estimate_centre) {
     // Only a star close to the symmetry centre (within a FWHM, 2 px at
     // least) moves it: a field star a little further off must not.
@@ -418,17 +416,21 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   out.centre_y = cy;
 
   if (!o.keep_stars) {
-    keep_stars_near(stars, cx, cy, keep_radius);
+    keep_stars_near(stars, cx, cy, std::max(4.0, 3 * stars.fwhm));
     out.stars_removed = int(stars.stars.size());
-    img = out.stars_removed == out.stars_found ? starless : img;
-    if (out.stars_removed != out.stars_found) inpaint(img, stars.mask());
+    // The starless image serves unless a central star stays.
+    if (out.stars_removed == out.stars_found)
+      img = starless;
+    else
+      inpaint(img, stars.mask());
   }
   out.cleaned = img;
 
   // Framing.
+  const double radius = region_radius(region, img.width, cx, cy);
   switch (o.crop) {
     case CropMode::automatic:
-      out.input_box = square_box(cx, cy, region_radius(region, img.width, cx, cy) * (1 + o.margin) + 2);
+      out.input_box = square_box(cx, cy, radius * (1 + o.margin) + 2);
       break;
     case CropMode::none:
       out.input_box = square_box(cx, cy, std::max({cx + 0.5, img.width - cx - 0.5, cy + 0.5, img.height - cy - 0.5}));
@@ -440,7 +442,7 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
     }
   }
   out.image = resample_box(img, out.input_box, o.size);
-  out.nebula_radius = region_radius(region, img.width, cx, cy) * o.size / out.input_box.width();
+  out.nebula_radius = radius * o.size / out.input_box.width();
   return out;
 }
 

@@ -39,14 +39,14 @@ cv::Mat top_hat(const cv::Mat& lum, double fwhm) {
 
 // Half-maximum radius of T about a peak in each of 16 directions (walked in
 // quarter pixels, at most `limit`).
-std::vector<double> half_widths(const cv::Mat& t, int x, int y, double limit) {
+std::vector<float> half_widths(const cv::Mat& t, int x, int y, double limit) {
   const float half = 0.5f * t.at<float>(y, x);
-  std::vector<double> out(16, limit);
+  std::vector<float> out(16, float(limit));
   for (int d = 0; d < 16; ++d) {
     const double dx = std::cos(2 * kPi * d / 16), dy = std::sin(2 * kPi * d / 16);
     for (double s = 0.25; s <= limit; s += 0.25)
       if (bilinear(t, x + s * dx, y + s * dy) < half) {
-        out[d] = s;
+        out[d] = float(s);
         break;
       }
   }
@@ -63,8 +63,8 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
   field.height = h;
   field.owner.assign(std::size_t(w) * h, 0);
   if (w < 8 || h < 8) return field;
-  const double white = percentile_of(lum.data, 99.9) > 0 ? percentile_of(lum.data, 99.9)
-                                                          : *std::max_element(lum.data.begin(), lum.data.end());
+  const double p999 = percentile_of(lum.data, 99.9);
+  const double white = p999 > 0 ? p999 : *std::max_element(lum.data.begin(), lum.data.end());
   if (!(white > 0)) return field;
   // Detection runs on the luminance as displayed (sRGB-encoded, the 99.9th
   // percentile white): a processed photograph's noise and its 8-bit steps
@@ -116,16 +116,15 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
     std::sort(peaks.begin(), peaks.end(), [](auto& a, auto& b) { return a.first > b.first; });
     std::vector<float> widths;
     for (std::size_t i = 0; i < peaks.size() && widths.size() < 100; ++i) {
-      const auto hw = half_widths(tl, peaks[i].second.x, peaks[i].second.y, 8);
-      widths.push_back(float(2 * median_of(std::vector<float>(hw.begin(), hw.end()))));
+      widths.push_back(float(2 * median_of(half_widths(tl, peaks[i].second.x, peaks[i].second.y, 8))));
     }
     fwhm = widths.size() >= 3 ? std::clamp(median_of(widths), 1.2, 8.0) : 2.5;
   }
   field.fwhm = fwhm;
 
   // 1. Top-hat at the PSF scale and its noise: the global level, and a map
-  // of the local one (the MAD per tile, interpolated, as Source Extractor's
-  // background RMS map), so that a nebula's own texture is not taken for
+  // of the local one (the same clipped RMS per tile, interpolated, as Source
+  // Extractor's background RMS map), so that a nebula's own texture is not taken for
   // stars.
   const cv::Mat t = top_hat(D, fwhm), t_linear = top_hat(L, fwhm);
   const double sigma = o.noise > 0 ? o.noise : noise_of(t);
@@ -230,7 +229,7 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
     // filament or a broad, low-contrast knot is nebula.
     const float linear_peak = t_linear.at<float>(p.y, p.x);
     const auto hw = half_widths(t_linear, p.x, p.y, walk_limit);
-    const double med_hw = median_of(std::vector<float>(hw.begin(), hw.end()));
+    const double med_hw = median_of(hw);
     int round = 0;
     for (double x : hw) round += x <= 2 * med_hw + 0.5 && x >= 0.5 * med_hw - 0.5;
     if (round < (saturated ? 8 : 10)) continue;
@@ -249,8 +248,7 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
                                    : p;
     // Compact as displayed too: a peak of fine structure on a broad bright
     // feature is narrow in linear light and broad once displayed.
-    const auto shown_hw = half_widths(t, p.x, p.y, walk_limit);
-    const double shown = median_of(std::vector<float>(shown_hw.begin(), shown_hw.end()));
+    const double shown = median_of(half_widths(t, p.x, p.y, walk_limit));
     if (!saturated && shown > 2 * fwhm + 2) continue;
     add_star(at, peak, shown, saturated);
   }
