@@ -101,6 +101,40 @@ TEST(Mpi, ReconstructionEqualsSingleProcess) {
   EXPECT_LT(relative_difference(part.data, brick_part(ref.data, g, part.box), false), 1e-5);
 }
 
+// Coarse to fine: every rank repeats the coarse level on the whole (small)
+// volume and continues on its brick, so the result equals one process's.
+TEST(Mpi, CoarseToFineEqualsSingleProcess) {
+  const VolumeGeometry g{{16, 16, 16}, 1.0};
+  ReconstructJob job;
+  job.geometry = g;
+  job.views = views_for(16, 8);
+  Field xt(g, Box3::whole(g));
+  xt.from_dense(make_phantom("shell", g).data());
+  Projector earth(g, Box3::whole(g), {job.views[0]});
+  auto img = std::make_shared<std::vector<float>>(16 * 16);
+  earth.forward(xt, img->data());
+  job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
+  job.options.iterations = 3;
+  job.options.inner = 2;
+  job.options.final_inner = 2;
+  job.levels = 2;
+  job.coarse_iterations = 5;
+  job.initial = [](int, Field& x) {  // a start on any brick: a ball
+    const Box3 b = x.box();
+    for (int k = b.lo.z; k < b.hi.z; ++k)
+      for (int j = b.lo.y; j < b.hi.y; ++j)
+        for (int i = b.lo.x; i < b.hi.x; ++i)
+          x.at(i, j, k) = norm(x.geometry().voxel_position(i, j, k)) < 5 ? 0.1f : 0.0f;
+  };
+  job.tau.kind = TauField::Kind::radial;
+  job.tau.value = 0.01;
+  job.quiet = true;
+  Comm single;
+  const BrickResult ref = run_reconstruction(job, single);
+  const BrickResult part = run_reconstruction(job, comm());
+  EXPECT_LT(relative_difference(part.data, brick_part(ref.data, g, part.box), false), 1e-5);
+}
+
 }  // namespace
 }  // namespace neb
 

@@ -16,6 +16,7 @@
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
+#include "nebula3d/pipeline/multilevel.h"
 #include "nebula3d/pipeline/prepare.h"
 #include "nebula3d/pipeline/reconstruct.h"
 #include "nebula3d/symmetry/abel.h"
@@ -28,8 +29,9 @@ namespace {
 struct Options {
   std::string image, out, views_file, save_views, log_json, checkpoint, config;
   std::string symmetry = "axial", axis_angle = "0", distribution = "random", tau = "auto", channels = "auto";
-  std::string centre, crop = "auto", init = "abel";
-  int views = 128, size = 128, iterations = 12, inner = 2, checkpoint_every = 5, cg_steps = 4;
+  std::string centre, crop = "auto", init = "abel", levels = "auto";
+  int views = 128, size = 128, iterations = 1, inner = 2, checkpoint_every = 5, cg_steps = 4;
+  int coarse_iterations = 10, final_inner = 8;
   double jitter = -1, tolerance = 0, tau_scale = 0.02;
   std::uint64_t seed = 1;
   bool keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;
@@ -115,6 +117,8 @@ void run(const Options& o) {
   require(o.iterations >= 1 || (o.init == "abel" && o.views_file.empty()),
           "--iterations 0 writes the symmetric inversion alone: it needs an IMAGE and --init abel");
   require(o.inner >= 0, "--inner must not be negative");
+  require(o.final_inner >= 0, "--final-inner must not be negative");
+  require(o.coarse_iterations >= 0, "--coarse-iterations must not be negative");
   require(o.channels == "auto" || o.channels == "rgb" || o.channels == "luma", "--channels must be rgb or luma");
   ReconstructJob job;
   job.quiet = o.quiet;
@@ -122,6 +126,7 @@ void run(const Options& o) {
   job.options.iterations = o.iterations;
   job.options.inner = o.inner;
   job.options.cg_steps = o.cg_steps;
+  job.options.final_inner = o.inner > 0 ? o.final_inner : 0;
   job.options.tolerance = o.tolerance;
   job.options.checkpoint = o.checkpoint;
   job.options.checkpoint_every = o.checkpoint_every;
@@ -273,6 +278,25 @@ void run(const Options& o) {
       write_views_file(o.save_views, set);
     }
   }
+  {
+    // Coarse to fine (pipeline/multilevel.h): "auto" halves while the coarsest
+    // level keeps at least 32 voxels an edge, at most 3 levels, for a
+    // photograph; a views file is solved as given (one level), as a
+    // tomography user expects of FISTA's iterations.
+    int wanted = o.views_file.empty() ? 3 : 1;
+    if (o.levels != "auto") {
+      char* end = nullptr;
+      const long v = std::strtol(o.levels.c_str(), &end, 10);
+      require(end && *end == '\0' && v >= 1 && v <= 6, "--levels must be auto or a number from 1 to 6");
+      wanted = int(v);
+    }
+    const int possible = possible_levels(job.geometry, job.views, wanted, o.levels == "auto" ? 32 : 4);
+    require(o.levels == "auto" || possible == wanted,
+            fmt::format("--levels {}: the volume and image sizes allow only {} (each level halves them)", wanted,
+                        possible));
+    job.levels = possible;
+    job.coarse_iterations = o.coarse_iterations;
+  }
   if (o.tau == "auto" || o.tau == "r*auto")
     job.tau = automatic_tau(job, axial, axis, o.tau_scale);
   else
@@ -311,10 +335,16 @@ void add_reconstruct(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--views", opt->views, "number of virtual cameras")->capture_default_str();
   sub->add_option("--size", opt->size, "volume edge N (N³ voxels)")->capture_default_str();
-  sub->add_option("--iterations", opt->iterations, "outer FISTA iterations (0: the symmetric inversion alone)")
+  sub->add_option("--iterations", opt->iterations, "outer FISTA iterations at the full size, after the coarser levels (0: the symmetric inversion alone)")
+      ->capture_default_str();
+  sub->add_option("--levels", opt->levels, "coarse to fine: levels in all (1: the full size only), or auto")
+      ->capture_default_str();
+  sub->add_option("--coarse-iterations", opt->coarse_iterations, "FISTA iterations at each coarser level")
       ->capture_default_str();
   sub->add_option("--init", opt->init, "FISTA's start: abel (the symmetric inversion) or zero")->capture_default_str();
   sub->add_option("--inner", opt->inner, "Earth-view constraint iterations (0: none)")->capture_default_str();
+  sub->add_option("--final-inner", opt->final_inner, "extra Earth-view constraint iterations after the last one")
+      ->capture_default_str();
   sub->add_option("--cg-steps", opt->cg_steps, "CG steps per constraint iteration")->capture_default_str();
   sub->add_option("--tau", opt->tau, "number, r*K, a volume file, or auto")->capture_default_str();
   sub->add_option("--tau-scale", opt->tau_scale, "auto tau: tau at the edge as a fraction of max 2A'b")

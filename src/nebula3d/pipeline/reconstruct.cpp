@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -12,6 +13,7 @@
 #include "nebula3d/core/progress.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
+#include "nebula3d/pipeline/multilevel.h"
 
 namespace neb {
 
@@ -58,7 +60,13 @@ std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm) {
   // buffers of a distributed run (one partial stack and one chunk).
   const std::int64_t out = brick.count() * std::int64_t(job.channel_images.size());
   const std::int64_t compositing = comm.distributed() ? range + range / comm.size() + 1 : 0;
-  return fista_memory_bytes(domain, range, data, constraint) + 4ull * (out + compositing);
+  // Coarse to fine: every process holds the whole start once, and the coarser
+  // levels (each an eighth of the one above in volume, a quarter in images).
+  const std::int64_t whole = std::int64_t(s.x + 2) * (s.y + 2) * (s.z + 2);
+  const std::int64_t coarse = job.levels > 1 && job.options.iterations > 0
+                                  ? whole + (fista_memory_bytes(whole, range, data, constraint) / 4) / 6
+                                  : 0;
+  return fista_memory_bytes(domain, range, data, constraint) + 4ull * (out + compositing + coarse);
 }
 
 std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
@@ -83,15 +91,75 @@ std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
   mix(t.data(), t.size());
   mix(&job.options.inner, sizeof(int));
   mix(&job.options.cg_steps, sizeof(int));
+  mix(&job.options.final_inner, sizeof(int));
   mix(&channel, sizeof(int));
   return h;
 }
+
+namespace {
+
+// One level of the coarse-to-fine solve: the problem at one resolution.
+// Coarser levels hold whole volumes on every process (they cost 1/8 or less
+// of the fine level, so ranks repeat them rather than talk); the finest
+// level is the job's own, over this process's brick.
+struct Level {
+  VolumeGeometry geometry;
+  std::vector<View> views;
+  std::vector<std::vector<std::shared_ptr<const std::vector<float>>>> channel_images;
+  TauField tau;
+  std::unique_ptr<DistributedOperator> a, bop;
+  std::vector<int> constrained;  // indices of the constrained views
+  double lipschitz = 0;          // shared by the channels
+  Field eigenvector;             // the power iteration's vector, to start the next level's
+  double seconds = 0;
+};
+
+const Comm& local_comm() {
+  static const Comm one;  // a single process: every reduction is local
+  return one;
+}
+
+Level coarser_level(const Level& fine) {
+  Level c;
+  c.geometry = coarser(fine.geometry);
+  for (const View& v : fine.views) c.views.push_back(coarser(v));
+  c.tau = coarser_tau(fine.tau, fine.geometry);
+  for (const auto& images : fine.channel_images) {
+    std::vector<std::pair<const void*, std::shared_ptr<const std::vector<float>>>> done;  // shared buffers once
+    auto& out = c.channel_images.emplace_back();
+    for (std::size_t k = 0; k < images.size(); ++k) {
+      auto it = std::find_if(done.begin(), done.end(), [&](const auto& d) { return d.first == images[k].get(); });
+      if (it == done.end()) {
+        done.emplace_back(images[k].get(), std::make_shared<const std::vector<float>>(coarser_image(
+                                               *images[k], fine.views[k].width, fine.views[k].height)));
+        it = done.end() - 1;
+      }
+      out.push_back(it->second);
+    }
+  }
+  return c;
+}
+
+void make_operators(Level& l, const Comm& comm, int inner) {
+  l.a = std::make_unique<DistributedOperator>(l.geometry, l.views, comm);
+  std::vector<View> constrained;
+  for (std::size_t k = 0; k < l.views.size(); ++k)
+    if (l.views[k].constraint) {
+      constrained.push_back(l.views[k]);
+      l.constrained.push_back(int(k));
+    }
+  if (!constrained.empty() && inner > 0) l.bop = std::make_unique<DistributedOperator>(l.geometry, constrained, comm);
+}
+
+}  // namespace
 
 BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   using clock = std::chrono::steady_clock;
   const std::uint64_t need = job_memory_bytes(job, comm), have = available_memory_bytes();
   const bool talk = !job.quiet && comm.rank() == 0;
-  Progress progress("reconstruct", std::max(1, job.options.iterations), !talk);
+  const int n_levels = job.options.iterations > 0 ? std::max(1, job.levels) : 1;
+  const int coarse_its = std::max(0, job.coarse_iterations);
+  Progress progress("reconstruct", std::max(1, job.options.iterations + (n_levels - 1) * coarse_its), !talk);
   const Box3 brick = brick_of(job.geometry, comm.rank(), comm.size());
   progress.message(fmt::format("volume {}x{}x{}, {} views, {} channel(s), {}; estimated memory {:.1f} MiB{} "
                                "(available {:.1f} MiB)",
@@ -102,17 +170,27 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   require(need < have, fmt::format("not enough memory: the reconstruction needs about {:.0f} MiB but only {:.0f} MiB "
                                    "are available (use a smaller --size or fewer --views)",
                                    need / 1048576.0, have / 1048576.0));
-  DistributedOperator a(job.geometry, job.views, comm);
-  std::vector<View> constrained;
-  std::vector<int> constrained_index;
-  for (std::size_t k = 0; k < job.views.size(); ++k)
-    if (job.views[k].constraint) {
-      constrained.push_back(job.views[k]);
-      constrained_index.push_back(int(k));
-    }
-  std::unique_ptr<DistributedOperator> bop;
-  if (!constrained.empty() && job.options.inner > 0)
-    bop = std::make_unique<DistributedOperator>(job.geometry, constrained, comm);
+  // levels[0] is the finest (the job's), levels.back() the coarsest.
+  std::vector<Level> levels(1);
+  levels[0].geometry = job.geometry;
+  levels[0].views = job.views;
+  levels[0].channel_images = job.channel_images;
+  levels[0].tau = job.tau;
+  levels[0].lipschitz = job.options.lipschitz;
+  make_operators(levels[0], comm, job.options.inner);
+  for (int l = 1; l < n_levels; ++l) {
+    levels.push_back(coarser_level(levels.back()));
+    make_operators(levels.back(), local_comm(), job.options.inner);
+  }
+  if (n_levels > 1)
+    progress.message(fmt::format("coarse to fine: {} iterations at each of {}, then {} at {}³", coarse_its,
+                                 [&] {
+                                   std::string t;
+                                   for (int l = n_levels - 1; l >= 1; --l)
+                                     t += fmt::format("{}{}³", l == n_levels - 1 ? "" : ", ", levels[l].geometry.size.x);
+                                   return t;
+                                 }(),
+                                 job.options.iterations, job.geometry.size.x));
 
   BrickResult out;
   out.geometry = job.geometry;
@@ -121,72 +199,148 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   out.data.assign(std::size_t(brick.count()) * out.channels, 0.0f);
   nlohmann::json log = nlohmann::json::array();
   const auto start = clock::now();
-  // The channels share the operator A, so the power iteration for its
-  // Lipschitz constant runs once, for the first channel.
-  double lipschitz = job.options.lipschitz;
   for (int ch = 0; ch < out.channels; ++ch) {
-    ImageStack b;
-    b.offsets.push_back(0);
-    for (std::size_t k = 0; k < job.views.size(); ++k) {
-      b.images.push_back(job.channel_images[ch][k]);
-      b.offsets.push_back(b.offsets.back() + job.views[k].pixel_count());
-    }
-    EqualityConstraint con;
-    if (bop) {
-      con.op = bop.get();
-      for (int k : constrained_index) con.data.insert(con.data.end(), b.images[k]->begin(), b.images[k]->end());
-    }
-    FistaOptions o = job.options;
-    o.lipschitz = lipschitz;
-    o.problem_id = problem_fingerprint(job, ch);
-    if (!o.checkpoint.empty() && out.channels > 1) o.checkpoint += ".c" + std::to_string(ch);
-    if (!o.checkpoint.empty() && comm.distributed()) o.checkpoint += ".rank" + std::to_string(comm.rank());
     const std::string label = out.channels > 1 ? fmt::format("channel {}/{}: ", ch + 1, out.channels) : "";
-    o.on_message = [&](const std::string& s) { progress.message(label + s); };
-    o.on_iteration = [&](const IterationRecord& r, const Field&) {
-      std::string status = fmt::format("{}F={:.5g} data={:.5g} dx={:.3g}", label, r.objective, r.data_term,
-                                       r.relative_change);
-      if (r.constraint_residual >= 0) status += fmt::format(" |Bx-c|/|c|={:.3g}", r.constraint_residual);
-      progress.update(r.iteration, status);
-      log.push_back({{"channel", ch},
-                     {"iteration", r.iteration},
-                     {"objective", r.objective},
-                     {"data_term", r.data_term},
-                     {"penalty", r.penalty},
-                     {"relative_change", r.relative_change},
-                     {"constraint_residual", r.constraint_residual},
-                     {"restarted", r.restarted},
-                     {"seconds", r.seconds}});
-    };
-    Field x;
+    FistaOptions fine_options = job.options;
+    fine_options.problem_id = problem_fingerprint(job, ch);
+    if (!fine_options.checkpoint.empty() && out.channels > 1) fine_options.checkpoint += ".c" + std::to_string(ch);
+    if (!fine_options.checkpoint.empty() && comm.distributed())
+      fine_options.checkpoint += ".rank" + std::to_string(comm.rank());
+    // A checkpoint to resume from makes the coarse levels moot.
+    const bool resuming = fine_options.resume && !fine_options.checkpoint.empty() &&
+                          std::filesystem::exists(fine_options.checkpoint);
+    const int first = resuming ? 0 : n_levels - 1;
+
+    // The start at every level: the job's (e.g. the symmetric inversion) on
+    // this process's brick, restricted (whole) to the coarser grids; or zero.
+    // Each level then starts from its own start plus the coarser level's
+    // correction, s_l + P(x_{l+1} − s_{l+1}): the coarse solves supply what
+    // converges slowly at the fine level's cost (the low frequencies), and
+    // the fine start keeps its detail (a coarse solution prolonged alone is
+    // blurred by the grid).
+    std::vector<Field> starts(std::size_t(first) + 1);
+    const Level& top = levels[first];
+    Field x = top.a->make_domain();
     if (job.initial) {
-      x = a.make_domain();
-      job.initial(ch, x);
+      starts[0] = levels[0].a->make_domain();
+      job.initial(ch, starts[0]);
+      starts[0].zero_halo();
+      if (first > 0) {
+        Field fine(job.geometry, Box3::whole(job.geometry));
+        if (comm.distributed())
+          job.initial(ch, fine);
+        else
+          fine = starts[0];
+        for (int l = 1; l <= first; ++l) {
+          starts[std::size_t(l)] = Field(levels[l].geometry, Box3::whole(levels[l].geometry));
+          restrict_field(l == 1 ? fine : starts[std::size_t(l) - 1], starts[std::size_t(l)]);
+        }
+      }
+      x = starts[std::size_t(first)];
       x.zero_halo();
-      o.warm_start = true;
-      if (bop) {
+      if (top.bop) {
         // How far the start is from the Earth view, before any iteration.
-        std::vector<float> bx(std::size_t(bop->range_size()));
-        bop->apply(x, bx.data());
+        std::vector<float> bx(std::size_t(top.bop->range_size())), c;
+        for (int k : top.constrained)
+          c.insert(c.end(), top.channel_images[ch][k]->begin(), top.channel_images[ch][k]->end());
+        top.bop->apply(x, bx.data());
         double num = 0, den = 0;
         for (std::size_t i = 0; i < bx.size(); ++i) {
-          num += double(bx[i] - con.data[i]) * (bx[i] - con.data[i]);
-          den += double(con.data[i]) * con.data[i];
+          num += double(bx[i] - c[i]) * (bx[i] - c[i]);
+          den += double(c[i]) * c[i];
         }
         const double residual = den > 0 ? std::sqrt(num / den) : 0.0;
         progress.message(fmt::format("{}start: the symmetric inversion, |Bx-c|/|c| = {:.3g}", label, residual));
         log.push_back({{"channel", ch}, {"iteration", 0}, {"constraint_residual", residual}, {"start", "abel"}});
       }
     }
-    if (o.iterations > 0) lipschitz = fista(a, b, job.tau, bop ? &con : nullptr, x, o).lipschitz;
+    int done = 0;  // iterations of this channel so far, over all levels
+    for (int l = first; l >= 0 && job.options.iterations > 0; --l) {
+      Level& lv = levels[l];
+      const auto t_level = clock::now();
+      ImageStack b;
+      b.offsets.push_back(0);
+      for (std::size_t k = 0; k < lv.views.size(); ++k) {
+        b.images.push_back(lv.channel_images[ch][k]);
+        b.offsets.push_back(b.offsets.back() + lv.views[k].pixel_count());
+      }
+      EqualityConstraint con;
+      if (lv.bop) {
+        con.op = lv.bop.get();
+        for (int k : lv.constrained) con.data.insert(con.data.end(), b.images[k]->begin(), b.images[k]->end());
+      }
+      FistaOptions o = l == 0 ? fine_options : job.options;
+      if (l > 0) {
+        o.iterations = coarse_its;
+        o.final_inner = 0;
+        o.checkpoint.clear();
+        o.resume = false;
+      }
+      o.lipschitz = lv.lipschitz;
+      // The power iteration starts from the coarser level's eigenvector.
+      if (lv.lipschitz <= 0 && l + 1 < n_levels && levels[l + 1].eigenvector.storage_size() > 0) {
+        lv.eigenvector = lv.a->make_domain();
+        prolong_field(levels[l + 1].eigenvector, lv.eigenvector);
+      }
+      o.eigenvector = l > 0 || n_levels > 1 ? &lv.eigenvector : nullptr;
+      // λmax(AᵀA) halves with each finer level (a smooth vector's ‖Ax‖² gains
+      // 4× the pixels, its ‖x‖² 8× the voxels).
+      if (l + 1 < n_levels && levels[l + 1].lipschitz > 0)
+        o.expected_eigenvalue = levels[l + 1].lipschitz / (2 * job.options.lipschitz_margin) / 2;
+      o.warm_start = x.storage_size() > 0 && (job.initial || l < first);
+      const std::string where = n_levels > 1 ? fmt::format("{}³: ", lv.geometry.size.x) : "";
+      o.on_message = [&](const std::string& s) { progress.message(label + where + s); };
+      o.on_iteration = [&](const IterationRecord& r, const Field&) {
+        std::string status = fmt::format("{}{}F={:.5g} data={:.5g} dx={:.3g}", label, where, r.objective, r.data_term,
+                                         r.relative_change);
+        if (r.constraint_residual >= 0) status += fmt::format(" |Bx-c|/|c|={:.3g}", r.constraint_residual);
+        progress.update(done + r.iteration, status);
+        log.push_back({{"channel", ch},
+                       {"level_size", lv.geometry.size.x},
+                       {"iteration", r.iteration},
+                       {"objective", r.objective},
+                       {"data_term", r.data_term},
+                       {"penalty", r.penalty},
+                       {"relative_change", r.relative_change},
+                       {"constraint_residual", r.constraint_residual},
+                       {"restarted", r.restarted},
+                       {"seconds", r.seconds}});
+      };
+      if (o.iterations > 0) lv.lipschitz = fista(*lv.a, b, lv.tau, lv.bop ? &con : nullptr, x, o).lipschitz;
+      done += o.iterations;
+      if (l > 0) {
+        // Warm start of the next finer level (the finest: this process's
+        // brick): its own start plus this level's correction, or this
+        // level's solution alone when there is no start.
+        Field finer = l == 1 ? levels[0].a->make_domain() : Field(levels[l - 1].geometry, Box3::whole(levels[l - 1].geometry));
+        if (job.initial) {
+          const Field& s_here = starts[std::size_t(l)];
+          for (std::size_t i = 0; i < x.storage_size(); ++i) x.data()[i] -= s_here.data()[i];
+          prolong_field(x, finer);
+          const Field& s_finer = starts[std::size_t(l) - 1];
+          for (std::size_t i = 0; i < finer.storage_size(); ++i)
+            finer.data()[i] = std::max(0.0f, finer.data()[i] + s_finer.data()[i]);
+          finer.zero_halo();
+        } else {
+          prolong_field(x, finer);
+        }
+        x = std::move(finer);
+      }
+      lv.seconds += std::chrono::duration<double>(clock::now() - t_level).count();
+    }
     progress.finish();
-    if (x.storage_size() == 0) x = a.make_domain();
+    if (x.storage_size() == 0) x = levels[0].a->make_domain();
     const std::vector<float> dense = x.to_dense();
     for (std::size_t i = 0; i < dense.size(); ++i) out.data[i * out.channels + ch] = dense[i];
   }
+  PhaseTimes fine_times = levels[0].a->times();
+  if (levels[0].bop) fine_times += levels[0].bop->times();
   out.solver_seconds = std::chrono::duration<double>(clock::now() - start).count();
-  out.times = a.times();
-  if (bop) out.times += bop->times();
+  out.times = fine_times;
+  for (std::size_t l = 1; l < levels.size(); ++l) {
+    out.times += levels[l].a->times();
+    if (levels[l].bop) out.times += levels[l].bop->times();
+  }
   // Phase timers (paper Fig. 15): the mean over ranks, and the bytes moved by all.
   double t[6] = {out.times.projection, out.times.gather, out.times.spread, out.times.backprojection,
                  out.solver_seconds, out.times.bytes_moved};

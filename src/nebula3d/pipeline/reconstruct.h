@@ -21,7 +21,11 @@ struct ReconstructJob {
   // Per channel, per view: the image data (views may share a buffer).
   std::vector<std::vector<std::shared_ptr<const std::vector<float>>>> channel_images;
   TauField tau;
-  FistaOptions options;
+  FistaOptions options;  // options.iterations: at the finest level
+  // Coarse to fine (pipeline/multilevel.h): `levels` levels in all (1: the
+  // fine level alone), each coarser one with `coarse_iterations` iterations.
+  int levels = 1;
+  int coarse_iterations = 10;
   bool quiet = false;
   // The start of FISTA per channel (e.g. the symmetric inversion), filling a
   // zero field of this process's brick; empty: x = 0. With 0 iterations the

@@ -102,13 +102,16 @@ std::uint64_t fista_memory_bytes(std::int64_t domain_floats, std::int64_t range_
   return 4ull * (3ull * domain_floats + 3ull * range_floats + data_floats + 3ull * constraint_floats);
 }
 
-double largest_eigenvalue(const LinearOperator& a, int max_iterations, double tolerance, double extrapolated) {
+double largest_eigenvalue(const LinearOperator& a, int max_iterations, double tolerance, double extrapolated,
+                          Field* vector, double expected) {
   Field v = a.make_domain(), w = a.make_domain();
+  const bool warm = vector && vector->storage_size() == v.storage_size() && dot(a, *vector, *vector) > 0;
+  if (warm) v = *vector;
   // Deterministic positive start (every process, every run): AᵀA's top
   // eigenvector is non-negative, so a positive start cannot be orthogonal to it.
   std::uint64_t state = 0x9E3779B97F4A7C15ull;
   const Box3 box = v.box();
-  for (int k = box.lo.z; k < box.hi.z; ++k)
+  for (int k = box.lo.z; k < (warm ? box.lo.z : box.hi.z); ++k)
     for (int j = box.lo.y; j < box.hi.y; ++j)
       for (int i = box.lo.x; i < box.hi.x; ++i) {
         std::uint64_t h = state ^ (std::uint64_t(i) * 73856093u) ^ (std::uint64_t(j) * 19349663u) ^
@@ -136,7 +139,13 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
     // the geometric series, δ·r/(1 − r), is below `extrapolated`·λ: the
     // caller's margin (5 %) then still covers the shortfall.
     const double delta = next - lambda;
-    bool done = it > 2 && std::abs(delta) <= tolerance * next;
+    // From a coarser level's eigenvector (prolonged) the first quotient is
+    // already within a few 0.1 % of λmax (the error of a Rayleigh quotient is
+    // quadratic in the vector's): when it agrees with the coarse level's
+    // prediction to 2 %, it ends the iteration; otherwise two quotients that
+    // agree to 0.3 % do. The caller's 5 % margin covers the rest.
+    bool done = it > (warm ? 0 : 2) && std::abs(delta) <= (warm ? std::max(tolerance, 3e-3) : tolerance) * next;
+    if (warm && it == 0 && expected > 0 && std::abs(next - expected) <= 0.02 * expected) done = true;
     if (it > 2 && delta > 0 && last_delta > 0) {
       const double r = delta / last_delta;
       done = done || (r < 0.9 && delta * r / (1 - r) <= extrapolated * next);
@@ -145,6 +154,7 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
     lambda = next;
     if (done) break;
   }
+  if (vector) *vector = std::move(v);
   return lambda;
 }
 
@@ -256,7 +266,8 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     state.objective = residual_norm2(ax.data(), b) + (warm ? a.sum_domain(l1_penalty(x, tau)) : 0.0);
   } else {
     const auto t0 = clock::now();
-    const double lambda = largest_eigenvalue(a, opt.power_iterations);
+    const double lambda =
+        largest_eigenvalue(a, opt.power_iterations, 1e-4, 0.003, opt.eigenvector, opt.expected_eigenvalue);
     result.lipschitz = 2.0 * lambda * opt.lipschitz_margin;
     state.lipschitz = result.lipschitz;
     state.objective = residual_norm2(ax.data(), b) + (warm ? a.sum_domain(l1_penalty(x, tau)) : 0.0);  // F(x_0)
@@ -301,7 +312,8 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     IterationRecord rec;
     rec.iteration = it;
     if (constraint && opt.inner > 0)
-      rec.constraint_residual = enforce_constraint(*constraint, x, work, opt.inner, opt.cg_steps);
+      rec.constraint_residual = enforce_constraint(
+          *constraint, x, work, opt.inner + (it == opt.iterations ? opt.final_inner : 0), opt.cg_steps);
     std::swap(ax, axp);  // axp = A x_i
     a.apply(x, ax.data());
     rec.data_term = residual_norm2(ax.data(), b);

@@ -47,12 +47,17 @@ struct FistaOptions {
   int iterations = 40;          // n_outer
   int inner = 0;                // n_inner: Earth-view constraint iterations per outer iteration
   int cg_steps = 4;             // CG steps approximating (BBᵀ)⁻¹ in each inner iteration
+  // Extra constraint iterations after the last outer one: the result meets
+  // Bx = c more closely for the price of a few one-view projections.
+  int final_inner = 0;
   double tolerance = 0;         // stop when the relative change of x falls below (0: off)
   double objective_tolerance = 0;  // stop when |ΔF|/F falls below (0: off)
   bool restart = true;          // adaptive restart on an increase of F
   int power_iterations = 30;    // at most; stops at 1e-4 relative change
   double lipschitz_margin = 1.05;
   double lipschitz = 0;          // > 0: use this L and skip the power iteration
+  Field* eigenvector = nullptr;  // the power iteration's start (if non-zero) and final vector
+  double expected_eigenvalue = 0;  // λmax predicted from a coarser level (0: none)
   bool warm_start = false;      // start from x as given (e.g. the Abel inversion) instead of 0
   std::string checkpoint;       // path; empty: no checkpoints
   int checkpoint_every = 5;
@@ -78,9 +83,12 @@ struct EqualityConstraint {
 // λmax(AᵀA) by power iteration from a fixed pseudo-random start: the last
 // Rayleigh quotient (never above λmax). It stops when the quotient changes by
 // less than `tolerance` (relative) or when the geometric extrapolation of the
-// remaining rise is below `extrapolated` (relative).
+// remaining rise is below `extrapolated` (relative). With `vector` given and
+// non-zero (e.g. a coarser level's eigenvector, prolonged), it starts there
+// and may stop after one quotient (when it is within 2 % of `expected`, e.g.
+// half the coarser level's λmax) or two; `vector` receives the last iterate.
 double largest_eigenvalue(const LinearOperator& a, int max_iterations, double tolerance = 1e-4,
-                          double extrapolated = 0.003);
+                          double extrapolated = 0.003, Field* vector = nullptr, double expected = 0);
 
 // Projects x (approximately) onto {Bx = c} and then onto {x ≥ 0}, `inner`
 // times; `work` is a scratch volume. Returns ‖Bx − c‖/‖c‖ after the last

@@ -1,0 +1,46 @@
+// Coarse to fine (issue #12, lever 2): the same problem at N/2ᴸ, …, N/2, N,
+// each level warm-starting the next, so that most iterations run where one
+// costs 1/64 or 1/8 of a fine one (a ray walk costs ∝ pixels × cells along
+// the ray, both halved per axis at each level).
+//
+// A coarser level keeps the world: the voxel edge and the pixel size double,
+// the sizes halve, directions, up vectors and offsets stay. Then pixel c' of
+// a coarse image is centred where the fine pixels 2c' and 2c'+1 meet, so the
+// coarse data are 2×2 means of the fine images, in the same units (line
+// integrals in world length). Coarse voxel I is centred between fine voxels
+// 2I and 2I+1, so the coarse start is the 2×2×2 mean of the fine one and the
+// fine start is the coarse trilinear field sampled at fine voxel i's
+// coordinate (i − ½)/2 (zero beyond the outermost coarse centres, CONTRACT §1).
+//
+// The objective keeps its balance: a coarse pixel stands for 4 fine pixels
+// and a coarse voxel for 8, so with F_fine ≈ 4·(‖A_c x_c − b_c‖² + 2 Σ τ x_c)
+// a coarse level needs τ_c = 2·τ_fine at the same world point (coarser_tau).
+//
+// Tests: tests/multilevel_test.cpp.
+#pragma once
+#include <vector>
+
+#include "nebula3d/geometry/grid.h"
+#include "nebula3d/geometry/view.h"
+#include "nebula3d/solvers/regularization.h"
+
+namespace neb {
+
+VolumeGeometry coarser(const VolumeGeometry& g);
+View coarser(const View& v);
+// 2×2 means of a w × h image (w, h even).
+std::vector<float> coarser_image(const std::vector<float>& image, int width, int height);
+// τ at the coarse level of `fine` (see above).
+TauField coarser_tau(const TauField& tau, const VolumeGeometry& fine);
+
+// How many levels (1 = fine only, at most `most`) keep every size even at
+// each halving and the coarsest volume at least `min_size` voxels on its
+// shortest edge.
+int possible_levels(const VolumeGeometry& g, const std::vector<View>& views, int most, int min_size = 32);
+
+// coarse = the 2×2×2 means of fine; both whole volumes, coarse at coarser(fine's geometry).
+void restrict_field(const Field& fine, Field& coarse);
+// fine (any brick) = the trilinear field of `coarse` (the whole coarser volume) at fine's voxel centres.
+void prolong_field(const Field& coarse, Field& fine);
+
+}  // namespace neb

@@ -1,0 +1,222 @@
+// Coarse to fine (pipeline/multilevel.h): the coarse grid and views describe
+// the same world (coarse projections of a restricted smooth volume equal the
+// 2×2 means of the fine projections), prolongation is exact on linear fields,
+// τ keeps the objective's balance, λmax halves per finer level, and a
+// multilevel solve reaches a smaller error than the fine level alone for the
+// same fine iterations.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "nebula3d/phantoms/phantom.h"
+#include "nebula3d/pipeline/multilevel.h"
+#include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/projectors/projector.h"
+#include "nebula3d/solvers/fista.h"
+#include "nebula3d/symmetry/cameras.h"
+
+namespace neb {
+namespace {
+
+// A smooth blob (a Gaussian of σ = n/6 voxels) on the n³ grid.
+Field blob(const VolumeGeometry& g) {
+  Field x(g, Box3::whole(g));
+  const double s = g.size.x * g.voxel_size / 6;
+  for (int k = 0; k < g.size.z; ++k)
+    for (int j = 0; j < g.size.y; ++j)
+      for (int i = 0; i < g.size.x; ++i) {
+        const Vec3 p = g.voxel_position(i, j, k) - Vec3{0.1 * s, -0.2 * s, 0.15 * s};
+        x.at(i, j, k) = float(std::exp(-dot(p, p) / (2 * s * s)));
+      }
+  return x;
+}
+
+std::vector<View> oblique_views(int n) {
+  CameraSetup cs;
+  cs.symmetry = Symmetry::spherical;
+  cs.views = 6;
+  cs.width = cs.height = n;
+  return make_symmetry_views(cs);
+}
+
+double relative_difference(const std::vector<float>& a, const std::vector<float>& b) {
+  double d = 0, n = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    d += (double(a[i]) - b[i]) * (double(a[i]) - b[i]);
+    n += double(b[i]) * b[i];
+  }
+  return std::sqrt(d / n);
+}
+
+// The worst relative difference over the views between the coarse
+// projections of the restricted blob and the 2×2 means of the fine ones.
+double coarse_fine_mismatch(int n) {
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  const VolumeGeometry c = coarser(g);
+  const Field fine = blob(g);
+  Field coarse(c, Box3::whole(c));
+  restrict_field(fine, coarse);
+  const std::vector<View> views = oblique_views(n);
+  std::vector<View> cviews;
+  for (const View& v : views) cviews.push_back(coarser(v));
+  Projector pf(g, Box3::whole(g), views), pc(c, Box3::whole(c), cviews);
+  std::vector<float> yf(std::size_t(pf.range_size())), yc(std::size_t(pc.range_size()));
+  pf.forward(fine, yf.data());
+  pc.forward(coarse, yc.data());
+  double worst = 0;
+  for (std::size_t k = 0; k < views.size(); ++k) {
+    const std::vector<float> img(yf.begin() + pf.image_offset(int(k)), yf.begin() + pf.image_offset(int(k) + 1));
+    const std::vector<float> mean = coarser_image(img, n, n);
+    const std::vector<float> got(yc.begin() + pc.image_offset(int(k)), yc.begin() + pc.image_offset(int(k) + 1));
+    worst = std::max(worst, relative_difference(got, mean));
+  }
+  return worst;
+}
+
+TEST(Multilevel, CoarseProjectionsAreMeansOfFineOnes) {
+  const VolumeGeometry c = coarser(VolumeGeometry{{32, 32, 32}, 1.0});
+  EXPECT_EQ(c.size.x, 16);
+  EXPECT_DOUBLE_EQ(c.voxel_size, 2.0);
+  // The same world on a grid twice as coarse: the difference is the
+  // interpolation's, second order in the voxel size (a misplaced grid or
+  // pixel would leave a first-order or constant difference).
+  const double at32 = coarse_fine_mismatch(32), at64 = coarse_fine_mismatch(64);
+  EXPECT_LT(at32, 0.02);
+  EXPECT_LT(at64, at32 / 3) << at32 << " " << at64;
+}
+
+TEST(Multilevel, ProlongationIsExactOnLinearFieldsAndRestrictionOnConstants) {
+  const VolumeGeometry g{{8, 10, 12}, 1.5};
+  const VolumeGeometry c = coarser(g);
+  Field lin(c, Box3::whole(c));
+  auto f = [](Vec3 p) { return float(2 + 0.3 * p.x - 0.2 * p.y + 0.1 * p.z); };
+  for (int k = 0; k < c.size.z; ++k)
+    for (int j = 0; j < c.size.y; ++j)
+      for (int i = 0; i < c.size.x; ++i) lin.at(i, j, k) = f(c.voxel_position(i, j, k));
+  // Any brick of the fine grid.
+  Field fine(g, {{0, 2, 3}, {8, 9, 12}});
+  prolong_field(lin, fine);
+  // Exact between the outermost coarse centres (fine voxels 1 … n−2).
+  for (int k = 3; k < 11; ++k)
+    for (int j = 2; j < 9; ++j)
+      for (int i = 1; i < 7; ++i) EXPECT_NEAR(fine.at(i, j, k), f(g.voxel_position(i, j, k)), 1e-5);
+  // The field vanishes one coarse voxel beyond the last centre: a quarter of the way there, ¾ of it.
+  Field one(c, Box3::whole(c));
+  one.fill(1.0f);
+  Field whole(g, Box3::whole(g));
+  prolong_field(one, whole);
+  EXPECT_NEAR(whole.at(0, 5, 5), 0.75f, 1e-6);
+  EXPECT_NEAR(whole.at(4, 5, 5), 1.0f, 1e-6);
+  Field back(c, Box3::whole(c));
+  whole.fill(3.0f);
+  restrict_field(whole, back);
+  for (int k = 0; k < c.size.z; ++k) EXPECT_FLOAT_EQ(back.at(1, 2, k), 3.0f);
+}
+
+TEST(Multilevel, TauKeepsTheBalanceAtTheSameWorldPoint) {
+  const VolumeGeometry g{{16, 16, 16}, 1.0};
+  const VolumeGeometry c = coarser(g);
+  TauField radial;
+  radial.kind = TauField::Kind::radial;
+  radial.value = 0.7;
+  TauField axial = radial;
+  axial.kind = TauField::Kind::axial;
+  axial.axis = normalized(Vec3{1, 1, 0});
+  TauField constant;
+  constant.value = 0.3;
+  for (const TauField& t : {radial, axial, constant}) {
+    const TauField tc = coarser_tau(t, g);
+    // Coarse voxel (3, 5, 6) sits between fine voxels 6, 7 / 10, 11 / 12, 13.
+    const Vec3 p = c.voxel_position(3, 5, 6);
+    if (t.kind == TauField::Kind::constant) {
+      EXPECT_DOUBLE_EQ(tc.at(c, 3, 5, 6), 2 * t.value);
+    } else {
+      // 2·τ_fine at that world point, r in fine voxels.
+      const Vec3 d = t.kind == TauField::Kind::radial ? p : p - dot(p, t.axis) * t.axis;
+      EXPECT_NEAR(tc.at(c, 3, 5, 6), 2 * t.value * norm(d) / g.voxel_size, 1e-9);
+    }
+  }
+  // A τ volume: 2× the 2×2×2 mean.
+  auto s = std::make_shared<std::vector<float>>(std::size_t(g.voxel_count()));
+  for (std::size_t i = 0; i < s->size(); ++i) (*s)[i] = float(i % 7);
+  TauField vol;
+  vol.kind = TauField::Kind::volume;
+  vol.samples = s;
+  const TauField vc = coarser_tau(vol, g);
+  double sum = 0;
+  for (int c8 = 0; c8 < 8; ++c8) sum += vol.at(g, 2 + (c8 & 1), 4 + (c8 >> 1 & 1), 6 + (c8 >> 2));
+  EXPECT_NEAR(vc.at(c, 1, 2, 3), 2 * sum / 8, 1e-5);
+}
+
+TEST(Multilevel, LargestEigenvalueHalvesPerFinerLevel) {
+  const VolumeGeometry g{{32, 32, 32}, 1.0};
+  const std::vector<View> views = oblique_views(32);
+  std::vector<View> cviews;
+  for (const View& v : views) cviews.push_back(coarser(v));
+  const ProjectionOperator af(Projector(g, Box3::whole(g), views));
+  const ProjectionOperator ac(Projector(coarser(g), Box3::whole(coarser(g)), cviews));
+  Field v = ac.make_domain();
+  const double lc = largest_eigenvalue(ac, 200, 1e-7, 0, &v);
+  const double lf = largest_eigenvalue(af, 200, 1e-7, 0);
+  EXPECT_NEAR(lf / lc, 0.5, 0.02);
+  // From the coarse eigenvector, one quotient is enough and within 0.5 % of λmax.
+  Field w = af.make_domain();
+  prolong_field(v, w);
+  const double warm = largest_eigenvalue(af, 30, 1e-4, 0.003, &w, lc / 2);
+  EXPECT_LE(warm, lf * (1 + 1e-6));
+  EXPECT_GT(warm, lf * 0.995);
+}
+
+TEST(Multilevel, PossibleLevelsKeepSizesEven) {
+  const VolumeGeometry g{{128, 128, 128}, 1.0};
+  std::vector<View> views{earth_view(128, 128, 1.0)};
+  EXPECT_EQ(possible_levels(g, views, 3), 3);   // 128, 64, 32
+  EXPECT_EQ(possible_levels(g, views, 5), 3);   // 16 would be below 32
+  EXPECT_EQ(possible_levels(g, views, 5, 8), 5);
+  views.push_back(earth_view(100, 101, 1.0));   // an odd image height stops at once
+  EXPECT_EQ(possible_levels(g, views, 3), 1);
+  EXPECT_EQ(possible_levels({{96, 96, 96}, 1.0}, {earth_view(96, 96, 1.0)}, 3), 2);  // 48 (24 < 32)
+}
+
+// A symmetric phantom from jittered axial views with the Earth view enforced:
+// two coarser levels give a smaller error than the fine level alone, for the
+// same fine iterations.
+TEST(Multilevel, CoarseLevelsReachASmallerErrorForTheSameFineIterations) {
+  const int n = 32;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  const std::vector<float> truth = make_phantom("bipolar", g);
+  Field xt(g, Box3::whole(g));
+  xt.from_dense(truth.data());
+  CameraSetup cs;
+  cs.symmetry = Symmetry::axial;
+  cs.views = 32;
+  cs.jitter = 0;
+  cs.width = cs.height = n;
+  ReconstructJob job;
+  job.geometry = g;
+  job.views = make_symmetry_views(cs);
+  Projector earth(g, Box3::whole(g), {job.views[0]});
+  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
+  earth.forward(xt, img->data());
+  job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
+  job.options.iterations = 4;
+  job.options.inner = 2;
+  job.quiet = true;
+  auto error = [&](const BrickResult& r) {
+    double e = 0, t = 0;
+    for (std::size_t i = 0; i < truth.size(); ++i) {
+      e += (double(r.data[i]) - truth[i]) * (double(r.data[i]) - truth[i]);
+      t += double(truth[i]) * truth[i];
+    }
+    return std::sqrt(e / t);
+  };
+  job.levels = 1;
+  const double single = error(run_reconstruction(job));
+  job.levels = 2;
+  job.coarse_iterations = 20;
+  const double multi = error(run_reconstruction(job));
+  EXPECT_LT(multi, 0.8 * single) << single << " " << multi;
+}
+
+}  // namespace
+}  // namespace neb
