@@ -4,3 +4,9 @@ foreach(b projector_bench solver_bench render_bench validate_ml validate_symmetr
     target_link_libraries(${b} PRIVATE nebula3d_core benchmark::benchmark)
   endif()
 endforeach()
+
+# The whole default command on a photograph (issue #12): it runs the program.
+add_executable(photo_bench photo_bench.cpp)
+target_link_libraries(photo_bench PRIVATE nebula3d_core)
+target_compile_definitions(photo_bench PRIVATE NEB_EXE="$<TARGET_FILE:nebula3d>" NEB_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+add_dependencies(photo_bench nebula3d)

@@ -31,7 +31,7 @@ struct Options {
   std::string symmetry = "axial", axis_angle = "0", distribution = "random", tau = "auto", channels = "auto";
   std::string centre, crop = "auto", init = "abel", levels = "auto";
   int views = 128, size = 128, iterations = 1, inner = 2, checkpoint_every = 5, cg_steps = 4;
-  int coarse_iterations = 10, final_inner = 8;
+  int coarse_iterations = 6, final_inner = 8;
   double jitter = -1, tolerance = 0, tau_scale = 0.02;
   std::uint64_t seed = 1;
   bool keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;

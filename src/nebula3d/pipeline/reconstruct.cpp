@@ -111,7 +111,7 @@ struct Level {
   std::vector<int> constrained;  // indices of the constrained views
   double lipschitz = 0;          // shared by the channels
   Field eigenvector;             // the power iteration's vector, to start the next level's
-  double seconds = 0;
+  double seconds = 0, power_seconds = 0, constraint_seconds = 0;
 };
 
 const Comm& local_comm() {
@@ -199,6 +199,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   out.data.assign(std::size_t(brick.count()) * out.channels, 0.0f);
   nlohmann::json log = nlohmann::json::array();
   const auto start = clock::now();
+  double start_seconds = 0;  // the start volumes (e.g. the symmetric inversion), all channels
   for (int ch = 0; ch < out.channels; ++ch) {
     const std::string label = out.channels > 1 ? fmt::format("channel {}/{}: ", ch + 1, out.channels) : "";
     FistaOptions fine_options = job.options;
@@ -219,6 +220,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
     // the fine start keeps its detail (a coarse solution prolonged alone is
     // blurred by the grid).
     std::vector<Field> starts(std::size_t(first) + 1);
+    const auto t_start = clock::now();
     const Level& top = levels[first];
     Field x = top.a->make_domain();
     if (job.initial) {
@@ -237,6 +239,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
         }
       }
       x = starts[std::size_t(first)];
+      start_seconds += std::chrono::duration<double>(clock::now() - t_start).count();
       x.zero_halo();
       if (top.bop) {
         // How far the start is from the Earth view, before any iteration.
@@ -277,6 +280,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
         o.resume = false;
       }
       o.lipschitz = lv.lipschitz;
+      o.evaluate_last = false;
       // The power iteration starts from the coarser level's eigenvector.
       if (lv.lipschitz <= 0 && l + 1 < n_levels && levels[l + 1].eigenvector.storage_size() > 0) {
         lv.eigenvector = lv.a->make_domain();
@@ -291,8 +295,10 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
       const std::string where = n_levels > 1 ? fmt::format("{}³: ", lv.geometry.size.x) : "";
       o.on_message = [&](const std::string& s) { progress.message(label + where + s); };
       o.on_iteration = [&](const IterationRecord& r, const Field&) {
-        std::string status = fmt::format("{}{}F={:.5g} data={:.5g} dx={:.3g}", label, where, r.objective, r.data_term,
-                                         r.relative_change);
+        std::string status = std::isfinite(r.objective)
+                                 ? fmt::format("{}{}F={:.5g} data={:.5g} dx={:.3g}", label, where, r.objective,
+                                               r.data_term, r.relative_change)
+                                 : fmt::format("{}{}dx={:.3g}", label, where, r.relative_change);
         if (r.constraint_residual >= 0) status += fmt::format(" |Bx-c|/|c|={:.3g}", r.constraint_residual);
         progress.update(done + r.iteration, status);
         log.push_back({{"channel", ch},
@@ -306,7 +312,12 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
                        {"restarted", r.restarted},
                        {"seconds", r.seconds}});
       };
-      if (o.iterations > 0) lv.lipschitz = fista(*lv.a, b, lv.tau, lv.bop ? &con : nullptr, x, o).lipschitz;
+      if (o.iterations > 0) {
+        const FistaResult r = fista(*lv.a, b, lv.tau, lv.bop ? &con : nullptr, x, o);
+        lv.lipschitz = r.lipschitz;
+        lv.power_seconds += r.power_seconds;
+        lv.constraint_seconds += r.constraint_seconds;
+      }
       done += o.iterations;
       if (l > 0) {
         // Warm start of the next finer level (the finest: this process's
@@ -357,6 +368,12 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
                                  {"total_s", t[4]},
                                  {"bytes_moved_all_ranks", t[5]},
                                  {"volume_bytes_per_rank", brick_bytes}};
+  if (n_levels > 1) {
+    std::string t;
+    for (std::size_t l = levels.size(); l-- > 0;)
+      t += fmt::format("{}{}³ {:.2f} s", l + 1 == levels.size() ? "" : ", ", levels[l].geometry.size.x, levels[l].seconds);
+    progress.message("levels (all channels, power iterations included): " + t);
+  }
   progress.message(fmt::format("phases ({}): projection {:.2f} s, compositing gather {:.2f} s, compositing spread "
                                "{:.2f} s, back projection {:.2f} s, vector ops and rest {:.2f} s; {:.1f} MiB moved; "
                                "{:.1f} MiB per volume array per rank",
@@ -366,6 +383,16 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
     nlohmann::json doc = job.log_extra.is_object() ? job.log_extra : nlohmann::json::object();
     doc["iterations"] = log;
     doc["timers"] = timers;
+    nlohmann::json lv = nlohmann::json::array();
+    for (std::size_t l = levels.size(); l-- > 0;)
+      lv.push_back({{"size", levels[l].geometry.size.x},
+                    {"iterations", l == 0 ? job.options.iterations : coarse_its},
+                    {"lipschitz", levels[l].lipschitz},
+                    {"seconds_all_channels", levels[l].seconds},
+                    {"power_iteration_s", levels[l].power_seconds},
+                    {"constraint_s", levels[l].constraint_seconds}});
+    doc["levels"] = lv;
+    doc["start_s"] = start_seconds;
     const std::string text = doc.dump(1) + "\n";
     write_file_atomically(job.log_json, text.data(), text.size());
   }

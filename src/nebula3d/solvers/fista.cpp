@@ -269,6 +269,7 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     const double lambda =
         largest_eigenvalue(a, opt.power_iterations, 1e-4, 0.003, opt.eigenvector, opt.expected_eigenvalue);
     result.lipschitz = 2.0 * lambda * opt.lipschitz_margin;
+    result.power_seconds = std::chrono::duration<double>(clock::now() - t0).count();
     state.lipschitz = result.lipschitz;
     state.objective = residual_norm2(ax.data(), b) + (warm ? a.sum_domain(l1_penalty(x, tau)) : 0.0);  // F(x_0)
     say("Lipschitz constant L = 2·λmax(AᵀA)·" + std::to_string(opt.lipschitz_margin) + " = " +
@@ -311,14 +312,21 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     std::swap(x, xp);  // x = x_{i+1}, xp = x_i
     IterationRecord rec;
     rec.iteration = it;
-    if (constraint && opt.inner > 0)
+    if (constraint && opt.inner > 0) {
+      const auto tc = clock::now();
       rec.constraint_residual = enforce_constraint(
           *constraint, x, work, opt.inner + (it == opt.iterations ? opt.final_inner : 0), opt.cg_steps);
+      result.constraint_seconds += std::chrono::duration<double>(clock::now() - tc).count();
+    }
     std::swap(ax, axp);  // axp = A x_i
-    a.apply(x, ax.data());
-    rec.data_term = residual_norm2(ax.data(), b);
     rec.penalty = a.sum_domain(l1_penalty(x, tau));
-    rec.objective = rec.data_term + rec.penalty;
+    if (opt.evaluate_last || it < opt.iterations) {
+      a.apply(x, ax.data());
+      rec.data_term = residual_norm2(ax.data(), b);
+      rec.objective = rec.data_term + rec.penalty;
+    } else {
+      rec.data_term = rec.objective = std::nan("");
+    }
     {
       double dd = 0, nn = 0;
       const std::int64_t n = std::int64_t(x.storage_size());

@@ -58,6 +58,9 @@ struct FistaOptions {
   double lipschitz = 0;          // > 0: use this L and skip the power iteration
   Field* eigenvector = nullptr;  // the power iteration's start (if non-zero) and final vector
   double expected_eigenvalue = 0;  // λmax predicted from a coarser level (0: none)
+  // The last iteration's A x serves only its objective in the log (NaN
+  // without it); a short run saves a projection by skipping it.
+  bool evaluate_last = true;
   bool warm_start = false;      // start from x as given (e.g. the Abel inversion) instead of 0
   std::string checkpoint;       // path; empty: no checkpoints
   int checkpoint_every = 5;
@@ -70,6 +73,8 @@ struct FistaOptions {
 struct FistaResult {
   std::vector<IterationRecord> log;
   double lipschitz = 0;
+  double power_seconds = 0;       // the power iteration for L
+  double constraint_seconds = 0;  // the Earth-view constraint's inner loops
   int resumed_from = 0;  // iteration of the checkpoint resumed from (0: fresh start)
 };
 
