@@ -88,6 +88,19 @@ if(NOT NEB_OPENEXR STREQUAL "OFF")
   endif()
 endif()
 
+# ---- Optional: cpp-httplib (the `view` server; header-only) ----
+# Debian builds it as a library (libcpp-httplib.so, pkg-config cpp-httplib).
+set(NEB_HAVE_HTTPLIB OFF)
+find_package(Threads REQUIRED)
+pkg_check_modules(HTTPLIB IMPORTED_TARGET cpp-httplib)
+if(HTTPLIB_FOUND)
+  set(NEB_HAVE_HTTPLIB ON)
+  message(STATUS "nebula3d: cpp-httplib found: `nebula3d view` enabled")
+else()
+  message(STATUS "nebula3d: cpp-httplib not found (apt-get install libcpp-httplib-dev): `nebula3d view` disabled "
+                 "(export-html still works)")
+endif()
+
 # ---- Optional: MPI ----
 set(NEB_HAVE_MPI OFF)
 if(NOT NEB_MPI STREQUAL "OFF")

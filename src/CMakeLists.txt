@@ -1,9 +1,16 @@
 file(GLOB NEB_CORE_SOURCES CONFIGURE_DEPENDS
   nebula3d/core/*.cpp nebula3d/geometry/*.cpp nebula3d/projectors/*.cpp nebula3d/solvers/*.cpp
   nebula3d/symmetry/*.cpp nebula3d/io/*.cpp nebula3d/render/*.cpp nebula3d/phantoms/*.cpp
-  nebula3d/distributed/*.cpp nebula3d/pipeline/*.cpp)
+  nebula3d/distributed/*.cpp nebula3d/pipeline/*.cpp nebula3d/viewer/*.cpp)
 
-add_library(nebula3d_core STATIC ${NEB_CORE_SOURCES})
+# The viewer's page (one HTML file with its JavaScript inline) goes into the
+# library as a string; editing the page re-runs this step.
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/nebula3d/viewer/viewer.html NEB_VIEWER_HTML)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nebula3d/viewer/viewer.html)
+configure_file(${CMAKE_CURRENT_SOURCE_DIR}/nebula3d/viewer/viewer_page.cpp.in
+               ${CMAKE_CURRENT_BINARY_DIR}/viewer_page.cpp @ONLY)
+
+add_library(nebula3d_core STATIC ${NEB_CORE_SOURCES} ${CMAKE_CURRENT_BINARY_DIR}/viewer_page.cpp)
 target_include_directories(nebula3d_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(nebula3d_core
   PUBLIC neb_flags OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json fmt::fmt
@@ -17,6 +24,11 @@ if(NEB_HAVE_OPENEXR)
   target_compile_definitions(nebula3d_core PRIVATE NEB_HAVE_OPENEXR)
   target_link_libraries(nebula3d_core PRIVATE OpenEXR::OpenEXR)
 endif()
+if(NEB_HAVE_HTTPLIB)
+  target_compile_definitions(nebula3d_core PRIVATE NEB_HAVE_HTTPLIB)
+  target_link_libraries(nebula3d_core PRIVATE PkgConfig::HTTPLIB)
+endif()
+target_link_libraries(nebula3d_core PUBLIC Threads::Threads)
 if(NEB_HAVE_MPI)
   target_compile_definitions(nebula3d_core PUBLIC NEB_HAVE_MPI)
   target_link_libraries(nebula3d_core PUBLIC MPI::MPI_CXX)

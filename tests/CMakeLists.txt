@@ -21,6 +21,9 @@ neb_add_test(cli_test unit)
 neb_add_test(gpu_test gpu)
 target_compile_definitions(cli_test PRIVATE NEB_EXE="$<TARGET_FILE:nebula3d>")
 add_dependencies(cli_test nebula3d)
+neb_add_test(viewer_test unit)
+target_compile_definitions(viewer_test PRIVATE NEB_EXE="$<TARGET_FILE:nebula3d>")
+add_dependencies(viewer_test nebula3d)
 
 # MPI: the same binary under mpiexec for 1–4 ranks (oversubscribed on small
 # machines; --allow-run-as-root because CI runs as root).

@@ -14,6 +14,8 @@ void add_reconstruct(CLI::App& app);
 void add_render(CLI::App& app);
 void add_animate(CLI::App& app);
 void add_compare(CLI::App& app);
+void add_view(CLI::App& app);
+void add_export_html(CLI::App& app);
 
 // argv with the values of any `--config FILE` (TOML) inserted right after the
 // subcommand, before the user's flags, so that flags override the file.

@@ -46,6 +46,8 @@ int run_main(int argc, char** argv) {
   neb::cmd::add_render(app);
   neb::cmd::add_animate(app);
   neb::cmd::add_compare(app);
+  neb::cmd::add_view(app);
+  neb::cmd::add_export_html(app);
   try {
     std::vector<std::string> args = neb::cmd::expand_config(argc, argv);
     std::vector<std::string> rev(args.rbegin(), args.rend() - 1);  // CLI11 takes them reversed, without argv[0]
