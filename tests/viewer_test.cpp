@@ -281,7 +281,7 @@ TEST(ViewerServer, BadVolumeGivesOneLineAndNoServer) {
   {
     std::ofstream(dir + "/corrupt.nrrd") << "NRRD0004\ntype: float\nsizes: 4 4\n\n";
   }
-  for (const std::string v : {dir + "/missing.nrrd", dir + "/corrupt.nrrd"}) {
+  for (const std::string& v : {dir + "/missing.nrrd", dir + "/corrupt.nrrd"}) {
     Server s = start_server(v, dir + "/err.txt");
     EXPECT_TRUE(s.url.empty()) << "a server started for " << v;
     EXPECT_NE(s.stop(), 0);
