@@ -79,22 +79,29 @@ TEST(Mpi, ForwardAndBackwardEqualSingleProcess) {
   EXPECT_LE(x.storage_size(), std::size_t(15 * 13) * (17 / comm().size() + 3));
 }
 
-TEST(Mpi, ReconstructionEqualsSingleProcess) {
-  const VolumeGeometry g{{14, 14, 14}, 1.0};
+// The shell phantom's Earth view replicated over `views` spherical views of
+// an n³ grid, with τ = 0.01·r.
+ReconstructJob shell_job(const VolumeGeometry& g, int views) {
   ReconstructJob job;
   job.geometry = g;
-  job.views = views_for(14, 10);
+  job.views = views_for(g.size.x, views);
   Field xt(g, Box3::whole(g));
   xt.from_dense(make_phantom("shell", g).data());
   Projector earth(g, Box3::whole(g), {job.views[0]});
-  auto img = std::make_shared<std::vector<float>>(14 * 14);
+  auto img = std::make_shared<std::vector<float>>(std::size_t(g.size.x) * g.size.y);
   earth.forward(xt, img->data());
   job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
-  job.options.iterations = 10;
-  job.options.inner = 2;
   job.tau.kind = TauField::Kind::radial;
   job.tau.value = 0.01;
   job.quiet = true;
+  return job;
+}
+
+TEST(Mpi, ReconstructionEqualsSingleProcess) {
+  const VolumeGeometry g{{14, 14, 14}, 1.0};
+  ReconstructJob job = shell_job(g, 10);
+  job.options.iterations = 10;
+  job.options.inner = 2;
   Comm single;  // a one-process communicator on every rank
   const BrickResult ref = run_reconstruction(job, single);
   const BrickResult part = run_reconstruction(job, comm());
@@ -105,15 +112,7 @@ TEST(Mpi, ReconstructionEqualsSingleProcess) {
 // volume and continues on its brick, so the result equals one process's.
 TEST(Mpi, CoarseToFineEqualsSingleProcess) {
   const VolumeGeometry g{{16, 16, 16}, 1.0};
-  ReconstructJob job;
-  job.geometry = g;
-  job.views = views_for(16, 8);
-  Field xt(g, Box3::whole(g));
-  xt.from_dense(make_phantom("shell", g).data());
-  Projector earth(g, Box3::whole(g), {job.views[0]});
-  auto img = std::make_shared<std::vector<float>>(16 * 16);
-  earth.forward(xt, img->data());
-  job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
+  ReconstructJob job = shell_job(g, 8);
   job.options.iterations = 3;
   job.options.inner = 2;
   job.options.final_inner = 2;
@@ -126,9 +125,6 @@ TEST(Mpi, CoarseToFineEqualsSingleProcess) {
         for (int i = b.lo.x; i < b.hi.x; ++i)
           x.at(i, j, k) = norm(x.geometry().voxel_position(i, j, k)) < 5 ? 0.1f : 0.0f;
   };
-  job.tau.kind = TauField::Kind::radial;
-  job.tau.value = 0.01;
-  job.quiet = true;
   Comm single;
   const BrickResult ref = run_reconstruction(job, single);
   const BrickResult part = run_reconstruction(job, comm());

@@ -228,14 +228,17 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
       job.initial(ch, starts[0]);
       starts[0].zero_halo();
       if (first > 0) {
-        Field fine(job.geometry, Box3::whole(job.geometry));
-        if (comm.distributed())
-          job.initial(ch, fine);
-        else
-          fine = starts[0];
+        // The coarse grids need the whole start: one process's brick is it,
+        // a rank of an MPI run makes its own.
+        Field whole;
+        if (comm.distributed()) {
+          whole = Field(job.geometry, Box3::whole(job.geometry));
+          job.initial(ch, whole);
+        }
         for (int l = 1; l <= first; ++l) {
           starts[std::size_t(l)] = Field(levels[l].geometry, Box3::whole(levels[l].geometry));
-          restrict_field(l == 1 ? fine : starts[std::size_t(l) - 1], starts[std::size_t(l)]);
+          const Field& finer = l > 1 ? starts[std::size_t(l) - 1] : comm.distributed() ? whole : starts[0];
+          restrict_field(finer, starts[std::size_t(l)]);
         }
       }
       x = starts[std::size_t(first)];
@@ -344,11 +347,8 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
     const std::vector<float> dense = x.to_dense();
     for (std::size_t i = 0; i < dense.size(); ++i) out.data[i * out.channels + ch] = dense[i];
   }
-  PhaseTimes fine_times = levels[0].a->times();
-  if (levels[0].bop) fine_times += levels[0].bop->times();
   out.solver_seconds = std::chrono::duration<double>(clock::now() - start).count();
-  out.times = fine_times;
-  for (std::size_t l = 1; l < levels.size(); ++l) {
+  for (std::size_t l = 0; l < levels.size(); ++l) {
     out.times += levels[l].a->times();
     if (levels[l].bop) out.times += levels[l].bop->times();
   }

@@ -136,10 +136,7 @@ PhotoBytes source_photo(const Volume& v) {
   }
 }
 
-std::string viewer_page() {
-  std::string page = viewer_page_template();
-  return page;
-}
+std::string viewer_page() { return viewer_page_template(); }
 
 std::string standalone_viewer_page(const ViewerPayload& p, const PhotoBytes& photo) {
   std::string page = viewer_page_template();
