@@ -34,14 +34,25 @@ if(NEB_HAVE_MPI)
   target_link_libraries(nebula3d_core PUBLIC MPI::MPI_CXX)
 endif()
 if(NEB_HAVE_CUDA)
+  # The device code is a library of its own (nvcc gets none of the C++
+  # flags); it uses only header code of the core, so it links after it.
   add_library(nebula3d_gpu STATIC nebula3d/gpu/projector_cuda.cu)
   target_include_directories(nebula3d_gpu PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   find_package(CUDAToolkit REQUIRED)
   target_link_libraries(nebula3d_gpu PUBLIC CUDA::cudart)
   target_compile_definitions(nebula3d_core PUBLIC NEB_HAVE_CUDA)
   target_link_libraries(nebula3d_core PUBLIC nebula3d_gpu)
+else()
+  target_sources(nebula3d_core PRIVATE nebula3d/gpu/no_cuda.cpp)
 endif()
 
 file(GLOB NEB_CMD_SOURCES CONFIGURE_DEPENDS nebula3d/cmd/*.cpp)
 add_executable(nebula3d ${NEB_CMD_SOURCES})
 target_link_libraries(nebula3d PRIVATE nebula3d_core CLI11::CLI11 PkgConfig::TOMLPP)
+# What `nebula3d info` reports about the build.
+set(NEB_NATIVE_TEXT "no")
+if(NEB_NATIVE AND NEB_HAS_MARCH_NATIVE)
+  set(NEB_NATIVE_TEXT "yes (-march=native)")
+endif()
+target_compile_definitions(nebula3d PRIVATE NEB_VERSION="${PROJECT_VERSION}" NEB_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
+                           NEB_NATIVE_BUILD="${NEB_NATIVE_TEXT}" NEB_CUDA_ARCHS="${CMAKE_CUDA_ARCHITECTURES}")

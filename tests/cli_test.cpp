@@ -35,6 +35,13 @@ Result run(const std::string& args) {
   return {WEXITSTATUS(rc), std::string((std::istreambuf_iterator<char>(in)), {})};
 }
 
+std::string text_of_info() {
+  const std::string out = test_dir() + "/info_skip.txt";
+  if (std::system((std::string(NEB_EXE) + " info >" + out).c_str()) != 0) return "";
+  std::ifstream in(out);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
 TEST(Cli, PhantomProjectReconstructRoundTrip) {
   const std::string dir = test_dir();
   ASSERT_EQ(run("phantom ball --size 16 -o " + dir + "/ball.nrrd").status, 0);
@@ -62,12 +69,17 @@ TEST(Cli, PhantomProjectReconstructRoundTrip) {
   EXPECT_LT(e / t, 0.05);
 }
 
-TEST(Cli, SavedViewsReproduceTheRun) {
-  const std::string dir = test_dir();
+// A Gaussian blob photograph, dir/blob.png.
+void write_blob(const std::string& dir) {
   Image img(40, 30, 1);
   for (int r = 0; r < 30; ++r)
     for (int c = 0; c < 40; ++c) img.at(c, r) = float(std::exp(-((c - 20) * (c - 20) + (r - 15) * (r - 15)) / 40.0));
   write_png(dir + "/blob.png", img, 16);
+}
+
+TEST(Cli, SavedViewsReproduceTheRun) {
+  const std::string dir = test_dir();
+  write_blob(dir);
   const std::string common = " --iterations 5 --inner 1 -q --tau 0.01";
   ASSERT_EQ(run("reconstruct " + dir + "/blob.png -o " + dir + "/a.nrrd --symmetry axial --views 8 --size 16 --save-views " +
                 dir + "/saved.json" + common).status, 0);
@@ -187,6 +199,57 @@ TEST(Cli, BadInputOneLineErrorNoOutput) {
     EXPECT_FALSE(std::filesystem::exists(out)) << c;
     EXPECT_FALSE(std::filesystem::exists(out + ".png")) << c;
   }
+}
+
+TEST(Cli, InfoNamesTheBackends) {
+  const std::string out = test_dir() + "/info.txt";
+  ASSERT_EQ(std::system((std::string(NEB_EXE) + " info >" + out).c_str()), 0);
+  std::ifstream in(out);
+  const std::string text((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(text.find("nebula3d 0."), std::string::npos) << text;
+  EXPECT_NE(text.find("cpu: "), std::string::npos) << text;
+  EXPECT_NE(text.find(" lanes, "), std::string::npos) << text;
+  EXPECT_NE(text.find("cuda: "), std::string::npos) << text;
+  EXPECT_NE(text.find("auto: "), std::string::npos) << text;
+}
+
+TEST(Cli, CudaBackendWithoutADeviceFailsAndWritesNothing) {
+  const std::string info = text_of_info();
+  if (info.find("cuda: compiled, ") != std::string::npos && info.find("no device") == std::string::npos)
+    GTEST_SKIP() << "a CUDA device is present";
+  const std::string dir = test_dir();
+  write_blob(dir);
+  ASSERT_EQ(run("phantom ball --size 12 -o " + dir + "/cb.nrrd").status, 0);
+  std::filesystem::remove(dir + "/cb.png");
+  for (const std::string& cmd :
+       {"render " + dir + "/cb.nrrd -o " + dir + "/cb.png --backend cuda",
+        "reconstruct " + dir + "/blob.png -o " + dir + "/cb.png.nrrd --size 12 --views 4 --backend cuda -q"}) {
+    const Result r = run(cmd);
+    EXPECT_EQ(r.status, 1) << cmd;
+    EXPECT_NE(r.err.find("--backend cuda: no CUDA"), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir + "/cb.png"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/cb.png.nrrd"));
+  EXPECT_EQ(run("render " + dir + "/cb.nrrd -o " + dir + "/cb.png --backend auto").status, 0);
+  EXPECT_EQ(run("render " + dir + "/cb.nrrd -o " + dir + "/cb.png --backend gpu").status, 1);
+}
+
+TEST(Cli, ConvertAndReconstructToRawvolume) {
+  const std::string dir = test_dir();
+  write_blob(dir);
+  ASSERT_EQ(run("phantom marschner-lobb --size 14 -o " + dir + "/cv.nrrd").status, 0);
+  ASSERT_EQ(run("convert " + dir + "/cv.nrrd -o " + dir + "/cv.vti").status, 0);
+  ASSERT_EQ(run("convert " + dir + "/cv.vti -o " + dir + "/cv.rawvolume").status, 0);
+  ASSERT_EQ(run("convert " + dir + "/cv.rawvolume -o " + dir + "/cv2.nrrd").status, 0);
+  EXPECT_EQ(read_volume(dir + "/cv2.nrrd").data, read_volume(dir + "/cv.nrrd").data);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/cv.dictionary"));
+  const Result bad = run("convert " + dir + "/cv.nrrd -o " + dir + "/cv.png");
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_NE(bad.err.find("unknown volume extension"), std::string::npos) << bad.err;
+  ASSERT_EQ(run("reconstruct " + dir + "/blob.png -o " + dir + "/rv.rawvolume --size 12 --views 4 -q").status, 0);
+  const Volume rv = read_volume(dir + "/rv.rawvolume");
+  EXPECT_EQ(rv.geometry.size, (Index3{12, 12, 12}));
 }
 
 }  // namespace

@@ -10,8 +10,11 @@
 #include <png.h>
 #include <tiffio.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
+
+#include <fmt/core.h>
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/geometry/view.h"
@@ -207,6 +210,54 @@ TEST(VolumeIO, NrrdAndFitsRoundTrip) {
   EXPECT_NE(text.find("space origin: (-0.5,-0.75,-1)"), std::string::npos);
   EXPECT_NE(text.find("sizes: 3 4 5"), std::string::npos);
   EXPECT_NE(text.find("space directions: (0.5,0,0) (0,0.5,0) (0,0,0.5)"), std::string::npos);
+}
+
+TEST(VolumeIO, EveryFormatRoundTrips) {
+  // `convert` is read_volume then write_volume: each format must give the
+  // samples back exactly (.rawvolume is scalar: one channel).
+  const std::string dir = test_dir();
+  std::vector<std::string> exts = {".nrrd", ".fits", ".vti", ".rawvolume"};
+  if (openvdb_available()) exts.push_back(".vdb");
+  for (int ch : {1, 3})
+    for (const std::string& ext : exts) {
+      if (ext == ".rawvolume" && ch == 3) continue;
+      Volume v = small_volume(ch);
+      for (float& x : v.data) x = std::abs(x) + 0.25f;  // a sparse VDB keeps non-zero voxels only
+      const std::string p = dir + "/rt" + std::to_string(ch) + ext;
+      write_volume(p, v);
+      const Volume back = read_volume(p);
+      EXPECT_EQ(back.geometry.size, v.geometry.size) << ext;
+      EXPECT_EQ(back.channels, ch) << ext;
+      EXPECT_NEAR(back.geometry.voxel_size, 0.5, 1e-12) << ext;
+      EXPECT_EQ(back.data, v.data) << ext;
+    }
+}
+
+TEST(VolumeIO, RawvolumeIsOpenSpacesFormat) {
+  // Raw little-endian float32, x fastest, and the Lua table OpenSpace's
+  // RawVolumeMetadata reads: Dimensions, the domain of the cells (±N·h/2),
+  // the value range, a time and the grid type.
+  const std::string dir = test_dir();
+  const Volume v = small_volume(1);
+  write_volume(dir + "/os.rawvolume", v);
+  std::ifstream raw(dir + "/os.rawvolume", std::ios::binary);
+  std::vector<float> bytes(v.data.size());
+  raw.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(bytes.size() * 4));
+  EXPECT_EQ(bytes, v.data);
+  EXPECT_EQ(std::filesystem::file_size(dir + "/os.rawvolume"), v.data.size() * 4);
+  std::ifstream d(dir + "/os.dictionary");
+  std::string text((std::istreambuf_iterator<char>(d)), {});
+  EXPECT_EQ(text.rfind("return {"), text.find("return {"));
+  EXPECT_NE(text.find("Dimensions = { 3, 4, 5 }"), std::string::npos) << text;
+  EXPECT_NE(text.find("LowerDomainBound = { -0.75, -1, -1.25 }"), std::string::npos) << text;
+  EXPECT_NE(text.find("UpperDomainBound = { 0.75, 1, 1.25 }"), std::string::npos) << text;
+  EXPECT_NE(text.find("GridType = \"Cartesian\""), std::string::npos);
+  EXPECT_NE(text.find("Time = \"2000-01-01T12:00:00.000\""), std::string::npos);
+  const auto [lo, hi] = std::minmax_element(v.data.begin(), v.data.end());
+  EXPECT_NE(text.find(fmt::format("MinValue = {:.9g},", *lo)), std::string::npos) << text;
+  EXPECT_NE(text.find(fmt::format("MaxValue = {:.9g},", *hi)), std::string::npos) << text;
+  std::filesystem::remove(dir + "/os.dictionary");
+  EXPECT_THROW(read_volume(dir + "/os.rawvolume"), InputError);
 }
 
 TEST(FitsWcs, CropAndResamplingMoveTheReferencePixel) {

@@ -64,7 +64,8 @@ TEST(Mpi, ForwardAndBackwardEqualSingleProcess) {
   Field bw(g, Box3::whole(g));
   whole.backward(y.data(), bw);
 
-  DistributedOperator a(g, views, comm());
+  const auto op = make_operator(g, views, Backend::cpu, comm());
+  const LinearOperator& a = *op;
   Field x = a.make_domain();
   const Box3 b = x.box();
   EXPECT_EQ(b.count(), g.size.x * g.size.y * (b.hi.z - b.lo.z));

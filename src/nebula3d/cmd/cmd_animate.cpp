@@ -27,7 +27,7 @@ bool have_ffmpeg() { return std::system("command -v ffmpeg >/dev/null 2>&1") == 
 
 void add_animate(CLI::App& app) {
   struct Options {
-    std::string volume, out, size, path = "turntable", axis = "0,1,0";
+    std::string volume, out, size, path = "turntable", axis = "0,1,0", backend = "auto";
     RenderOptions render;
     ToneMap tone;
     int frames = 72, fps = 24;
@@ -52,6 +52,7 @@ void add_animate(CLI::App& app) {
   sub->add_option("--exposure", opt->tone.exposure, "stops over the automatic exposure");
   sub->add_option("--gamma", opt->tone.gamma, "display gamma instead of the sRGB curve (e.g. 2.2; 1: linear)");
   sub->add_flag("-q,--quiet", opt->quiet, "no progress output");
+  sub->add_option("--backend", opt->backend, "auto (a CUDA device when there is one), cpu or cuda")->capture_default_str();
   sub->callback([opt] {
     require(opt->tone.gamma >= 0 && std::isfinite(opt->tone.gamma), "--gamma must be positive (0: the sRGB curve)");
     const std::string ext = lower_extension(opt->out);
@@ -83,7 +84,7 @@ void add_animate(CLI::App& app) {
     // One exposure for the whole animation: that of the first frame.
     Progress progress("animate", opt->frames, opt->quiet);
     double white = 0;
-    const Renderer renderer(v);
+    const Renderer renderer(v, resolve_backend(parse_backend(opt->backend)));
     for (int i = 0; i < opt->frames; ++i) {
       RenderOptions ro = opt->render;
       ro.camera.distance = distances[i];

@@ -12,6 +12,7 @@
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
+#include "nebula3d/pipeline/jobs.h"
 #include "nebula3d/pipeline/photo_metrics.h"
 #include "nebula3d/pipeline/prepare.h"
 #include "nebula3d/render/render.h"
@@ -27,7 +28,7 @@ constexpr double kNovelViews[3][2] = {{90, 0}, {45, 30}, {0, 90}};
 
 void add_compare(CLI::App& app) {
   struct Options {
-    std::string image, volume, out, json;
+    std::string image, volume, out, json, backend = "auto";
     int tile = 0;
     bool no_background = false, linear = false;
   };
@@ -39,8 +40,11 @@ void add_compare(CLI::App& app) {
   sub->add_option("-o,--output", opt->out, "sheet (.png)")->required();
   sub->add_option("--json", opt->json, "also write the figures as JSON");
   sub->add_option("--tile", opt->tile, "sheet tiles of N x N pixels (default: the volume's size)");
-  sub->add_flag("--no-background", opt->no_background, "the reconstruction kept the sky background");
-  sub->add_flag("--linear", opt->linear, "the reconstruction took 8/16-bit values as linear");
+  sub->add_flag("--no-background", opt->no_background,
+                "the reconstruction kept the sky background (volumes that record their preparation say so themselves)");
+  sub->add_flag("--linear", opt->linear,
+                "the reconstruction took 8/16-bit values as linear (volumes that record their preparation say so themselves)");
+  sub->add_option("--backend", opt->backend, "renders on auto, cpu or cuda")->capture_default_str();
   sub->callback([opt] {
     require(lower_extension(opt->out) == ".png", "compare writes a .png sheet");
     check_writable(opt->out);
@@ -49,35 +53,27 @@ void add_compare(CLI::App& app) {
     const Volume v = read_volume(opt->volume);
     require(v.geometry.size.x == v.geometry.size.y, "compare needs a volume with Nx = Ny");
     const int n = v.geometry.size.x;
-    const Image photo = read_image(opt->image, {opt->linear});
-    // The region of the photograph that the Earth view covers: recorded by
-    // `reconstruct`, else the whole image padded about its centre.
-    CropBox box;
-    if (const std::string b = v.key("nebula3d_input_box"); !b.empty()) {
-      std::istringstream in(b);
-      require(bool(in >> box.x0 >> box.y0 >> box.x1 >> box.y1) && box.width() == box.height() && box.width() > 0,
-              "'" + opt->volume + "': malformed nebula3d_input_box '" + b + "'");
-    } else {
-      box = square_box(0.5 * photo.width - 0.5, 0.5 * photo.height - 0.5, 0.5 * std::max(photo.width, photo.height));
-    }
+    // The recipe that made the volume (pipeline/jobs.h), replayed on the
+    // photograph: the same box, centre, axis, sky and stars. Volumes without
+    // one are scored with the flags given here over their box.
+    Image photo = read_image(opt->image, {opt->linear});
+    Replay replay = replay_preparation(v, opt->volume, photo.width, photo.height);
+    if (replay.recorded && replay.linear != opt->linear) photo = read_image(opt->image, {replay.linear});
+    if (!replay.recorded) replay.prepare.background = !opt->no_background;
+    const CropBox box = replay.prepare.box;
     Image sky = photo;
-    if (!opt->no_background) subtract_background(sky, estimate_background(photo));
+    if (replay.prepare.background) subtract_background(sky, estimate_background(photo));
     Image as_is = resample_box(photo, box, n), input = resample_box(sky, box, n);
     if (input.channels != v.channels) {
       as_is = channel_mean(as_is);
       input = channel_mean(input);
     }
-    const Renderer renderer(v);
+    const Renderer renderer(v, resolve_backend(parse_backend(opt->backend)));
     RenderOptions ro;
     const Image earth = renderer.render(ro);
-    // And the input exactly as the reconstruction saw it: the same recipe
-    // (stars removed, the central one kept) over the same box.
-    PrepareOptions same;
-    same.size = n;
-    same.background = !opt->no_background;
-    same.crop = CropMode::box;
-    same.box = box;
-    Image seen = prepare_photograph(photo, same).image;
+    // And the input exactly as the reconstruction saw it.
+    Image seen = prepare_photograph(photo, replay.prepare).image;
+    if (replay.luma) seen = luminance(seen);
     if (seen.channels != v.channels) seen = channel_mean(seen);
     const double err_photo = displayed_error(earth, as_is), err_sky = displayed_error(earth, input),
                  err_seen = displayed_error(earth, seen);

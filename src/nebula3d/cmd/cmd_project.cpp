@@ -4,6 +4,7 @@
 
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
+#include "nebula3d/distributed/backend.h"
 #include "nebula3d/geometry/view.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
@@ -13,14 +14,16 @@ namespace neb::cmd {
 
 void add_project(CLI::App& app) {
   struct Options {
-    std::string volume, views_file, out_dir;
+    std::string volume, views_file, out_dir, backend = "auto";
   };
   auto opt = std::make_shared<Options>();
   CLI::App* sub = app.add_subcommand("project", "Project a volume into the views of a views file (FITS images)");
   sub->add_option("volume", opt->volume, "input volume (.nrrd or .fits)")->required();
   sub->add_option("--views-file", opt->views_file, "views file (JSON, CONTRACT §4)")->required();
   sub->add_option("--out-dir", opt->out_dir, "folder for the FITS images named by each view's 'image'")->required();
+  sub->add_option("--backend", opt->backend, "auto (a CUDA device when there is one), cpu or cuda")->capture_default_str();
   sub->callback([opt] {
+    const Backend backend = resolve_backend(parse_backend(opt->backend));
     const ViewSet set = read_views_file(opt->views_file);
     const Volume vol = read_volume(opt->volume);
     require(vol.geometry.size == set.volume.size,
@@ -30,11 +33,12 @@ void add_project(CLI::App& app) {
     require(std::filesystem::is_directory(opt->out_dir), "cannot create output folder '" + opt->out_dir + "'");
     VolumeGeometry g = set.volume;
     Field x(g, Box3::whole(g));
+    const Projector a(g, Box3::whole(g), set.views);  // the images' layout
+    const auto op = make_brick_operator(g, Box3::whole(g), set.views, backend);
     for (int c = 0; c < vol.channels; ++c) {
       x.from_dense(vol.channel(c).data());
-      Projector a(g, Box3::whole(g), set.views);
       std::vector<float> images(std::size_t(a.range_size()));
-      a.forward(x, images.data());
+      op->apply(x, images.data());
       for (std::size_t k = 0; k < set.views.size(); ++k) {
         const View& v = set.views[k];
         Image img(v.width, v.height, 1);

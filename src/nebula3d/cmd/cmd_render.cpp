@@ -15,7 +15,7 @@ namespace neb::cmd {
 
 void add_render(CLI::App& app) {
   struct Options {
-    std::string volume, out, size;
+    std::string volume, out, size, backend = "auto";
     RenderOptions render;
     ToneMap tone;
     int bits = 8;
@@ -41,16 +41,18 @@ void add_render(CLI::App& app) {
   sub->add_option("--gamma", opt->tone.gamma, "display gamma instead of the sRGB curve (e.g. 2.2; 1: linear)");
   sub->add_flag("--log", opt->tone.log, "logarithmic stretch");
   sub->add_option("--bits", opt->bits, "PNG depth: 8 or 16");
+  sub->add_option("--backend", opt->backend, "auto (a CUDA device when there is one), cpu or cuda")->capture_default_str();
   sub->callback([opt] {
     const std::string ext = lower_extension(opt->out);
     require(ext == ".png" || ext == ".exr" || is_fits_path(opt->out),
             "unknown image extension '" + ext + "' (use .png, .fits or .exr)");
     require(ext != ".exr" || openexr_available(), "cannot write '" + opt->out + "': this build has no OpenEXR");
     require(opt->tone.gamma >= 0 && std::isfinite(opt->tone.gamma), "--gamma must be positive (0: the sRGB curve)");
+    const Backend backend = resolve_backend(parse_backend(opt->backend));
     check_writable(opt->out);
     if (!opt->size.empty()) parse_image_size(opt->size, opt->render.camera.width, opt->render.camera.height);
     const Volume v = read_volume(opt->volume);
-    const Image raw = render(v, opt->render);
+    const Image raw = render(v, opt->render, backend);
     if (is_fits_path(opt->out))
       write_fits_image(opt->out, raw);
     else if (ext == ".exr")

@@ -16,6 +16,8 @@ void add_animate(CLI::App& app);
 void add_compare(CLI::App& app);
 void add_view(CLI::App& app);
 void add_export_html(CLI::App& app);
+void add_info(CLI::App& app);
+void add_convert(CLI::App& app);
 
 // argv with the values of any `--config FILE` (TOML) inserted right after the
 // subcommand, before the user's flags, so that flags override the file.

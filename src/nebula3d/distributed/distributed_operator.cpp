@@ -8,9 +8,9 @@ namespace {
 double now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 }  // namespace
 
-DistributedOperator::DistributedOperator(const VolumeGeometry& g, std::vector<View> views, const Comm& comm)
-    : comm_(comm), p_(g, brick_of(g, comm.rank(), comm.size()), std::move(views)) {
-  const std::int64_t r = p_.range_size();
+DistributedOperator::DistributedOperator(std::unique_ptr<LinearOperator> brick, const Comm& comm)
+    : brick_(std::move(brick)), comm_(comm) {
+  const std::int64_t r = brick_->range_size();
   for (int k = 0; k < comm.size(); ++k)
     counts_.push_back(int(split_point(r, comm.size(), k + 1) - split_point(r, comm.size(), k)));
   if (comm.distributed()) {
@@ -22,11 +22,11 @@ DistributedOperator::DistributedOperator(const VolumeGeometry& g, std::vector<Vi
 void DistributedOperator::apply(const Field& x, float* y) const {
   const double t0 = now();
   if (!comm_.distributed()) {  // one process: no compositing, no copies
-    p_.forward(x, y);
+    brick_->apply(x, y);
     times_.projection += now() - t0;
     return;
   }
-  p_.forward(x, partial_.data());
+  brick_->apply(x, partial_.data());
   const double t1 = now();
   comm_.reduce_scatter_sum(partial_.data(), chunk_.data(), counts_);
   const double t2 = now();
@@ -35,13 +35,13 @@ void DistributedOperator::apply(const Field& x, float* y) const {
   times_.projection += t1 - t0;
   times_.gather += t2 - t1;
   times_.spread += t3 - t2;
-  const double p = comm_.size(), r = double(p_.range_size());
+  const double p = comm_.size(), r = double(brick_->range_size());
   times_.bytes_moved += 2.0 * 4.0 * r * (p - 1) / p;
 }
 
 void DistributedOperator::adjoint(const float* y, Field& x) const {
   const double t0 = now();
-  p_.backward(y, x);
+  brick_->adjoint(y, x);
   times_.backprojection += now() - t0;
 }
 

@@ -51,6 +51,10 @@ void write_vdb(const std::string& path, const Volume& v) {
           color->tree().setValue(openvdb::Coord(i, j, k),
                                  openvdb::Vec3s(v.data[3 * q], v.data[3 * q + 1], v.data[3 * q + 2]));
       }
+  // The dense extent (a sparse grid does not keep its empty border) and the
+  // provenance keys, so that the file reads back as it was.
+  grid->insertMeta("nebula3d_size", openvdb::Vec3IMetadata(openvdb::Vec3i(s.x, s.y, s.z)));
+  for (const auto& [k, value] : v.keys) grid->insertMeta(k, openvdb::StringMetadata(value));
   openvdb::GridPtrVec grids{grid};
   if (color) grids.push_back(color);
   write_atomically(path, [&](const std::string& tmp) {
@@ -59,8 +63,62 @@ void write_vdb(const std::string& path, const Volume& v) {
     file.close();
   });
 }
+Volume read_vdb(const std::string& path) {
+  openvdb::initialize();
+  openvdb::GridPtrVecPtr grids;
+  try {
+    openvdb::io::File file(path);
+    file.open();
+    grids = file.getGrids();
+    file.close();
+  } catch (const std::exception& e) {
+    fail("cannot read '" + path + "' as OpenVDB: " + e.what());
+  }
+  openvdb::FloatGrid::Ptr density;
+  openvdb::Vec3SGrid::Ptr color;
+  for (const auto& g : *grids) {
+    if (g->getName() == "density") density = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
+    if (g->getName() == "color") color = openvdb::gridPtrCast<openvdb::Vec3SGrid>(g);
+  }
+  require(density != nullptr, "'" + path + "' has no float grid named 'density'");
+  Volume v;
+  v.channels = color ? 3 : 1;
+  const openvdb::Vec3d h = density->transform().voxelSize();
+  require(h[0] > 0 && std::abs(h[0] - h[1]) < 1e-9 * h[0] && std::abs(h[1] - h[2]) < 1e-9 * h[0],
+          "'" + path + "': nebula3d reads cubic voxels only");
+  Index3 n;
+  if (const auto m = density->getMetadata<openvdb::Vec3IMetadata>("nebula3d_size")) {
+    n = {m->value()[0], m->value()[1], m->value()[2]};
+  } else {
+    const openvdb::CoordBBox b = density->evalActiveVoxelBoundingBox();
+    require(b.min().x() >= 0 && b.min().y() >= 0 && b.min().z() >= 0, "'" + path + "': negative voxel indices");
+    n = {b.max().x() + 1, b.max().y() + 1, b.max().z() + 1};
+  }
+  require(n.x > 0 && n.y > 0 && n.z > 0, "'" + path + "' holds no voxels");
+  v.geometry = {n, h[0]};
+  for (auto it = density->beginMeta(); it != density->endMeta(); ++it)
+    if (it->second->typeName() == openvdb::StringMetadata::staticTypeName()) v.keys.emplace_back(it->first, it->second->str());
+  v.data.assign(std::size_t(v.geometry.voxel_count()) * v.channels, 0.0f);
+  auto dacc = density->getConstAccessor();
+  for (int k = 0; k < n.z; ++k)
+    for (int j = 0; j < n.y; ++j)
+      for (int i = 0; i < n.x; ++i) {
+        const std::size_t q = (std::size_t(k) * n.y + j) * n.x + i;
+        const openvdb::Coord c(i, j, k);
+        if (color) {
+          const openvdb::Vec3s rgb = color->tree().getValue(c);
+          for (int ch = 0; ch < 3; ++ch) v.data[3 * q + ch] = rgb[ch];
+        } else {
+          v.data[q] = dacc.getValue(c);
+        }
+      }
+  return v;
+}
 #else
 bool openvdb_available() { return false; }
+Volume read_vdb(const std::string& path) {
+  fail("cannot read '" + path + "': this build has no OpenVDB (apt-get install libopenvdb-dev, then rebuild)");
+}
 void write_vdb(const std::string& path, const Volume&) {
   fail("cannot write '" + path + "': this build has no OpenVDB (apt-get install libopenvdb-dev, then rebuild)");
 }

@@ -6,5 +6,9 @@
 namespace neb {
 struct Volume;
 void write_vdb(const std::string& path, const Volume& v);
+// The grids write_vdb writes: "color" (3 channels, exact) if present, else
+// "density"; the size from the file's nebula3d_size metadata, else the active
+// voxels' bounding box from index 0.
+Volume read_vdb(const std::string& path);
 bool openvdb_available();
 }  // namespace neb

@@ -14,6 +14,7 @@
 #include "nebula3d/core/error.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
+#include "nebula3d/io/rawvolume.h"
 #include "nebula3d/io/vdb.h"
 
 namespace neb {
@@ -290,7 +291,54 @@ void write_vti(const std::string& path, const Volume& v) {
   });
 }
 
+// The ImageData files write_vti writes, and others like them: one Float32
+// point-data array, raw appended (UInt32 or UInt64 block header), origin at
+// the CONTRACT's voxel (0,0,0). Anything else gets a one-line refusal.
+Volume read_vti(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  require(bool(in), "cannot read '" + path + "'");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::size_t mark = text.find("<AppendedData");
+  require(mark != std::string::npos && text.find("encoding=\"raw\"", mark) != std::string::npos,
+          "'" + path + "': only VTK ImageData with raw appended data is read (save it so from ParaView, or use NRRD)");
+  auto attribute = [&](const std::string& name) {
+    const std::size_t at = text.rfind(" " + name + "=\"", mark);
+    require(at != std::string::npos, "'" + path + "' has no " + name);
+    const std::size_t b = at + name.size() + 3;
+    return text.substr(b, text.find('"', b) - b);
+  };
+  require(text.find("compressor=") == std::string::npos || text.find("compressor=") > mark,
+          "'" + path + "': compressed VTK data is not read (save it uncompressed, or use NRRD)");
+  require(attribute("type") == "Float32", "'" + path + "': the data array must be Float32");
+  std::istringstream ext(attribute("WholeExtent")), sp(attribute("Spacing"));
+  int e[6];
+  double h[3];
+  for (int& x : e) require(bool(ext >> x), "'" + path + "': malformed WholeExtent");
+  for (double& x : h) require(bool(sp >> x), "'" + path + "': malformed Spacing");
+  require(e[0] == 0 && e[2] == 0 && e[4] == 0 && e[1] >= 0 && e[3] >= 0 && e[5] >= 0,
+          "'" + path + "': WholeExtent must start at 0");
+  require(h[0] > 0 && h[0] == h[1] && h[1] == h[2], "'" + path + "': nebula3d reads cubic voxels only");
+  Volume v;
+  v.geometry = {{e[1] + 1, e[3] + 1, e[5] + 1}, h[0]};
+  v.channels = std::atoi(attribute("NumberOfComponents").c_str());
+  require(v.channels == 1 || v.channels == 3, "'" + path + "': 1 or 3 components are read");
+  const bool wide = text.find("header_type=\"UInt64\"") != std::string::npos;
+  const std::size_t start = text.find('_', mark) + 1 + (wide ? 8 : 4);
+  const std::size_t bytes = std::size_t(v.geometry.voxel_count()) * v.channels * sizeof(float);
+  require(start + bytes <= text.size(), "'" + path + "' is truncated");
+  v.data.resize(bytes / sizeof(float));
+  std::memcpy(v.data.data(), text.data() + start, bytes);
+  return v;
+}
+
 }  // namespace
+
+void require_volume_extension(const std::string& path) {
+  const std::string ext = lower_extension(path);
+  require(ext == ".nrrd" || ext == ".vti" || ext == ".vdb" || ext == ".rawvolume" || is_fits_path(path),
+          "unknown volume extension '" + ext + "' of '" + path + "' (use .nrrd, .fits, .vti, .vdb or .rawvolume)");
+  require(ext != ".vdb" || openvdb_available(), "cannot write '" + path + "': this build has no OpenVDB");
+}
 
 void write_volume(const std::string& path, const Volume& v, const VolumeWriteOptions& options) {
   require(v.data.size() == std::size_t(v.geometry.voxel_count()) * v.channels, "volume data has the wrong size");
@@ -299,7 +347,8 @@ void write_volume(const std::string& path, const Volume& v, const VolumeWriteOpt
   if (is_fits_path(path)) return write_fits_cube(path, v, options);
   if (ext == ".vti") return write_vti(path, v);
   if (ext == ".vdb") return write_vdb(path, v);
-  fail("unknown volume extension '" + ext + "' of '" + path + "' (use .nrrd, .fits, .vti or .vdb)");
+  if (ext == ".rawvolume") return write_rawvolume(path, v);
+  fail("unknown volume extension '" + ext + "' of '" + path + "' (use .nrrd, .fits, .vti, .vdb or .rawvolume)");
 }
 
 Volume read_volume(const std::string& path) {
@@ -308,7 +357,10 @@ Volume read_volume(const std::string& path) {
   const std::string ext = lower_extension(path);
   if (ext == ".nrrd") return read_nrrd(path);
   if (is_fits_path(path)) return read_fits_cube(path);
-  fail("cannot read volume '" + path + "': unknown extension '" + ext + "' (use .nrrd or .fits)");
+  if (ext == ".vti") return read_vti(path);
+  if (ext == ".vdb") return read_vdb(path);
+  if (ext == ".rawvolume") return read_rawvolume(path);
+  fail("cannot read volume '" + path + "': unknown extension '" + ext + "' (use .nrrd, .fits, .vti, .vdb or .rawvolume)");
 }
 
 }  // namespace neb

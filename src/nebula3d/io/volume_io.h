@@ -27,11 +27,17 @@ struct VolumeWriteOptions {
   std::vector<std::string> fits_cards;  // extra FITS header cards (WCS of the input)
 };
 
-// Chooses the format by extension: .nrrd, .fits/.fit, .vti, .vdb. Atomic.
+// Chooses the format by extension: .nrrd, .fits/.fit, .vti, .vdb, .rawvolume
+// (OpenSpace, io/rawvolume.h). Atomic.
 void write_volume(const std::string& path, const Volume& v, const VolumeWriteOptions& options = {});
-// Reads .nrrd (raw or gzip, little or big endian, common scalar types) and
-// FITS cubes. Throws InputError naming the problem.
+// Reads .nrrd (raw or gzip, little or big endian, common scalar types), FITS
+// cubes, .vti (raw appended Float32), .vdb (the "density" grid, or "color"
+// for RGB) and .rawvolume. Throws InputError naming the problem.
 Volume read_volume(const std::string& path);
+
+// One-line InputError unless write_volume can write `path` in this build
+// (called before any work, so that a long run does not fail at its end).
+void require_volume_extension(const std::string& path);
 
 // The NRRD header (CONTRACT §5) of a volume, blank line included; the raw
 // little-endian floats follow it.

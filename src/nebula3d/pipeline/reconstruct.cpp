@@ -13,6 +13,7 @@
 #include "nebula3d/core/progress.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
+#include "nebula3d/pipeline/jobs.h"
 #include "nebula3d/pipeline/multilevel.h"
 
 namespace neb {
@@ -107,7 +108,7 @@ struct Level {
   std::vector<View> views;
   std::vector<std::vector<std::shared_ptr<const std::vector<float>>>> channel_images;
   TauField tau;
-  std::unique_ptr<DistributedOperator> a, bop;
+  std::unique_ptr<LinearOperator> a, bop;
   std::vector<int> constrained;  // indices of the constrained views
   double lipschitz = 0;          // shared by the channels
   Field eigenvector;             // the power iteration's vector, to start the next level's
@@ -140,15 +141,15 @@ Level coarser_level(const Level& fine) {
   return c;
 }
 
-void make_operators(Level& l, const Comm& comm, int inner) {
-  l.a = std::make_unique<DistributedOperator>(l.geometry, l.views, comm);
+void make_operators(Level& l, const Comm& comm, int inner, Backend backend) {
+  l.a = make_operator(l.geometry, l.views, backend, comm);
   std::vector<View> constrained;
   for (std::size_t k = 0; k < l.views.size(); ++k)
     if (l.views[k].constraint) {
       constrained.push_back(l.views[k]);
       l.constrained.push_back(int(k));
     }
-  if (!constrained.empty() && inner > 0) l.bop = std::make_unique<DistributedOperator>(l.geometry, constrained, comm);
+  if (!constrained.empty() && inner > 0) l.bop = make_operator(l.geometry, constrained, backend, comm);
 }
 
 }  // namespace
@@ -177,10 +178,10 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   levels[0].channel_images = job.channel_images;
   levels[0].tau = job.tau;
   levels[0].lipschitz = job.options.lipschitz;
-  make_operators(levels[0], comm, job.options.inner);
+  make_operators(levels[0], comm, job.options.inner, job.backend);
   for (int l = 1; l < n_levels; ++l) {
     levels.push_back(coarser_level(levels.back()));
-    make_operators(levels.back(), local_comm(), job.options.inner);
+    make_operators(levels.back(), local_comm(), job.options.inner, job.backend);
   }
   if (n_levels > 1)
     progress.message(fmt::format("coarse to fine: {} iterations at each of {}, then {} at {}³", coarse_its,
@@ -204,9 +205,8 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
     const std::string label = out.channels > 1 ? fmt::format("channel {}/{}: ", ch + 1, out.channels) : "";
     FistaOptions fine_options = job.options;
     fine_options.problem_id = problem_fingerprint(job, ch);
-    if (!fine_options.checkpoint.empty() && out.channels > 1) fine_options.checkpoint += ".c" + std::to_string(ch);
-    if (!fine_options.checkpoint.empty() && comm.distributed())
-      fine_options.checkpoint += ".rank" + std::to_string(comm.rank());
+    if (!fine_options.checkpoint.empty())
+      fine_options.checkpoint = checkpoint_path(fine_options.checkpoint, ch, out.channels, comm);
     // A checkpoint to resume from makes the coarse levels moot.
     const bool resuming = fine_options.resume && !fine_options.checkpoint.empty() &&
                           std::filesystem::exists(fine_options.checkpoint);

@@ -9,7 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "nebula3d/distributed/distributed_operator.h"
+#include "nebula3d/distributed/backend.h"
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/solvers/fista.h"
 
@@ -26,6 +26,7 @@ struct ReconstructJob {
   // fine level alone), each coarser one with `coarse_iterations` iterations.
   int levels = 1;
   int coarse_iterations = 10;
+  Backend backend = Backend::cpu;  // resolved by make_operator (distributed/backend.h)
   bool quiet = false;
   // The start of FISTA per channel (e.g. the symmetric inversion), filling a
   // zero field of this process's brick; empty: x = 0. With 0 iterations the

@@ -6,7 +6,9 @@
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/parallel.h"
+#include "nebula3d/gpu/cuda.h"
 #include "nebula3d/projectors/projector.h"
+#include "nebula3d/render/render_kernel.h"
 
 namespace neb {
 
@@ -28,31 +30,6 @@ void camera_frame(const Camera& c, Vec3& d, Vec3& w) {
 }
 }  // namespace
 
-namespace {
-// Front to back along each lane's ray: each cell segment's exact emission
-// integral, dimmed by the transmittance accumulated in front of it (absorption
-// ∝ density, factor kappa). Write-once over the lane type (ray_walk.h); with
-// kappa = 0 it is the forward projector's line integral.
-// Test: tests/render_test.cpp.
-template <class L>
-L emission_absorption(const RayGrid& grid, const float* data, const L o[3], const L d[3], L t_min,
-                      typename Lanes<L>::Mask start, float h, float kappa) {
-  using IE = typename Lanes<L>::IntElem;
-  L sum{}, transmittance = L{} + 1.0f;
-  walk_ray(
-      grid, o, d,
-      [&](typename Lanes<L>::Int base, const Segment<L>& seg, typename Lanes<L>::Mask m) {
-        GatherCorners<L> gc{data, IE(grid.stride[1]), IE(grid.stride[2])};
-        gc(base, seg, m);
-        const L e = gc.sum * h;
-        sum += transmittance * e;
-        if (kappa > 0) transmittance *= lane_exp(-kappa * e);
-      },
-      t_min, L{} + FLT_MAX, start);
-  return sum;
-}
-}  // namespace
-
 View camera_view(const VolumeGeometry& g, const Camera& c) {
   const int n = std::max(g.size.x, g.size.y);
   View v;
@@ -67,7 +44,34 @@ View camera_view(const VolumeGeometry& g, const Camera& c) {
   return v;
 }
 
-Renderer::Renderer(const Volume& v) : geometry_(v.geometry) {
+RenderRays render_rays(const VolumeGeometry& g, const View& view, const RenderOptions& o) {
+  RenderRays r{};
+  r.projection = int(o.camera.projection);
+  r.width = view.width;
+  r.height = view.height;
+  const Vec3 o0 = g.to_grid(view.ray_origin(0, 0)), du = g.to_grid(view.ray_origin(1, 0)) - o0,
+             dv = g.to_grid(view.ray_origin(0, 1)) - o0;
+  // The eye `distance` radii from the centre, against the view direction.
+  const double radius = 0.5 * std::sqrt(double(g.size.x) * g.size.x + double(g.size.y) * g.size.y +
+                                        double(g.size.z) * g.size.z);
+  const Vec3 eye = g.to_grid({0, 0, 0}) - (o.camera.distance * radius) * view.direction;
+  const Vec3 right = view.right();
+  for (int a = 0; a < 3; ++a) {
+    r.origin[a] = float(o0[a]);
+    r.du[a] = float(du[a]);
+    r.dv[a] = float(dv[a]);
+    r.dir[a] = float(view.direction[a]);
+    r.right[a] = float(right[a]);
+    r.up[a] = float(view.up[a]);
+    r.eye[a] = float(eye[a]);
+  }
+  r.tan_half = float(std::tan(0.5 * o.camera.fov_deg * kDeg));
+  r.h = float(g.voxel_size);
+  r.kappa = float(o.absorption);
+  return r;
+}
+
+Renderer::Renderer(const Volume& v, Backend backend) : geometry_(v.geometry), backend_(resolve_backend(backend)) {
   for (int ch = 0; ch < v.channels; ++ch) {
     fields_.emplace_back(geometry_, Box3::whole(geometry_));
     fields_.back().from_dense(v.channel(ch).data());
@@ -78,72 +82,39 @@ Image Renderer::render(const View& view, const RenderOptions& o) const {
   const VolumeGeometry& g = geometry_;
   const int channels = int(fields_.size());
   Image out(view.width, view.height, channels);
-  const Projection proj = o.camera.projection;
+  const RenderRays rays = render_rays(g, view, o);
+  std::vector<float> img(std::size_t(view.pixel_count()));
   for (int ch = 0; ch < channels; ++ch) {
     const Field& x = fields_[ch];
     const RayGrid grid = ray_grid(x);
-    if (proj == Projection::orthographic && o.absorption == 0) {
+    if (o.camera.projection == Projection::orthographic && o.absorption == 0) {
       // Emission only, orthographic: exactly the forward projection.
-      Projector p(g, Box3::whole(g), {view});
-      std::vector<float> img(std::size_t(view.pixel_count()));
-      p.forward(x, img.data());
-      for (std::size_t i = 0; i < img.size(); ++i) out.data[i * channels + ch] = img[i];
-      continue;
-    }
-    // Per-pixel rays in grid coordinates.
-    const double radius = 0.5 * std::sqrt(double(g.size.x) * g.size.x + double(g.size.y) * g.size.y +
-                                          double(g.size.z) * g.size.z);
-    const Vec3 centre = g.to_grid({0, 0, 0});
-    const Vec3 right = view.right();
-    const Vec3 eye = centre - (o.camera.distance * radius) * view.direction;
-    const double tan_half = std::tan(0.5 * o.camera.fov_deg * kDeg);
-    const float kappa = float(o.absorption);
-    // One pixel's ray in grid coordinates; false outside the fisheye disc.
-    auto pixel_ray = [&](int c, int r, Vec3& origin, Vec3& dir, float& t_min) {
-      t_min = -FLT_MAX;
-      if (proj == Projection::perspective) {
-        origin = eye;
-        const double sx = (2.0 * (c + 0.5) / view.width - 1.0) * tan_half * view.width / view.height;
-        const double sy = (1.0 - 2.0 * (r + 0.5) / view.height) * tan_half;
-        dir = normalized(view.direction + sx * right + sy * view.up);
-        t_min = 0;
-      } else if (proj == Projection::fisheye) {
-        // Azimuthal-equidistant: distance from the image centre ∝ angle from
-        // the view direction, 90° at the rim of the inscribed disc.
-        const double u = 2.0 * (c + 0.5) / view.width - 1.0, v = 1.0 - 2.0 * (r + 0.5) / view.height;
-        const double rho = std::sqrt(u * u + v * v);
-        if (rho > 1.0) return false;
-        const double theta = rho * 90.0 * kDeg, phi = std::atan2(v, u);
-        dir = std::cos(theta) * view.direction + std::sin(theta) * (std::cos(phi) * right + std::sin(phi) * view.up);
-        origin = eye;
-        t_min = 0;
-      } else {
-        origin = g.to_grid(view.ray_origin(c, double(r)));
-        dir = view.direction;
-      }
-      return true;
-    };
-    using L = CpuLanes;
-    constexpr int W = Lanes<L>::width;
-    parallel_for(view.height, [&](std::int64_t r) {
-      for (int c0 = 0; c0 < view.width; c0 += W) {
-        L o[3], d[3], t_min;
-        typename Lanes<L>::Mask start;
-        for (int l = 0; l < W; ++l) {
-          Vec3 origin{}, dir{0, 0, 1};
-          float t = 0;
-          const bool ok = c0 + l < view.width && pixel_ray(c0 + l, int(r), origin, dir, t);
-          for (int a = 0; a < 3; ++a) {
-            lane_set(o[a], l, float(origin[a]));
-            lane_set(d[a], l, float(dir[a]));
+      make_brick_operator(g, Box3::whole(g), {view}, backend_)->apply(x, img.data());
+    } else if (backend_ == Backend::cuda) {
+      gpu::render(rays, grid, x.data(), std::int64_t(x.storage_size()), img.data());
+    } else {
+      using L = CpuLanes;
+      constexpr int W = Lanes<L>::width;
+      parallel_for(view.height, [&](std::int64_t r) {
+        for (int c0 = 0; c0 < view.width; c0 += W) {
+          L o[3], d[3], t_min;
+          typename Lanes<L>::Mask start;
+          for (int l = 0; l < W; ++l) {
+            float origin[3] = {0, 0, 0}, dir[3] = {0, 0, 1}, t = 0;
+            const bool ok = c0 + l < view.width && camera_ray(rays, c0 + l, int(r), origin, dir, t);
+            for (int a = 0; a < 3; ++a) {
+              lane_set(o[a], l, origin[a]);
+              lane_set(d[a], l, dir[a]);
+            }
+            lane_set(t_min, l, t);
+            lane_set(start, l, ok);
           }
-          lane_set(t_min, l, t);
-          lane_set(start, l, ok);
+          const L sum = emission_absorption(grid, x.data(), o, d, t_min, start, rays.h, rays.kappa);
+          for (int l = 0; l < W && c0 + l < view.width; ++l) img[std::size_t(r) * view.width + c0 + l] = lane_get(sum, l);
         }
-        const L sum = emission_absorption(grid, x.data(), o, d, t_min, start, float(g.voxel_size), kappa);
-        for (int l = 0; l < W && c0 + l < view.width; ++l) out.at(c0 + l, int(r), ch) = lane_get(sum, l);
-      }
-    });
+      });
+    }
+    for (std::size_t i = 0; i < img.size(); ++i) out.data[i * channels + ch] = img[i];
   }
   return out;
 }

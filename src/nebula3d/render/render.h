@@ -6,6 +6,7 @@
 #pragma once
 #include <string>
 
+#include "nebula3d/distributed/backend.h"
 #include "nebula3d/geometry/grid.h"
 #include "nebula3d/geometry/view.h"
 #include "nebula3d/io/image.h"
@@ -37,18 +38,23 @@ View camera_view(const VolumeGeometry& g, const Camera& c);
 // equidistant dome master centred on the view direction.
 // Renders one volume from many cameras (animations, comparison sheets): the
 // padded copies of its channels are made once, not per image.
+// The backend (distributed/backend.h) is resolved once: `automatic` takes a
+// CUDA device when there is one.
 class Renderer {
  public:
-  explicit Renderer(const Volume& v);
+  explicit Renderer(const Volume& v, Backend backend = Backend::cpu);
   Image render(const View& view, const RenderOptions& o) const;
   Image render(const RenderOptions& o) const { return render(camera_view(geometry_, o.camera), o); }
 
  private:
   VolumeGeometry geometry_;
+  Backend backend_;
   std::vector<Field> fields_;
 };
-inline Image render(const Volume& v, const View& view, const RenderOptions& o) { return Renderer(v).render(view, o); }
-inline Image render(const Volume& v, const RenderOptions& o) { return Renderer(v).render(o); }
+inline Image render(const Volume& v, const View& view, const RenderOptions& o, Backend b = Backend::cpu) {
+  return Renderer(v, b).render(view, o);
+}
+inline Image render(const Volume& v, const RenderOptions& o, Backend b = Backend::cpu) { return Renderer(v, b).render(o); }
 
 struct ToneMap {
   double exposure = 0;      // stops added to the automatic exposure

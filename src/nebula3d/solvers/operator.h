@@ -12,6 +12,20 @@
 
 namespace neb {
 
+// Seconds and bytes spent in each phase of an operator, summed over calls.
+struct PhaseTimes {
+  double projection = 0, gather = 0, spread = 0, backprojection = 0;
+  double bytes_moved = 0;  // sent plus received by this rank
+  PhaseTimes& operator+=(const PhaseTimes& o) {
+    projection += o.projection;
+    gather += o.gather;
+    spread += o.spread;
+    backprojection += o.backprojection;
+    bytes_moved += o.bytes_moved;
+    return *this;
+  }
+};
+
 class LinearOperator {
  public:
   virtual ~LinearOperator() = default;
@@ -21,6 +35,8 @@ class LinearOperator {
   virtual void adjoint(const float* y, Field& x) const = 0;   // x = Aᵀ y
   // Sum of a per-process partial sum over the domain (identity in one process).
   virtual double sum_domain(double local) const { return local; }
+  // Where the time went (operators that keep count; zeros otherwise).
+  virtual PhaseTimes times() const { return {}; }
 };
 
 // A as the projector of a view set, on one process.

@@ -1,0 +1,99 @@
+#include "nebula3d/distributed/backend.h"
+
+#include <fmt/core.h>
+
+#include "nebula3d/core/error.h"
+#include "nebula3d/core/lanes.h"
+#include "nebula3d/core/parallel.h"
+#include "nebula3d/distributed/distributed_operator.h"
+#include "nebula3d/gpu/cuda.h"
+
+namespace neb {
+
+namespace {
+
+// A on a CUDA device: the brick's rays and buffers live on the device for
+// the operator's lifetime (gpu/cuda.h); each call moves x or the images.
+class CudaOperator : public LinearOperator {
+ public:
+  CudaOperator(Projector p, int device) : p_(std::move(p)), device_(make_device(device)) {}
+  std::int64_t range_size() const override { return p_.range_size(); }
+  Field make_domain() const override { return Field(p_.geometry(), p_.brick()); }
+  void apply(const Field& x, float* y) const override { device_->forward(x.data(), y); }
+  void adjoint(const float* y, Field& x) const override {
+    device_->backward(y, x.data());
+    x.zero_halo();
+  }
+
+ private:
+  std::unique_ptr<gpu::DeviceProjector> make_device(int device) const {
+    std::vector<std::int64_t> offsets;
+    for (std::size_t k = 0; k <= p_.views().size(); ++k)
+      offsets.push_back(k < p_.views().size() ? p_.image_offset(int(k)) : p_.range_size());
+    const Field layout = make_domain();  // the device buffers follow the host field's padded layout
+    return std::make_unique<gpu::DeviceProjector>(ray_grid(layout), std::int64_t(layout.storage_size()),
+                                                  p_.view_rays(), offsets, device);
+  }
+  Projector p_;
+  std::unique_ptr<gpu::DeviceProjector> device_;
+};
+
+}  // namespace
+
+Backend parse_backend(const std::string& text) {
+  if (text == "auto") return Backend::automatic;
+  if (text == "cpu") return Backend::cpu;
+  if (text == "cuda") return Backend::cuda;
+  fail("--backend must be auto, cpu or cuda, not '" + text + "'");
+}
+
+const char* backend_name(Backend b) {
+  switch (b) {
+    case Backend::automatic: return "auto";
+    case Backend::cpu: return "cpu";
+    case Backend::cuda: return "cuda";
+  }
+  return "?";
+}
+
+Backend resolve_backend(Backend b) {
+  if (b == Backend::cpu) return b;
+  const bool have = !gpu::devices().empty();
+  if (b == Backend::automatic) return have ? Backend::cuda : Backend::cpu;
+  require(gpu::compiled(), "--backend cuda: this build has no CUDA backend (rebuild with nvcc present, or use --backend cpu)");
+  require(have, "--backend cuda: no CUDA device found (" + gpu::no_device_reason() + "); use --backend cpu or auto");
+  return b;
+}
+
+std::unique_ptr<LinearOperator> make_brick_operator(const VolumeGeometry& g, const Box3& brick, std::vector<View> views,
+                                                    Backend b, int device) {
+  Projector p(g, brick, std::move(views));
+  if (resolve_backend(b) == Backend::cuda) return std::make_unique<CudaOperator>(std::move(p), device);
+  return std::make_unique<ProjectionOperator>(std::move(p));
+}
+
+std::unique_ptr<LinearOperator> make_operator(const VolumeGeometry& g, std::vector<View> views, Backend b,
+                                              const Comm& comm) {
+  const Backend r = resolve_backend(b);
+  const int devices = r == Backend::cuda ? int(gpu::devices().size()) : 1;
+  return std::make_unique<DistributedOperator>(
+      make_brick_operator(g, brick_of(g, comm.rank(), comm.size()), std::move(views), r, comm.rank() % devices), comm);
+}
+
+std::vector<std::string> backend_report() {
+  std::vector<std::string> lines;
+  lines.push_back(fmt::format("cpu: {} lanes, {} threads", Lanes<CpuLanes>::width, thread_count()));
+  if (!gpu::compiled()) {
+    lines.push_back("cuda: not compiled (no nvcc at build time)");
+  } else if (const auto ds = gpu::devices(); ds.empty()) {
+    lines.push_back("cuda: compiled, no device (" + gpu::no_device_reason() + ")");
+  } else {
+    lines.push_back(fmt::format("cuda: compiled, {} device{}", ds.size(), ds.size() == 1 ? "" : "s"));
+    for (const gpu::Device& d : ds)
+      lines.push_back(fmt::format("  cuda:{} {}, {:.1f} GiB, compute capability {}.{}, {} multiprocessors", d.index,
+                                  d.name, d.memory_bytes / 1073741824.0, d.major, d.minor, d.multiprocessors));
+  }
+  return lines;
+}
+
+}  // namespace neb

@@ -1,0 +1,247 @@
+#include "nebula3d/pipeline/jobs.h"
+
+#include <chrono>
+#include <filesystem>
+#include <map>
+#include <sstream>
+
+#include <fmt/core.h>
+
+#include "nebula3d/core/error.h"
+#include "nebula3d/io/image.h"
+#include "nebula3d/symmetry/abel.h"
+
+namespace neb {
+
+namespace {
+
+// Rank 0's image to every rank (the input is read once).
+void broadcast_image(Image& img, const Comm& comm) {
+  int dims[3] = {img.width, img.height, img.channels};
+  comm.broadcast(dims, sizeof dims);
+  if (comm.rank() != 0) img = Image(dims[0], dims[1], dims[2]);
+  comm.broadcast(img.data.data(), img.data.size() * sizeof(float));
+}
+
+const char* flag(bool b) { return b ? "1" : "0"; }
+
+}  // namespace
+
+PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
+  PhotoJob out;
+  ReconstructJob& job = out.job;
+  const bool axial = s.cameras.symmetry == Symmetry::axial;
+  const auto t0 = std::chrono::steady_clock::now();
+  if (comm.rank() == 0) {
+    PrepareOptions p = s.prepare;
+    p.axial = axial;
+    const Image photo = read_image(s.image, {s.linear});
+    if (p.crop == CropMode::box && !s.crop_box.empty()) p.box = parse_crop_box(s.crop_box, photo.width, photo.height);
+    out.prepared = prepare_photograph(photo, p);
+    if (s.luma) out.prepared.image = luminance(out.prepared.image);
+  }
+  out.prepare_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  PreparedImage& prep = out.prepared;
+  Image& img = prep.image;
+  broadcast_image(img, comm);
+  double shared[9] = {prep.axis_angle, prep.centre_x, prep.centre_y, prep.nebula_radius, prep.fwhm,
+                      double(prep.input_box.x0), double(prep.input_box.y0), double(prep.input_box.x1),
+                      double(prep.input_box.y1)};
+  comm.broadcast(shared, sizeof shared);
+  prep.axis_angle = shared[0];
+  prep.centre_x = shared[1];
+  prep.centre_y = shared[2];
+  prep.nebula_radius = shared[3];
+  prep.fwhm = shared[4];
+  prep.input_box = {int(shared[5]), int(shared[6]), int(shared[7]), int(shared[8])};
+  const CropBox& box = prep.input_box;
+  const int n = s.prepare.size;
+  if (is_fits_path(s.image) && comm.rank() == 0)
+    out.fits_cards =
+        resample_wcs_cards(read_fits_wcs_cards(s.image), box.x0, box.y1, double(box.width()) / n, prep.cleaned.height);
+  out.keys = preparation_keys(s, prep);
+  job.log_extra = {{"input_box", {box.x0, box.y0, box.x1, box.y1}},
+                   {"axis_angle_deg", prep.axis_angle},
+                   {"centre", {prep.centre_x, prep.centre_y}},
+                   {"nebula_radius_voxels", prep.nebula_radius},
+                   {"stars_found", prep.stars_found},
+                   {"stars_removed", prep.stars_removed},
+                   {"psf_fwhm_pixels", prep.fwhm},
+                   {"prepare_s", out.prepare_seconds}};
+  if (talk)
+    std::fprintf(stderr,
+                 "prepared: centre (%.1f, %.1f), %s %.2f deg, %d of %d point sources removed (FWHM %.1f px), "
+                 "input box [%d, %d, %d, %d] -> %dx%d\n",
+                 prep.centre_x, prep.centre_y, axial ? "axis angle" : "spherical, axis unused", prep.axis_angle,
+                 prep.stars_removed, prep.stars_found, prep.fwhm, box.x0, box.y0, box.x1, box.y1, n, n);
+  CameraSetup cs = s.cameras;
+  cs.axis_angle_deg = prep.axis_angle;
+  if (cs.jitter < 0) cs.jitter = axial ? 4.0 : 0.0;
+  cs.width = cs.height = n;
+  job.geometry = {{n, n, n}, 1.0};
+  job.views = make_symmetry_views(cs);
+  out.axial = axial;
+  out.axis = axial_axis(prep.axis_angle);
+  if (talk)
+    std::fprintf(stderr, "%s symmetry, axis angle %.2f deg, %zu views (%s), jitter %g\n",
+                 axial ? "axial" : "spherical", prep.axis_angle, job.views.size(),
+                 cs.distribution == Distribution::uniform ? "uniform" : "random", cs.jitter);
+  job.channel_images.resize(img.channels);
+  for (int c = 0; c < img.channels; ++c) {
+    auto data = std::make_shared<const std::vector<float>>(img.channel(c).data);
+    job.channel_images[c].assign(job.views.size(), data);  // the photograph, stored once
+  }
+  if (s.abel_start) {
+    // FISTA starts from the symmetric inversion of each channel (symmetry/abel.h).
+    const auto shared_img = std::make_shared<const Image>(img);
+    job.initial = [shared_img, axial, angle = prep.axis_angle](int ch, Field& x) {
+      const Image plane = shared_img->channel(ch);
+      if (axial)
+        axial_inversion(plane, angle, x);
+      else
+        spherical_inversion(plane, x);
+    };
+  }
+  if (!s.save_views.empty() && comm.rank() == 0) {
+    // The prepared image beside the views file, so that `reconstruct
+    // --views-file` reproduces this run exactly.
+    const std::filesystem::path vf(s.save_views);
+    const std::string name = vf.stem().string() + "_input.fits";
+    write_fits_image((vf.parent_path() / name).string(), img, out.fits_cards);
+    ViewSet set{job.geometry, job.views, ""};
+    for (View& v : set.views) v.image = name;
+    if (job.initial) {
+      // FISTA's start too, so the replay starts where this run did.
+      Volume start;
+      start.geometry = job.geometry;
+      start.channels = img.channels;
+      for (int c = 0; c < img.channels; ++c) {
+        Field x(job.geometry, Box3::whole(job.geometry));
+        job.initial(c, x);
+        start.set_channel(c, x.to_dense());
+      }
+      set.start = vf.stem().string() + "_start.nrrd";
+      write_volume((vf.parent_path() / set.start).string(), start);
+    }
+    write_views_file(s.save_views, set);
+  }
+  return out;
+}
+
+ReconstructJob views_file_job(const std::string& path, bool use_start, const Comm& comm) {
+  ReconstructJob job;
+  ViewSet set = read_views_file(path);
+  job.geometry = set.volume;
+  std::map<std::string, std::shared_ptr<const std::vector<float>>> cache;
+  int channels = 0;
+  std::vector<std::vector<std::shared_ptr<const std::vector<float>>>> per_view;
+  for (View& v : set.views) {
+    const std::string file = resolve_image_path(path, v.image);
+    Image img;
+    if (comm.rank() == 0) img = read_image(file);
+    broadcast_image(img, comm);
+    v.width = img.width;
+    v.height = img.height;
+    if (channels == 0) channels = img.channels;
+    require(img.channels == channels, "'" + file + "': all images of a views file need the same channels");
+    std::vector<std::shared_ptr<const std::vector<float>>> chans;
+    for (int c = 0; c < channels; ++c) {
+      const std::string key = file + "#" + std::to_string(c);
+      if (!cache.count(key)) cache[key] = std::make_shared<const std::vector<float>>(img.channel(c).data);
+      chans.push_back(cache[key]);
+    }
+    per_view.push_back(chans);
+  }
+  job.views = set.views;
+  if (!set.start.empty() && use_start) {
+    // The run this views file was saved from started here.
+    const auto start = std::make_shared<const Volume>(read_volume(resolve_image_path(path, set.start)));
+    require(start->geometry == job.geometry && start->channels == channels,
+            "'" + set.start + "': the start volume does not match the views file's volume and channels");
+    job.initial = [start](int ch, Field& x) {
+      const Box3 b = x.box();
+      const Index3 n = start->geometry.size;
+      for (int k = b.lo.z; k < b.hi.z; ++k)
+        for (int j = b.lo.y; j < b.hi.y; ++j)
+          for (int i = b.lo.x; i < b.hi.x; ++i)
+            x.at(i, j, k) = start->data[(i + std::size_t(n.x) * (j + std::size_t(n.y) * k)) * start->channels + ch];
+    };
+  }
+  job.channel_images.resize(channels);
+  for (auto& pv : per_view)
+    for (int c = 0; c < channels; ++c) job.channel_images[c].push_back(pv[c]);
+  return job;
+}
+
+TauField automatic_tau(const ReconstructJob& job, bool axial, Vec3 axis, double tau_scale, const Comm& comm) {
+  const auto a = make_operator(job.geometry, job.views, job.backend, comm);
+  std::vector<float> b;
+  for (const auto& img : job.channel_images[0]) b.insert(b.end(), img->begin(), img->end());
+  Field atb = a->make_domain();
+  a->adjoint(b.data(), atb);
+  double mx = 0;
+  for (std::size_t i = 0; i < atb.storage_size(); ++i) mx = std::max(mx, 2.0 * atb.data()[i]);
+  mx = comm.max(mx);
+  TauField t;
+  t.kind = axial ? TauField::Kind::axial : TauField::Kind::radial;
+  t.axis = axis;
+  t.value = tau_scale * mx / std::max(1.0, 0.5 * job.geometry.size.x);
+  return t;
+}
+
+std::string checkpoint_path(const std::string& base, int channel, int channels, const Comm& comm) {
+  std::string p = base;
+  if (channels > 1) p += ".c" + std::to_string(channel);
+  if (comm.distributed()) p += ".rank" + std::to_string(comm.rank());
+  return p;
+}
+
+void remove_checkpoints(const std::string& base, int channels, const Comm& comm) {
+  if (base.empty()) return;
+  for (int c = 0; c < channels; ++c) std::filesystem::remove(checkpoint_path(base, c, channels, comm));
+}
+
+std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoSetup& s, const PreparedImage& p) {
+  const CropBox& b = p.input_box;
+  return {{"nebula3d_input_box", fmt::format("{} {} {} {}", b.x0, b.y0, b.x1, b.y1)},
+          {"nebula3d_symmetry", s.cameras.symmetry == Symmetry::axial ? "axial" : "spherical"},
+          {"nebula3d_axis_angle", fmt::format("{:.3f}", p.axis_angle)},
+          {"nebula3d_centre", fmt::format("{:.2f} {:.2f}", p.centre_x, p.centre_y)},
+          {"nebula3d_nebula_radius", fmt::format("{:.2f}", p.nebula_radius)},
+          {"nebula3d_background", flag(s.prepare.background)},
+          {"nebula3d_keep_stars", flag(s.prepare.keep_stars)},
+          {"nebula3d_linear", flag(s.linear)},
+          {"nebula3d_channels", s.luma ? "luma" : "rgb"},
+          {"nebula3d_source", std::filesystem::absolute(s.image).string()}};
+}
+
+Replay replay_preparation(const Volume& v, const std::string& name, int photo_width, int photo_height) {
+  Replay r;
+  r.prepare.size = v.geometry.size.x;
+  r.prepare.crop = CropMode::box;
+  if (const std::string b = v.key("nebula3d_input_box"); !b.empty()) {
+    std::istringstream in(b);
+    CropBox& box = r.prepare.box;
+    require(bool(in >> box.x0 >> box.y0 >> box.x1 >> box.y1) && box.width() == box.height() && box.width() > 0,
+            "'" + name + "': malformed nebula3d_input_box '" + b + "'");
+  } else {
+    r.prepare.box = square_box(0.5 * photo_width - 0.5, 0.5 * photo_height - 0.5,
+                               0.5 * std::max(photo_width, photo_height));
+  }
+  const std::string centre = v.key("nebula3d_centre"), background = v.key("nebula3d_background");
+  r.recorded = !background.empty();
+  if (!r.recorded) return r;
+  double cx = 0, cy = 0;
+  std::istringstream c(centre);
+  require(bool(c >> cx >> cy), "'" + name + "': malformed nebula3d_centre '" + centre + "'");
+  r.prepare.centre = std::make_pair(cx, cy);
+  r.prepare.axial = v.key("nebula3d_symmetry") != "spherical";
+  r.prepare.axis_angle = std::atof(v.key("nebula3d_axis_angle").c_str());
+  r.prepare.background = background == "1";
+  r.prepare.keep_stars = v.key("nebula3d_keep_stars") == "1";
+  r.linear = v.key("nebula3d_linear") == "1";
+  r.luma = v.key("nebula3d_channels") == "luma";
+  return r;
+}
+
+}  // namespace neb

@@ -1,0 +1,72 @@
+// From a user's input to a ReconstructJob (pipeline/reconstruct.h), for the
+// two kinds of run: a photograph with a symmetry (virtual cameras, the
+// symmetric start, the header keys that record the preparation) and a views
+// file (general tomography). Also automatic τ and the checkpoints' names.
+// The commands (cmd/) only parse options into these. In an MPI run rank 0
+// reads and prepares, and the others receive the result.
+// Test: tests/pipeline_test.cpp, tests/cli_test.cpp, tests/mpi_test.cpp.
+#pragma once
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "nebula3d/pipeline/prepare.h"
+#include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/symmetry/cameras.h"
+
+namespace neb {
+
+struct PhotoSetup {
+  std::string image;           // path
+  bool linear = false;         // 8/16-bit values are linear (no sRGB decoding)
+  bool luma = false;           // reconstruct the luminance alone
+  PrepareOptions prepare;      // size, crop, centre, axis (auto or given), stars, background
+  std::string crop_box;        // crop box: "X0,Y0,X1,Y1", checked against the image (parse_crop_box)
+  CameraSetup cameras;         // symmetry, distribution, views, jitter (< 0: the default), seed
+  bool abel_start = true;      // start FISTA from the symmetric inversion
+  std::string save_views;      // also write the virtual cameras as a views file (rank 0)
+};
+
+struct PhotoJob {
+  ReconstructJob job;
+  PreparedImage prepared;      // rank 0's (the others hold the image alone)
+  bool axial = true;
+  Vec3 axis{0, 1, 0};
+  std::vector<std::string> fits_cards;                     // WCS of the input, resampled
+  std::vector<std::pair<std::string, std::string>> keys;   // the volume's header: the recipe
+  double prepare_seconds = 0;
+};
+PhotoJob photo_job(const PhotoSetup& setup, bool talk, const Comm& comm);
+
+// General tomography: the views file's geometry, views and images (read by
+// rank 0, broadcast), and its start volume when it names one and
+// use_start.
+ReconstructJob views_file_job(const std::string& path, bool use_start, const Comm& comm);
+
+// τ "auto": r·K (radial, or distance from the axis) with K chosen so that τ
+// at the volume's edge (r = N/2) is tau_scale · max(2Aᵀb) of the first
+// channel: large enough to clear the streaks far from the centre, small
+// against the data term where the nebula is (paper Fig. 10).
+TauField automatic_tau(const ReconstructJob& job, bool axial, Vec3 axis, double tau_scale, const Comm& comm);
+
+// The checkpoint file of one channel of one rank: base, base.cC with several
+// channels, and .rankR in an MPI run.
+std::string checkpoint_path(const std::string& base, int channel, int channels, const Comm& comm);
+// Removes this rank's checkpoints of every channel (the result is written).
+void remove_checkpoints(const std::string& base, int channels, const Comm& comm);
+
+// The header keys that record a photograph's preparation, and the options
+// that replay it on the same photograph (compare scores against exactly the
+// input the reconstruction saw: the same box, centre, axis, stars and sky).
+std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoSetup& setup, const PreparedImage& p);
+// A volume without a recipe (made elsewhere, or before it was recorded) is
+// replayed with the defaults over its nebula3d_input_box, or over the whole
+// photograph padded about its centre.
+struct Replay {
+  PrepareOptions prepare;  // crop: the box; size: the volume's
+  bool linear = false, luma = false;
+  bool recorded = false;   // whether the volume held the recipe
+};
+Replay replay_preparation(const Volume& v, const std::string& name, int photo_width, int photo_height);
+
+}  // namespace neb
