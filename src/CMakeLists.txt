@@ -46,13 +46,28 @@ else()
   target_sources(nebula3d_core PRIVATE nebula3d/gpu/no_cuda.cpp)
 endif()
 
+# The commands are a library too (the program and the Python module share
+# its option tables); main.cpp is the program alone.
 file(GLOB NEB_CMD_SOURCES CONFIGURE_DEPENDS nebula3d/cmd/*.cpp)
-add_executable(nebula3d ${NEB_CMD_SOURCES})
-target_link_libraries(nebula3d PRIVATE nebula3d_core CLI11::CLI11 PkgConfig::TOMLPP)
+list(REMOVE_ITEM NEB_CMD_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/nebula3d/cmd/main.cpp)
+add_library(nebula3d_cli STATIC ${NEB_CMD_SOURCES})
+target_link_libraries(nebula3d_cli PUBLIC nebula3d_core CLI11::CLI11 PRIVATE PkgConfig::TOMLPP)
+add_executable(nebula3d nebula3d/cmd/main.cpp)
+target_link_libraries(nebula3d PRIVATE nebula3d_cli)
 # What `nebula3d info` reports about the build.
 set(NEB_NATIVE_TEXT "no")
 if(NEB_NATIVE AND NEB_HAS_MARCH_NATIVE)
   set(NEB_NATIVE_TEXT "yes (-march=native)")
 endif()
-target_compile_definitions(nebula3d PRIVATE NEB_VERSION="${PROJECT_VERSION}" NEB_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
+target_compile_definitions(nebula3d_cli PUBLIC NEB_VERSION="${PROJECT_VERSION}" NEB_BUILD_TYPE="${CMAKE_BUILD_TYPE}"
                            NEB_NATIVE_BUILD="${NEB_NATIVE_TEXT}" NEB_CUDA_ARCHS="${CMAKE_CUDA_ARCHITECTURES}")
+
+if(NEB_HAVE_PYTHON)
+  pybind11_add_module(nebula3d_python MODULE nebula3d/python/module.cpp)
+  target_link_libraries(nebula3d_python PRIVATE nebula3d_cli)
+  set_target_properties(nebula3d_python PROPERTIES OUTPUT_NAME nebula3d
+                        LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
+  # Debian's site directory for packages installed outside the system's own.
+  install(TARGETS nebula3d_python LIBRARY DESTINATION lib/python3/dist-packages)
+endif()
+install(TARGETS nebula3d RUNTIME DESTINATION bin)

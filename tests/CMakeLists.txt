@@ -42,3 +42,16 @@ if(NEB_HAVE_MPI)
                    -DWORK=${CMAKE_BINARY_DIR}/mpi_fail -P ${CMAKE_CURRENT_SOURCE_DIR}/mpi_failing_rank.cmake)
   set_tests_properties(mpi_failing_rank_stops_all PROPERTIES LABELS mpi TIMEOUT 120 ENVIRONMENT "OMP_NUM_THREADS=1")
 endif()
+
+# The Python module's tests (pytest), when the module is built and pytest is there.
+if(NEB_HAVE_PYTHON)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import pytest, numpy" RESULT_VARIABLE NEB_NO_PYTEST
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(NEB_NO_PYTEST EQUAL 0)
+    add_test(NAME python_test COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/python)
+    set_tests_properties(python_test PROPERTIES LABELS unit TIMEOUT 300
+                         ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;NEB_EXE=$<TARGET_FILE:nebula3d>")
+  else()
+    message(STATUS "nebula3d: python3-pytest or python3-numpy missing: the Python tests are not registered")
+  endif()
+endif()

@@ -19,6 +19,13 @@ void add_export_html(CLI::App& app);
 void add_info(CLI::App& app);
 void add_convert(CLI::App& app);
 
+// The program's options table: every subcommand on `app`.
+void make_app(CLI::App& app);
+// Runs one command line (without the program's name), as the program would,
+// but errors are thrown (CLI::ParseError, InputError) rather than reported:
+// the Python module's reconstruct runs the CLI's own option table.
+void run_command(const std::vector<std::string>& args);
+
 // argv with the values of any `--config FILE` (TOML) inserted right after the
 // subcommand, before the user's flags, so that flags override the file.
 std::vector<std::string> expand_config(int argc, char** argv);

@@ -36,20 +36,8 @@ int main(int argc, char** argv) {
 }
 
 int run_main(int argc, char** argv) {
-  CLI::App app{"nebula3d: 3D emission volumes of nebulae from a single image (compressed sensing tomography)"};
-  app.name("nebula3d");
-  app.require_subcommand(1);
-  app.set_version_flag("--version", std::string("nebula3d ") + NEB_VERSION);
-  neb::cmd::add_phantom(app);
-  neb::cmd::add_project(app);
-  neb::cmd::add_reconstruct(app);
-  neb::cmd::add_render(app);
-  neb::cmd::add_animate(app);
-  neb::cmd::add_compare(app);
-  neb::cmd::add_view(app);
-  neb::cmd::add_export_html(app);
-  neb::cmd::add_convert(app);
-  neb::cmd::add_info(app);
+  CLI::App app;
+  neb::cmd::make_app(app);
   try {
     std::vector<std::string> args = neb::cmd::expand_config(argc, argv);
     std::vector<std::string> rev(args.rbegin(), args.rend() - 1);  // CLI11 takes them reversed, without argv[0]

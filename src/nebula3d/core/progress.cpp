@@ -17,7 +17,17 @@ std::string format_duration(double s) {
 Progress::Progress(std::string what, int total, bool quiet)
     : what_(std::move(what)), total_(total), quiet_(quiet), tty_(isatty(2)), start_(std::chrono::steady_clock::now()) {}
 
+namespace {
+ProgressObserver& observer() {
+  static ProgressObserver o;
+  return o;
+}
+}  // namespace
+
+void set_progress_observer(ProgressObserver o) { observer() = std::move(o); }
+
 void Progress::update(int done, const std::string& status) {
+  if (observer()) observer()(what_, done, total_);
   if (quiet_) return;
   const auto now = std::chrono::steady_clock::now();
   if (first_ < 0) {

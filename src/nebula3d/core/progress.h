@@ -2,6 +2,7 @@
 // otherwise (logs, CI), nothing when quiet.
 #pragma once
 #include <chrono>
+#include <functional>
 #include <string>
 
 namespace neb {
@@ -23,5 +24,10 @@ class Progress {
 };
 
 std::string format_duration(double seconds);
+
+// Also tells `observer` (when set) of every update, quiet or not: the Python
+// module's progress callback. One observer per process; empty: none.
+using ProgressObserver = std::function<void(const std::string& what, int done, int total)>;
+void set_progress_observer(ProgressObserver observer);
 
 }  // namespace neb

@@ -1,0 +1,165 @@
+"""Tests of the Python module (issue #15): render, project and reconstruct
+equal the CLI's, the arrays' layout, and ValueError for bad arrays.
+
+Run by CTest (tests/CMakeLists.txt) with PYTHONPATH=build/python and
+NEB_EXE=the nebula3d program; `scripts/test` runs CTest.
+"""
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+import nebula3d
+
+EXE = os.environ.get("NEB_EXE", "nebula3d")
+
+
+def cli(*args):
+    subprocess.run([EXE, *map(str, args)], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def rel(a, b):
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    return np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300)
+
+
+@pytest.fixture
+def phantom(tmp_path):
+    path = tmp_path / "ml.nrrd"
+    cli("phantom", "marschner-lobb", "--size", 18, "-o", path)
+    return path
+
+
+def blob(h=40, w=48):
+    r, c = np.mgrid[0:h, 0:w]
+    return (np.exp(-((c - w / 2) ** 2 / 60.0 + (r - h / 2) ** 2 / 30.0)) + 0.02).astype(np.float32)
+
+
+def test_volume_layout_is_z_y_x(tmp_path):
+    v = np.zeros((5, 4, 3), np.float32)  # nz=5, ny=4, nx=3
+    v[1, 2, 0] = 7  # voxel x=0, y=2, z=1
+    nebula3d.write_volume(str(tmp_path / "v.nrrd"), v, voxel_size=0.5)
+    back, meta = nebula3d.read_volume(str(tmp_path / "v.nrrd"), with_metadata=True)
+    assert back.shape == (5, 4, 3) and back.dtype == np.float32
+    assert meta["voxel_size"] == 0.5
+    np.testing.assert_array_equal(back, v)
+    text = (tmp_path / "v.nrrd").read_bytes()
+    assert b"sizes: 3 4 5" in text
+    raw = np.frombuffer(text[text.index(b"\n\n") + 2:], "<f4")
+    assert raw[0 + 3 * (2 + 4 * 1)] == 7  # x fastest on disk
+
+
+@pytest.mark.parametrize("ext", [".nrrd", ".fits", ".vti", ".rawvolume"])
+def test_write_read_each_format(tmp_path, ext):
+    v = np.random.default_rng(1).random((6, 5, 4), dtype=np.float32) + 0.1
+    p = str(tmp_path / ("v" + ext))
+    nebula3d.write_volume(p, v)
+    np.testing.assert_array_equal(nebula3d.read_volume(p), v)
+
+
+def test_render_equals_cli(tmp_path, phantom):
+    v = nebula3d.read_volume(str(phantom))
+    for opts in [dict(), dict(azimuth=30, elevation=20, size=(40, 32)),
+                 dict(azimuth=-50, perspective=True, absorption=0.1, size=(36, 36), fov=50),
+                 dict(fisheye=True, distance=0, size=(32, 32))]:
+        args = []
+        for k, val in opts.items():
+            if val is True:
+                args.append("--" + k)
+            elif k == "size":
+                args += ["--size", f"{val[0]}x{val[1]}"]
+            else:
+                args += ["--" + k, val]
+        out = tmp_path / "r.fits"
+        cli("render", phantom, "-o", out, *args)
+        ref = nebula3d.read_image(str(out))
+        img = nebula3d.render(v, **opts)
+        assert img.shape == ref.shape
+        assert rel(img, ref) < 1e-5, opts
+
+
+def test_project_equals_cli_and_backproject_is_its_transpose(tmp_path, phantom):
+    v = nebula3d.read_volume(str(phantom))
+    views = nebula3d.symmetry_views("axial", views=5, size=18, axis_angle=20, seed=3)
+    doc = {"volume": {"size": [18, 18, 18], "voxel_size": 1.0},
+           "views": [dict(view, image=f"p{k}.fits") for k, view in enumerate(views)]}
+    (tmp_path / "views.json").write_text(json.dumps(doc))
+    cli("project", phantom, "--views-file", tmp_path / "views.json", "--out-dir", tmp_path / "proj")
+    images = nebula3d.project(v, views)
+    assert len(images) == 5
+    for k, img in enumerate(images):
+        ref = nebula3d.read_image(str(tmp_path / "proj" / f"p{k}.fits"))
+        assert img.shape == (18, 18)
+        assert rel(img, ref) < 1e-6
+    # <A x, y> = <x, Aᵀ y>
+    rng = np.random.default_rng(4)
+    ys = [rng.random(im.shape, dtype=np.float32) for im in images]
+    aty = nebula3d.backproject(ys, views, v.shape)
+    lhs = sum(float(np.vdot(a.astype(np.float64), y)) for a, y in zip(images, ys))
+    rhs = float(np.vdot(v.astype(np.float64), aty))
+    assert abs(lhs / rhs - 1) < 1e-5
+    volume, read = nebula3d.read_views(str(tmp_path / "views.json"))
+    assert volume["size"] == [18, 18, 18] and len(read) == 5
+    assert read[0]["constraint"] is True
+
+
+def test_reconstruct_from_numpy_equals_cli_on_fits(tmp_path):
+    img = blob()
+    nebula3d.write_image(str(tmp_path / "in.fits"), img)
+    opts = dict(size=16, views=8, iterations=2, axis_angle=10, seed=5)
+    cli("reconstruct", tmp_path / "in.fits", "-o", tmp_path / "cli.nrrd", "-q",
+        *[x for k, val in opts.items() for x in ("--" + k.replace("_", "-"), val)])
+    ref = nebula3d.read_volume(str(tmp_path / "cli.nrrd"))
+    calls = []
+    got = nebula3d.reconstruct(img, progress=lambda what, done, total: calls.append((what, done, total)), **opts)
+    assert got.shape == (16, 16, 16)
+    assert rel(got, ref) < 1e-5
+    assert calls and calls[-1][1] == calls[-1][2]
+    # Flags: True is a bare flag; unknown options and bad values are ValueErrors.
+    nebula3d.reconstruct(img, size=12, views=4, keep_stars=True, crop="none")
+    with pytest.raises(ValueError, match="no-such"):
+        nebula3d.reconstruct(img, size=12, no_such=3)
+    with pytest.raises(ValueError, match="--size"):
+        nebula3d.reconstruct(img, size=0)
+
+
+def test_bad_arrays_raise_value_error():
+    good = blob(12, 12)
+    v = np.ones((8, 8, 8), np.float32)
+    for bad, match in [(np.ones(5, np.float32), "dimensions"), (np.ones((2, 2, 2, 2, 2)), "dimensions"),
+                       (np.zeros((0, 4), np.float32), "empty"), (np.full((4, 4), np.nan), "NaN"),
+                       (np.full((4, 4), np.inf), "NaN or infinity"), (np.ones((4, 4, 2)), "channels"),
+                       (np.array([["a", "b"]]), "numeric")]:
+        with pytest.raises(ValueError, match=match):
+            nebula3d.reconstruct(bad, size=8)
+    with pytest.raises(ValueError, match="dimensions"):
+        nebula3d.render(np.ones((4, 4), np.float32))
+    with pytest.raises(ValueError, match="NaN"):
+        bad_v = v.copy()
+        bad_v[1, 2, 3] = np.nan
+        nebula3d.render(bad_v)
+    with pytest.raises(ValueError, match="voxel_size"):
+        nebula3d.render(v, voxel_size=0)
+    with pytest.raises(ValueError, match="backend"):
+        nebula3d.render(v, backend="gpu")
+    with pytest.raises(ValueError):
+        nebula3d.project(v, [{"direction": [0, 0, 0]}])
+    # Other dtypes are converted, non-contiguous arrays copied: same answers.
+    as_int = (v * 3).astype(np.int32)
+    np.testing.assert_allclose(nebula3d.render(as_int), nebula3d.render(v * 3), rtol=1e-6)
+    wide = np.ones((8, 8, 16), np.float64)
+    np.testing.assert_allclose(nebula3d.render(wide[:, :, ::2]), nebula3d.render(v), rtol=1e-6)
+    assert nebula3d.render(good[None].repeat(4, 0)).shape == (12, 12)
+
+
+def test_missing_file_raises_value_error(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        nebula3d.read_volume(str(tmp_path / "nothing.nrrd"))
+    with pytest.raises(ValueError):
+        nebula3d.read_image(str(tmp_path / "nothing.png"))
+
+
+def test_info_lists_the_cpu():
+    assert "cpu: " in nebula3d.info()

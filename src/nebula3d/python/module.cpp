@@ -1,0 +1,468 @@
+// The Python module `nebula3d` (issue #15): numpy arrays in and out of the
+// library. Volumes are float32 [z, y, x] (x fastest, as on disk), or
+// [z, y, x, 3] for colour; images [row from the top, column] or [row,
+// column, 3]. Arrays of other dtypes are converted, non-contiguous ones
+// copied; wrong ranks, empty arrays and NaN raise ValueError. The GIL is
+// released while the library computes. reconstruct runs the CLI's own option
+// table (cmd/), so every `nebula3d reconstruct` option is a keyword.
+// Test: python/test_nebula3d.py (pytest, run by scripts/test).
+#include <pybind11/functional.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <random>
+#include <sstream>
+
+#include "nebula3d/cmd/commands.h"
+#include "nebula3d/core/error.h"
+#include "nebula3d/core/progress.h"
+#include "nebula3d/distributed/backend.h"
+#include "nebula3d/io/image.h"
+#include "nebula3d/io/volume_io.h"
+#include "nebula3d/render/render.h"
+#include "nebula3d/symmetry/cameras.h"
+
+namespace py = pybind11;
+using namespace neb;
+
+namespace {
+
+using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
+
+// A float32, C-contiguous copy or view of obj, of one of the given ranks,
+// non-empty and finite; ValueError otherwise.
+FloatArray checked(const py::handle& obj, const std::string& what, std::initializer_list<int> ranks) {
+  FloatArray a = FloatArray::ensure(obj);
+  if (!a) {
+    PyErr_Clear();
+    throw py::value_error(what + ": expected a numeric array, got " + std::string(py::str(py::type::of(obj))));
+  }
+  bool rank_ok = false;
+  for (int r : ranks) rank_ok |= a.ndim() == r;
+  if (!rank_ok) {
+    std::string allowed;
+    for (int r : ranks) allowed += (allowed.empty() ? "" : " or ") + std::to_string(r);
+    throw py::value_error(what + ": expected " + allowed + " dimensions, got " + std::to_string(a.ndim()));
+  }
+  if (a.size() == 0) throw py::value_error(what + " is empty");
+  const float* p = a.data();
+  for (py::ssize_t i = 0; i < a.size(); ++i)
+    if (!std::isfinite(p[i])) throw py::value_error(what + " contains NaN or infinity (at flat index " + std::to_string(i) + ")");
+  return a;
+}
+
+Image to_image(const py::handle& obj, const std::string& what = "image") {
+  const FloatArray a = checked(obj, what, {2, 3});
+  const int channels = a.ndim() == 3 ? int(a.shape(2)) : 1;
+  if (channels != 1 && channels != 3)
+    throw py::value_error(what + ": the last axis must hold 1 or 3 channels, not " + std::to_string(channels));
+  Image img(int(a.shape(1)), int(a.shape(0)), channels);
+  std::copy_n(a.data(), a.size(), img.data.data());
+  return img;
+}
+
+py::array_t<float> from_image(const Image& img) {
+  std::vector<py::ssize_t> shape = {img.height, img.width};
+  if (img.channels > 1) shape.push_back(img.channels);
+  py::array_t<float> out(shape);
+  std::copy(img.data.begin(), img.data.end(), out.mutable_data());
+  return out;
+}
+
+Volume to_volume(const py::handle& obj, double voxel_size) {
+  const FloatArray a = checked(obj, "volume", {3, 4});
+  if (!(voxel_size > 0) || !std::isfinite(voxel_size)) throw py::value_error("voxel_size must be positive");
+  Volume v;
+  v.channels = a.ndim() == 4 ? int(a.shape(3)) : 1;
+  if (v.channels != 1 && v.channels != 3)
+    throw py::value_error("volume: the last axis must hold 1 or 3 channels, not " + std::to_string(v.channels));
+  v.geometry = {{int(a.shape(2)), int(a.shape(1)), int(a.shape(0))}, voxel_size};
+  v.data.assign(a.data(), a.data() + a.size());
+  return v;
+}
+
+py::array_t<float> from_volume(const Volume& v) {
+  const auto& s = v.geometry.size;
+  std::vector<py::ssize_t> shape = {s.z, s.y, s.x};
+  if (v.channels > 1) shape.push_back(v.channels);
+  py::array_t<float> out(shape);
+  std::copy(v.data.begin(), v.data.end(), out.mutable_data());
+  return out;
+}
+
+py::dict view_to_dict(const View& v) {
+  py::dict d;
+  d["direction"] = std::vector<double>{v.direction.x, v.direction.y, v.direction.z};
+  d["up"] = std::vector<double>{v.up.x, v.up.y, v.up.z};
+  d["width"] = v.width;
+  d["height"] = v.height;
+  d["pixel_size"] = v.pixel_size;
+  d["offset"] = std::vector<double>{v.offset.x, v.offset.y, v.offset.z};
+  d["constraint"] = v.constraint;
+  if (!v.image.empty()) d["image"] = v.image;
+  return d;
+}
+
+View view_from_dict(const py::dict& d) {
+  View v;
+  auto vec = [&](const char* key, Vec3& out) {
+    if (!d.contains(key)) return;
+    const auto x = d[key].cast<std::vector<double>>();
+    if (x.size() != 3) throw py::value_error(std::string("view '") + key + "' must have 3 numbers");
+    out = {x[0], x[1], x[2]};
+  };
+  vec("direction", v.direction);
+  vec("up", v.up);
+  vec("offset", v.offset);
+  if (d.contains("width")) v.width = d["width"].cast<int>();
+  if (d.contains("height")) v.height = d["height"].cast<int>();
+  if (d.contains("pixel_size")) v.pixel_size = d["pixel_size"].cast<double>();
+  if (d.contains("constraint")) v.constraint = d["constraint"].cast<bool>();
+  if (d.contains("image")) v.image = d["image"].cast<std::string>();
+  try {
+    validate_view(v, "view");
+  } catch (const InputError& e) {
+    throw py::value_error(e.what());
+  }
+  return v;
+}
+
+std::vector<View> views_from(const py::list& views) {
+  if (views.empty()) throw py::value_error("views is empty");
+  std::vector<View> out;
+  for (const auto& v : views) out.push_back(view_from_dict(v.cast<py::dict>()));
+  return out;
+}
+
+Backend backend_from(const std::string& name) {
+  try {
+    return resolve_backend(parse_backend(name));
+  } catch (const InputError& e) {
+    throw py::value_error(e.what());
+  }
+}
+
+// A temporary folder that is removed with everything in it.
+struct TempDir {
+  std::filesystem::path path;
+  TempDir() {
+    std::random_device rd;
+    path = std::filesystem::temp_directory_path() / ("nebula3d_py_" + std::to_string(rd()) + std::to_string(rd()));
+    std::filesystem::create_directories(path);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+};
+
+// `key=value` keywords as the CLI's flags: underscores become dashes, True a
+// bare flag, False and None nothing, sequences comma-joined.
+std::vector<std::string> cli_flags(const py::kwargs& kw) {
+  std::vector<std::string> out;
+  for (const auto& [k, v] : kw) {
+    const std::string flag = "--" + [&] {
+      std::string s = py::str(k);
+      std::replace(s.begin(), s.end(), '_', '-');
+      return s;
+    }();
+    if (v.is_none()) continue;
+    if (py::isinstance<py::bool_>(v)) {
+      if (v.cast<bool>()) out.push_back(flag);
+      continue;
+    }
+    out.push_back(flag);
+    if (py::isinstance<py::list>(v) || py::isinstance<py::tuple>(v)) {
+      std::string joined;
+      for (const auto& x : v) joined += (joined.empty() ? "" : ",") + std::string(py::str(x));
+      out.push_back(joined);
+    } else {
+      out.push_back(py::str(v));
+    }
+  }
+  return out;
+}
+
+// Runs a command line of the CLI without the GIL; its errors become
+// ValueError (bad input) or RuntimeError.
+void run_cli(const std::vector<std::string>& args, const py::object& progress) {
+  std::atomic<bool> failed_callback{false};
+  std::string callback_error;
+  if (!progress.is_none()) {
+    set_progress_observer([&](const std::string& what, int done, int total) {
+      if (failed_callback) return;
+      py::gil_scoped_acquire gil;
+      try {
+        progress(what, done, total);
+      } catch (py::error_already_set& e) {
+        callback_error = e.what();
+        failed_callback = true;
+      }
+    });
+  }
+  std::string error;
+  bool input_error = false;
+  {
+    py::gil_scoped_release release;
+    try {
+      cmd::run_command(args);
+    } catch (const CLI::ParseError& e) {
+      error = e.what();
+      input_error = true;
+    } catch (const InputError& e) {
+      error = e.what();
+      input_error = true;
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+  }
+  set_progress_observer({});
+  if (!error.empty()) {
+    if (input_error) throw py::value_error(error);
+    throw std::runtime_error(error);
+  }
+  if (failed_callback) throw std::runtime_error("the progress callback raised: " + callback_error);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(nebula3d, m) {
+  m.doc() = "nebula3d: 3D emission volumes of nebulae from a single image (compressed sensing tomography)";
+  m.attr("__version__") = NEB_VERSION;
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const InputError& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    }
+  });
+
+  m.def(
+      "read_image",
+      [](const std::string& path, bool linear) { return from_image(read_image(path, {linear})); }, py::arg("path"),
+      py::arg("linear") = false,
+      "A PNG/JPEG/TIFF/FITS image as float32 [row, column] or [row, column, 3], rows from the top; 8/16-bit values "
+      "decoded from sRGB unless linear.");
+  m.def(
+      "write_image",
+      [](const std::string& path, const py::object& image) {
+        const Image img = to_image(image);
+        if (is_fits_path(path))
+          write_fits_image(path, img);
+        else if (lower_extension(path) == ".png")
+          write_png(path, img, 16);
+        else
+          throw py::value_error("write_image writes .fits or .png, not '" + path + "'");
+      },
+      py::arg("path"), py::arg("image"), "FITS (raw floats) or 16-bit PNG (values in [0, 1]).");
+  m.def(
+      "read_volume",
+      [](const std::string& path, bool with_metadata) -> py::object {
+        const Volume v = read_volume(path);
+        if (!with_metadata) return from_volume(v);
+        py::dict meta;
+        meta["voxel_size"] = v.geometry.voxel_size;
+        py::dict keys;
+        for (const auto& [k, value] : v.keys) keys[py::str(k)] = value;
+        meta["keys"] = keys;
+        return py::make_tuple(from_volume(v), meta);
+      },
+      py::arg("path"), py::arg("with_metadata") = false,
+      "A volume (.nrrd .fits .vti .vdb .rawvolume) as float32 [z, y, x] (or [z, y, x, 3]); with_metadata: "
+      "(array, {'voxel_size', 'keys'}).");
+  m.def(
+      "write_volume",
+      [](const std::string& path, const py::object& volume, double voxel_size) {
+        const Volume v = to_volume(volume, voxel_size);
+        require_volume_extension(path);
+        py::gil_scoped_release release;
+        write_volume(path, v);
+      },
+      py::arg("path"), py::arg("volume"), py::arg("voxel_size") = 1.0, "Writes by extension, atomically.");
+  m.def(
+      "symmetry_views",
+      [](const std::string& symmetry, int views, int size, double axis_angle, const std::string& distribution,
+         double jitter, std::uint64_t seed) {
+        CameraSetup c;
+        try {
+          c.symmetry = parse_symmetry(symmetry);
+          c.distribution = parse_distribution(distribution);
+        } catch (const InputError& e) {
+          throw py::value_error(e.what());
+        }
+        if (views < 1 || size < 1) throw py::value_error("views and size must be positive");
+        c.views = views;
+        c.width = c.height = size;
+        c.axis_angle_deg = axis_angle;
+        c.jitter = jitter >= 0 ? jitter : (c.symmetry == Symmetry::axial ? 4.0 : 0.0);
+        c.seed = seed;
+        py::list out;
+        for (const View& v : make_symmetry_views(c)) out.append(view_to_dict(v));
+        return out;
+      },
+      py::arg("symmetry") = "axial", py::arg("views") = 128, py::arg("size") = 128, py::arg("axis_angle") = 0.0,
+      py::arg("distribution") = "random", py::arg("jitter") = -1.0, py::arg("seed") = 1,
+      "The virtual cameras of `nebula3d reconstruct` (the first is the Earth view), as dicts.");
+  m.def(
+      "read_views",
+      [](const std::string& path) {
+        const ViewSet set = read_views_file(path);
+        py::list views;
+        for (const View& v : set.views) views.append(view_to_dict(v));
+        py::dict volume;
+        volume["size"] = std::vector<int>{set.volume.size.x, set.volume.size.y, set.volume.size.z};
+        volume["voxel_size"] = set.volume.voxel_size;
+        return py::make_tuple(volume, views);
+      },
+      py::arg("path"), "A views file (CONTRACT §4): ({'size', 'voxel_size'}, [view dicts]).");
+  m.def(
+      "project",
+      [](const py::object& volume, const py::list& views, double voxel_size, const std::string& backend) {
+        const Volume v = to_volume(volume, voxel_size);
+        const std::vector<View> vs = views_from(views);
+        const Backend b = backend_from(backend);
+        std::vector<Image> images;
+        {
+          py::gil_scoped_release release;
+          const VolumeGeometry& g = v.geometry;
+          const Projector layout(g, Box3::whole(g), vs);
+          const auto a = make_brick_operator(g, Box3::whole(g), vs, b);
+          for (const View& view : vs) images.emplace_back(view.width, view.height, v.channels);
+          Field x(g, Box3::whole(g));
+          std::vector<float> flat(std::size_t(layout.range_size()));
+          for (int c = 0; c < v.channels; ++c) {
+            x.from_dense(v.channel(c).data());
+            a->apply(x, flat.data());
+            for (std::size_t k = 0; k < vs.size(); ++k)
+              for (std::int64_t i = 0; i < vs[k].pixel_count(); ++i)
+                images[k].data[i * v.channels + c] = flat[layout.image_offset(int(k)) + i];
+          }
+        }
+        py::list out;
+        for (const Image& img : images) out.append(from_image(img));
+        return out;
+      },
+      py::arg("volume"), py::arg("views"), py::arg("voxel_size") = 1.0, py::arg("backend") = "auto",
+      "Exact line integrals of the trilinear volume: one image per view (as `nebula3d project`).");
+  m.def(
+      "backproject",
+      [](const py::list& images, const py::list& views, std::vector<int> shape, double voxel_size,
+         const std::string& backend) {
+        const std::vector<View> vs = views_from(views);
+        if (images.size() != vs.size()) throw py::value_error("give one image per view");
+        if (shape.size() != 3 || shape[0] < 1 || shape[1] < 1 || shape[2] < 1)
+          throw py::value_error("shape must be (nz, ny, nx), positive");
+        if (!(voxel_size > 0)) throw py::value_error("voxel_size must be positive");
+        const VolumeGeometry g{{shape[2], shape[1], shape[0]}, voxel_size};
+        const Projector layout(g, Box3::whole(g), vs);
+        std::vector<float> flat(std::size_t(layout.range_size()));
+        for (std::size_t k = 0; k < vs.size(); ++k) {
+          const Image img = to_image(images[k], "images[" + std::to_string(k) + "]");
+          if (img.width != vs[k].width || img.height != vs[k].height || img.channels != 1)
+            throw py::value_error("images[" + std::to_string(k) + "] must be a " + std::to_string(vs[k].height) + "x" +
+                                  std::to_string(vs[k].width) + " single-channel image, as its view says");
+          std::copy(img.data.begin(), img.data.end(), flat.begin() + layout.image_offset(int(k)));
+        }
+        const Backend b = backend_from(backend);
+        Volume out;
+        out.geometry = g;
+        {
+          py::gil_scoped_release release;
+          const auto a = make_brick_operator(g, Box3::whole(g), vs, b);
+          Field x = a->make_domain();
+          a->adjoint(flat.data(), x);
+          out.data = x.to_dense();
+        }
+        return from_volume(out);
+      },
+      py::arg("images"), py::arg("views"), py::arg("shape"), py::arg("voxel_size") = 1.0, py::arg("backend") = "auto",
+      "The exact transpose of project: a [z, y, x] volume.");
+  m.def(
+      "render",
+      [](const py::object& volume, double voxel_size, double azimuth, double elevation, double roll,
+         const py::object& size, bool perspective, bool fisheye, double fov, double distance, double zoom,
+         double absorption, const std::string& backend) {
+        const Volume v = to_volume(volume, voxel_size);
+        RenderOptions o;
+        o.camera.azimuth = azimuth;
+        o.camera.elevation = elevation;
+        o.camera.roll = roll;
+        if (!size.is_none()) {
+          const auto wh = size.cast<std::vector<int>>();
+          if (wh.size() != 2 || wh[0] < 1 || wh[1] < 1) throw py::value_error("size must be (width, height), positive");
+          o.camera.width = wh[0];
+          o.camera.height = wh[1];
+        }
+        if (perspective && fisheye) throw py::value_error("give perspective or fisheye, not both");
+        o.camera.projection = perspective ? Projection::perspective : fisheye ? Projection::fisheye : Projection::orthographic;
+        o.camera.fov_deg = fov;
+        o.camera.distance = distance;
+        if (!(zoom > 0)) throw py::value_error("zoom must be positive");
+        o.camera.zoom = zoom;
+        o.absorption = absorption;
+        const Backend b = backend_from(backend);
+        Image raw;
+        {
+          py::gil_scoped_release release;
+          raw = render(v, o, b);
+        }
+        return from_image(raw);
+      },
+      py::arg("volume"), py::arg("voxel_size") = 1.0, py::arg("azimuth") = 0.0, py::arg("elevation") = 0.0,
+      py::arg("roll") = 0.0, py::arg("size") = py::none(), py::arg("perspective") = false, py::arg("fisheye") = false,
+      py::arg("fov") = 40.0, py::arg("distance") = 3.0, py::arg("zoom") = 1.0, py::arg("absorption") = 0.0,
+      py::arg("backend") = "auto",
+      "The raw float render that `nebula3d render ... -o X.fits` writes (the options of `nebula3d render`).");
+  m.def(
+      "tone_map",
+      [](const py::object& image, double exposure, double percentile, double gamma, bool log) {
+        ToneMap t;
+        t.exposure = exposure;
+        t.percentile = percentile;
+        t.gamma = gamma;
+        t.log = log;
+        return from_image(tone_map(to_image(image), t));
+      },
+      py::arg("image"), py::arg("exposure") = 0.0, py::arg("percentile") = 99.99, py::arg("gamma") = 0.0,
+      py::arg("log") = false, "render's PNG display mapping: to [0, 1], sRGB unless gamma or log.");
+  m.def(
+      "reconstruct",
+      [](const py::object& image, const py::object& progress, const py::kwargs& options) {
+        TempDir tmp;
+        std::string input;
+        if (py::isinstance<py::str>(image)) {
+          input = image.cast<std::string>();
+        } else {
+          input = (tmp.path / "input.fits").string();
+          write_fits_image(input, to_image(image));
+        }
+        const std::string out = (tmp.path / "volume.nrrd").string();
+        std::vector<std::string> args = {"reconstruct", input, "-o", out};
+        const py::kwargs kw = options;
+        bool quiet = true;
+        if (kw.contains("quiet")) {
+          quiet = kw["quiet"].cast<bool>();
+          kw.attr("pop")("quiet");
+        }
+        if (kw.contains("output") || kw.contains("o")) throw py::value_error("reconstruct returns the volume: no output=");
+        if (quiet) args.push_back("-q");
+        for (const std::string& f : cli_flags(kw)) args.push_back(f);
+        run_cli(args, progress);
+        return from_volume(read_volume(out));
+      },
+      py::arg("image"), py::kw_only(), py::arg("progress") = py::none(),
+      "`nebula3d reconstruct` on a numpy image (or a path): every CLI option as a keyword (views=64, "
+      "axis_angle='auto', keep_stars=True, ...). progress(what, done, total) is called as it goes. Returns the "
+      "volume [z, y, x] (or [z, y, x, 3]).");
+  m.def(
+      "info", [] {
+        std::string s;
+        for (const std::string& l : backend_report()) s += l + "\n";
+        return s;
+      },
+      "The backends and devices, as `nebula3d info` lists them.");
+}
