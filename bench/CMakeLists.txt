@@ -1,9 +1,11 @@
+if(benchmark_FOUND)
 foreach(b projector_bench solver_bench render_bench validate_ml validate_symmetric validate_asymmetric validate_abel_colour)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${b}.cpp)
     add_executable(${b} ${b}.cpp)
     target_link_libraries(${b} PRIVATE nebula3d_core benchmark::benchmark)
   endif()
 endforeach()
+endif()
 
 # The whole default command on a photograph (issue #12): it runs the program.
 add_executable(photo_bench photo_bench.cpp)

@@ -1,10 +1,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
-#include <filesystem>
-#include <map>
 #include <memory>
-#include <optional>
 #include <sstream>
 #include <string>
 
@@ -14,13 +11,11 @@
 #include "nebula3d/core/error.h"
 #include "nebula3d/distributed/comm.h"
 #include "nebula3d/io/atomic_file.h"
-#include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/pipeline/jobs.h"
 #include "nebula3d/pipeline/multilevel.h"
 #include "nebula3d/pipeline/prepare.h"
 #include "nebula3d/pipeline/reconstruct.h"
-#include "nebula3d/symmetry/abel.h"
 #include "nebula3d/symmetry/cameras.h"
 
 namespace neb::cmd {
@@ -100,7 +95,32 @@ void run(const Options& o) {
   require(o.final_inner >= 0, "--final-inner must not be negative");
   require(o.coarse_iterations >= 0, "--coarse-iterations must not be negative");
   require(o.channels == "auto" || o.channels == "rgb" || o.channels == "luma", "--channels must be rgb or luma");
+  const Backend backend = resolve_backend(parse_backend(o.backend));  // before any work: a missing GPU stops here
   ReconstructJob job;
+  bool axial = false;
+  Vec3 axis{0, 1, 0};
+  std::vector<std::string> fits_cards;
+  std::vector<std::pair<std::string, std::string>> keys;
+  double prepare_seconds = 0;
+  if (!o.views_file.empty()) {
+    require(o.image.empty(), "give either IMAGE or --views-file, not both");
+    job = views_file_job(o.views_file, o.init == "abel", comm);
+    if (o.channels == "luma")
+      require(job.channel_images.size() == 1, "--channels luma needs a single-channel views file");
+  } else {
+    require(!o.image.empty(), "give an IMAGE or --views-file");
+    require(o.size > 0 && o.size <= 2048, "--size must be between 1 and 2048");
+    require(o.views >= 1, "--views must be at least 1");
+    require(o.crop == "auto" || o.crop == "none" || o.crop.find(',') != std::string::npos,
+            "--crop must be auto, none or X0,Y0,X1,Y1, not '" + o.crop + "'");
+    PhotoJob pj = photo_job(photo_setup(o), !o.quiet && comm.rank() == 0, comm);
+    job = std::move(pj.job);
+    axial = pj.axial;
+    axis = pj.axis;
+    fits_cards = std::move(pj.fits_cards);
+    keys = std::move(pj.keys);
+    prepare_seconds = pj.prepare_seconds;
+  }
   job.quiet = o.quiet;
   job.log_json = o.log_json;
   job.options.iterations = o.iterations;
@@ -111,39 +131,7 @@ void run(const Options& o) {
   job.options.checkpoint = o.checkpoint;
   job.options.checkpoint_every = o.checkpoint_every;
   job.options.resume = o.resume;
-  job.backend = resolve_backend(parse_backend(o.backend));
-  bool axial = false;
-  Vec3 axis{0, 1, 0};
-  std::vector<std::string> fits_cards;
-  std::vector<std::pair<std::string, std::string>> keys;
-  double prepare_seconds = 0;
-  if (!o.views_file.empty()) {
-    require(o.image.empty(), "give either IMAGE or --views-file, not both");
-    ReconstructJob vf = views_file_job(o.views_file, o.init == "abel", comm);
-    if (o.channels == "luma")
-      require(vf.channel_images.size() == 1, "--channels luma needs a single-channel views file");
-    job.geometry = vf.geometry;
-    job.views = std::move(vf.views);
-    job.channel_images = std::move(vf.channel_images);
-    job.initial = std::move(vf.initial);
-  } else {
-    require(!o.image.empty(), "give an IMAGE or --views-file");
-    require(o.size > 0 && o.size <= 2048, "--size must be between 1 and 2048");
-    require(o.views >= 1, "--views must be at least 1");
-    require(o.crop == "auto" || o.crop == "none" || o.crop.find(',') != std::string::npos,
-            "--crop must be auto, none or X0,Y0,X1,Y1, not '" + o.crop + "'");
-    PhotoJob pj = photo_job(photo_setup(o), !o.quiet && comm.rank() == 0, comm);
-    job.geometry = pj.job.geometry;
-    job.views = std::move(pj.job.views);
-    job.channel_images = std::move(pj.job.channel_images);
-    job.initial = std::move(pj.job.initial);
-    job.log_extra = std::move(pj.job.log_extra);
-    axial = pj.axial;
-    axis = pj.axis;
-    fits_cards = std::move(pj.fits_cards);
-    keys = std::move(pj.keys);
-    prepare_seconds = pj.prepare_seconds;
-  }
+  job.backend = backend;
   {
     // Coarse to fine (pipeline/multilevel.h): "auto" halves while the coarsest
     // level keeps at least 32 voxels an edge, at most 3 levels, for a
