@@ -63,7 +63,8 @@ target_compile_definitions(nebula3d_cli PUBLIC NEB_VERSION="${PROJECT_VERSION}" 
                            NEB_NATIVE_BUILD="${NEB_NATIVE_TEXT}" NEB_CUDA_ARCHS="${CMAKE_CUDA_ARCHITECTURES}")
 
 if(NEB_HAVE_PYTHON)
-  pybind11_add_module(nebula3d_python MODULE nebula3d/python/module.cpp)
+  # NO_EXTRAS: no LTO (it only slows the link and warns inside pybind11).
+  pybind11_add_module(nebula3d_python MODULE NO_EXTRAS nebula3d/python/module.cpp)
   target_link_libraries(nebula3d_python PRIVATE nebula3d_cli)
   set_target_properties(nebula3d_python PROPERTIES OUTPUT_NAME nebula3d
                         LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)

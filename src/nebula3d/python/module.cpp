@@ -178,7 +178,10 @@ std::vector<std::string> cli_flags(const py::kwargs& kw) {
     out.push_back(flag);
     if (py::isinstance<py::list>(v) || py::isinstance<py::tuple>(v)) {
       std::string joined;
-      for (const auto& x : v) joined += (joined.empty() ? "" : ",") + std::string(py::str(x));
+      for (const auto& x : v) {
+        if (!joined.empty()) joined += ',';
+        joined += std::string(py::str(x));
+      }
       out.push_back(joined);
     } else {
       out.push_back(py::str(v));
