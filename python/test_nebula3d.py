@@ -163,3 +163,28 @@ def test_missing_file_raises_value_error(tmp_path):
 
 def test_info_lists_the_cpu():
     assert "cpu: " in nebula3d.info()
+
+
+def test_the_gil_is_released_while_computing():
+    # While one thread reconstructs, this one keeps counting. With the GIL held
+    # for the call it would count only before the call takes the GIL (a switch
+    # interval, 5 ms), a few per cent of the call's time at most.
+    import threading
+    import time
+    t0, rate_count = time.perf_counter(), 0
+    while time.perf_counter() - t0 < 0.05:
+        rate_count += 1
+    rate = rate_count / 0.05  # counts per second alone
+    img = blob()
+    done = threading.Event()
+    worker = threading.Thread(target=lambda: (nebula3d.reconstruct(img, size=40, views=32, iterations=2), done.set()))
+    counted = 0
+    t0 = time.perf_counter()
+    worker.start()
+    while worker.is_alive():
+        time.perf_counter()
+        counted += 1
+    elapsed = time.perf_counter() - t0
+    assert done.is_set()
+    assert elapsed > 0.2, "the call was too short to tell"
+    assert counted > 0.1 * rate * elapsed, (counted, rate, elapsed)

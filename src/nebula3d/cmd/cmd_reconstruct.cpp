@@ -134,9 +134,12 @@ void run(const Options& o) {
   job.backend = backend;
   {
     // Coarse to fine (pipeline/multilevel.h): "auto" halves while the coarsest
-    // level keeps at least 32 voxels an edge, at most 3 levels, for a
-    // photograph; a views file is solved as given (one level), as a
-    // tomography user expects of FISTA's iterations.
+    // level keeps at least 64 voxels an edge, at most 3 levels, for a
+    // photograph (128³: 64³ then 128³). A 32³ level was tried as the default
+    // and dropped: it saves no time and its coarse correction, prolonged,
+    // left rings in spherical reconstructions (Abell 39: displayed Earth-view
+    // error 0.062 against 0.028; docs/performance.md). A views file is solved
+    // as given (one level), as a tomography user expects of FISTA's iterations.
     int wanted = o.views_file.empty() ? 3 : 1;
     if (o.levels != "auto") {
       char* end = nullptr;
@@ -144,7 +147,7 @@ void run(const Options& o) {
       require(end && *end == '\0' && v >= 1 && v <= 6, "--levels must be auto or a number from 1 to 6");
       wanted = int(v);
     }
-    const int possible = possible_levels(job.geometry, job.views, wanted, o.levels == "auto" ? 32 : 4);
+    const int possible = possible_levels(job.geometry, job.views, wanted, o.levels == "auto" ? 64 : 4);
     require(o.levels == "auto" || possible == wanted,
             fmt::format("--levels {}: the volume and image sizes allow only {} (each level halves them)", wanted,
                         possible));
