@@ -13,12 +13,14 @@
 
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/pipeline/experiments.h"
+#include "nebula3d/pipeline/jobs.h"
 #include "nebula3d/core/error.h"
 #include "nebula3d/pipeline/photo_metrics.h"
 #include "nebula3d/pipeline/prepare.h"
 #include "nebula3d/pipeline/stars.h"
 #include "nebula3d/pipeline/reconstruct.h"
 #include "nebula3d/symmetry/cameras.h"
+#include "test_dir.h"
 
 namespace neb {
 namespace {
@@ -361,6 +363,47 @@ TEST(Reconstruct, SphericalShellFromItsEarthView) {
   const double e = reconstruct_symmetric("shell", Symmetry::spherical, 32, 64, 0.0);
   std::printf("shell, spherical, 32^3, 64 views: relative squared error %.4g\n", e);
   EXPECT_LT(e, 0.01);
+}
+
+TEST(Jobs, CompareReplaysTheRecordedPreparation) {
+  // reconstruct records its preparation in the volume's header; compare
+  // prepares the photograph again from those keys. The two must see the very
+  // same image, whatever the options (auto crop and centre, an auto axis,
+  // kept stars, the sky kept), or compare scores against a misaligned input.
+  Image photo = nebula_image(150, 0.05, 0.004, 7);
+  add_star(photo, 30, 40, 0.5);
+  add_star(photo, 110, 70, 0.3);
+  add_star(photo, 76.3, 74.8, 0.4);  // near the centre: the central star
+  const std::string path = test::test_dir("pipeline_test_files") + "/photo.fits";
+  write_fits_image(path, photo);
+  for (int variant = 0; variant < 3; ++variant) {
+    PhotoSetup s;
+    s.image = path;
+    s.prepare.size = 40;
+    s.prepare.auto_axis = variant == 0;
+    s.prepare.keep_stars = variant == 1;
+    s.prepare.background = variant != 2;
+    s.cameras.views = 4;
+    s.cameras.symmetry = variant == 2 ? Symmetry::spherical : Symmetry::axial;
+    const PhotoJob job = photo_job(s, false, Comm::world());
+    Volume v;
+    v.geometry = job.job.geometry;
+    v.keys = job.keys;
+    const Replay r = replay_preparation(v, "volume", photo.width, photo.height);
+    ASSERT_TRUE(r.recorded);
+    const Image again = prepare_photograph(read_image(path), r.prepare).image;
+    ASSERT_EQ(again.data.size(), job.prepared.image.data.size()) << "variant " << variant;
+    double diff = 0;
+    for (std::size_t i = 0; i < again.data.size(); ++i)
+      diff = std::max(diff, double(std::abs(again.data[i] - job.prepared.image.data[i])));
+    EXPECT_LT(diff, 1e-6) << "variant " << variant;
+    EXPECT_EQ(r.prepare.keep_stars, s.prepare.keep_stars);
+    EXPECT_EQ(r.prepare.background, s.prepare.background);
+  }
+  // A volume without a recipe: the box alone, the defaults.
+  Volume bare;
+  bare.geometry = {{40, 40, 40}, 1.0};
+  EXPECT_FALSE(replay_preparation(bare, "bare", 150, 150).recorded);
 }
 
 }  // namespace
