@@ -44,6 +44,8 @@ View camera_view(const VolumeGeometry& g, const Camera& c) {
   return v;
 }
 
+namespace {
+// The camera's rays for render_kernel.h, in grid coordinates.
 RenderRays render_rays(const VolumeGeometry& g, const View& view, const RenderOptions& o) {
   RenderRays r{};
   r.projection = int(o.camera.projection);
@@ -70,6 +72,7 @@ RenderRays render_rays(const VolumeGeometry& g, const View& view, const RenderOp
   r.kappa = float(o.absorption);
   return r;
 }
+}  // namespace
 
 Renderer::Renderer(const Volume& v, Backend backend) : geometry_(v.geometry), backend_(resolve_backend(backend)) {
   for (int ch = 0; ch < v.channels; ++ch) {
