@@ -280,5 +280,38 @@ TEST(Fista, WarmStartKeepsAGoodStartAndConvergesFaster) {
   EXPECT_LT(relative_squared_error(off, p.truth), 0.5 * from_zero);
 }
 
+TEST(Constraint, SupportRadiusKeepsEmptyVoxelsOutsideItEmpty) {
+  // From x = 0 the constraint's correction D Bᵀ z lives on ε alone: with a
+  // support ball it must stay inside the ball (exactly zero outside), and
+  // still fit the Earth view's rays that cross the ball.
+  const VolumeGeometry g{{20, 20, 20}, 1.0};
+  const View earth = earth_view(20, 20, 1.0);
+  ProjectionOperator bop(Projector(g, Box3::whole(g), {earth}));
+  Field truth(g, Box3::whole(g));
+  truth.from_dense(make_phantom("ball", g).data());
+  EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()))};
+  bop.apply(truth, con.data.data());
+  con.support_radius = 7.0;
+  Field x(g, Box3::whole(g)), work = bop.make_domain();
+  const double before = enforce_constraint(con, x, work, 0, 0);
+  const double after = enforce_constraint(con, x, work, 6, 8);
+  int outside = 0, inside_positive = 0;
+  for (int k = 0; k < 20; ++k)
+    for (int j = 0; j < 20; ++j)
+      for (int i = 0; i < 20; ++i) {
+        const bool in = norm(g.voxel_position(i, j, k)) <= 7.0;
+        if (!in && x.at(i, j, k) != 0.0f) ++outside;
+        if (in && x.at(i, j, k) > 0.0f) ++inside_positive;
+      }
+  EXPECT_EQ(outside, 0);
+  EXPECT_GT(inside_positive, 100);
+  EXPECT_LT(after, 0.5 * before);
+  // Without the ball the same correction reaches the volume's faces.
+  con.support_radius = 0;
+  Field y(g, Box3::whole(g));
+  enforce_constraint(con, y, work, 6, 8);
+  EXPECT_GT(y.at(10, 10, 0), 0.0f);
+}
+
 }  // namespace
 }  // namespace neb

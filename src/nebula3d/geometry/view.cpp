@@ -65,6 +65,11 @@ ViewSet read_views_file(const std::string& path) {
       require(doc["start"].is_string(), path + ": 'start' must be the path of a volume");
       set.start = doc["start"].get<std::string>();
     }
+    if (doc.contains("support_radius")) {
+      require(doc["support_radius"].is_number() && doc["support_radius"].get<double>() >= 0,
+              path + ": 'support_radius' must be a non-negative number");
+      set.support_radius = doc["support_radius"].get<double>();
+    }
     const json& vol = doc.at("volume");
     require(vol.contains("size") && vol["size"].is_array() && vol["size"].size() == 3,
             path + ": volume.size must be an array of 3 integers");
@@ -114,6 +119,7 @@ void write_views_file(const std::string& path, const ViewSet& set) {
   }
   doc["views"] = views;
   if (!set.start.empty()) doc["start"] = set.start;
+  if (set.support_radius > 0) doc["support_radius"] = set.support_radius;
   const std::string text = doc.dump(1) + "\n";
   write_file_atomically(path, text.data(), text.size());
 }

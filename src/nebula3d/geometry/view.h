@@ -40,6 +40,9 @@ struct ViewSet {
   VolumeGeometry volume;
   std::vector<View> views;
   std::string start;  // optional "start": a volume FISTA starts from (path relative to the file)
+  // Optional "support_radius" (world units): the Earth-view constraint fills
+  // empty voxels only inside this ball (EqualityConstraint); 0: everywhere.
+  double support_radius = 0;
 };
 
 // Views file (CONTRACT §4). Paths in "image" stay as written; resolve them

@@ -80,6 +80,17 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   cs.width = cs.height = n;
   job.geometry = {{n, n, n}, 1.0};
   job.views = make_symmetry_views(cs);
+  // Every point of a nebula symmetric about an axis in the sky plane (or a
+  // centre) projects within its largest projected distance R from the
+  // centre, so a ball a little larger than R holds it. Outside the ball the
+  // Earth-view constraint leaves empty voxels empty, so that the residual of
+  // the photograph's corners (sky, faint field) does not spread along whole
+  // rays into haze in the novel views. 1.25 R + 4 voxels keeps faint halos;
+  // on five stellarium photographs it cut the worst clutter by 2–50 % (M27
+  // 0.93 → 0.73 %, Jones–Emberson 1 1.73 → 0.97 %), with the Earth-view
+  // error from −0.013 (Abell 39) to +0.010 (Jones–Emberson 1). 1.08 R + 2 cut
+  // the clutter 4–5× but raised the Earth-view error by up to 0.02.
+  job.support_radius = prep.nebula_radius > 0 ? 1.25 * prep.nebula_radius + 4.0 : 0.0;
   out.axial = axial;
   out.axis = axial_axis(prep.axis_angle);
   if (talk)
@@ -108,7 +119,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
     const std::filesystem::path vf(s.save_views);
     const std::string name = vf.stem().string() + "_input.fits";
     write_fits_image((vf.parent_path() / name).string(), img, out.fits_cards);
-    ViewSet set{job.geometry, job.views, ""};
+    ViewSet set{job.geometry, job.views, "", job.support_radius};
     for (View& v : set.views) v.image = name;
     if (job.initial) {
       // FISTA's start too, so the replay starts where this run did.
@@ -153,6 +164,7 @@ ReconstructJob views_file_job(const std::string& path, bool use_start, const Com
     per_view.push_back(chans);
   }
   job.views = set.views;
+  job.support_radius = set.support_radius;
   if (!set.start.empty() && use_start) {
     // The run this views file was saved from started here.
     const auto start = std::make_shared<const Volume>(read_volume(resolve_image_path(path, set.start)));

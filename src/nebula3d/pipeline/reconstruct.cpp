@@ -93,6 +93,7 @@ std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
   mix(&job.options.inner, sizeof(int));
   mix(&job.options.cg_steps, sizeof(int));
   mix(&job.options.final_inner, sizeof(int));
+  mix(&job.support_radius, sizeof(double));
   mix(&channel, sizeof(int));
   return h;
 }
@@ -271,6 +272,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
         b.offsets.push_back(b.offsets.back() + lv.views[k].pixel_count());
       }
       EqualityConstraint con;
+      con.support_radius = job.support_radius;
       if (lv.bop) {
         con.op = lv.bop.get();
         for (int k : lv.constrained) con.data.insert(con.data.end(), b.images[k]->begin(), b.images[k]->end());

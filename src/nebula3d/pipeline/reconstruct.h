@@ -27,6 +27,9 @@ struct ReconstructJob {
   int levels = 1;
   int coarse_iterations = 10;
   Backend backend = Backend::cpu;  // resolved by make_operator (distributed/backend.h)
+  // The Earth-view constraint fills empty voxels only inside this ball (world
+  // units; EqualityConstraint::support_radius); 0: everywhere.
+  double support_radius = 0;
   bool quiet = false;
   // The start of FISTA per channel (e.g. the symmetric inversion), filling a
   // zero field of this process's brick; empty: x = 0. With 0 iterations the

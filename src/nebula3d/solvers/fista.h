@@ -83,6 +83,10 @@ struct FistaResult {
 struct EqualityConstraint {
   const LinearOperator* op = nullptr;
   std::vector<float> data;
+  // > 0: the ball (world units, about the volume's centre) outside which the
+  // constraint puts no emission into empty voxels (docs/guide.md, "Solver
+  // notes"); 0: everywhere.
+  double support_radius = 0;
 };
 
 // λmax(AᵀA) by power iteration from a fixed pseudo-random start: the last
