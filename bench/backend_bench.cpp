@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <string>
 
 #include "bench_setup.h"
@@ -20,9 +21,22 @@ double seconds_since(std::chrono::steady_clock::time_point t) {
 }
 }  // namespace
 
+int run(int argc, char** argv);
+
 int main(int argc, char** argv) {
+  try {
+    neb::Comm::init(&argc, &argv);
+    const int rc = run(argc, argv);
+    neb::Comm::finalize();
+    return rc;
+  } catch (const std::exception& e) {
+    std::printf("backend_bench %s: %s\n", argc > 2 ? argv[2] : "", e.what());  // one table row
+    return 1;
+  }
+}
+
+int run(int argc, char** argv) {
   using namespace neb;
-  Comm::init(&argc, &argv);
   const Comm& comm = Comm::world();
   if (argc < 5) {
     std::fprintf(stderr, "usage: backend_bench project|reconstruct|render BACKEND N VIEWS|WIDTH [ITERATIONS]\n");
@@ -106,6 +120,5 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "unknown mode '%s'\n", mode.c_str());
     return 2;
   }
-  Comm::finalize();
   return 0;
 }

@@ -10,7 +10,8 @@ cd "$(dirname "$0")/.."
 dir=${1:-build-gpu}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader || { echo "no GPU (nvidia-smi failed)"; exit 1; }
 start=$(date +%s)
-cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=Release -DNEB_CUDA=ON -DCMAKE_CUDA_ARCHITECTURES=native \
+# NEB_CUDA_ARCH overrides the architecture (e.g. 90 for an H100); native asks the device.
+cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=Release -DNEB_CUDA=ON -DCMAKE_CUDA_ARCHITECTURES="${NEB_CUDA_ARCH:-native}" \
   -DNEB_PYTHON=OFF >"$dir.configure.log" 2>&1 || { tail -20 "$dir.configure.log"; exit 1; }
 cmake --build "$dir" -j"$(nproc)" --target nebula3d backend_test backend_bench >"$dir.build.log" 2>&1 ||
   { tail -30 "$dir.build.log"; exit 1; }
