@@ -194,6 +194,21 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
                                  }(),
                                  job.options.iterations, job.geometry.size.x));
 
+  // The coarsest level's power iteration would start from a random vector
+  // (about 20 projection pairs); on a grid half as fine the same costs 1/8,
+  // and its eigenvector, prolonged, ends the coarsest level's in one or two
+  // quotients, as each finer level's is ended (at 64³: 3.0 s → 0.7 s on M27).
+  Field probe_vector;
+  double probe_lambda = 0;
+  if (n_levels > 1 && possible_levels(levels.back().geometry, levels.back().views, 2, 16) == 2) {
+    const auto t_probe = clock::now();
+    Level probe = coarser_level(levels.back());
+    make_operators(probe, local_comm(), 0, job.backend);
+    probe_vector = probe.a->make_domain();
+    probe_lambda = largest_eigenvalue(*probe.a, job.options.power_iterations, 1e-4, 0.003, &probe_vector);
+    levels.back().power_seconds += std::chrono::duration<double>(clock::now() - t_probe).count();
+  }
+
   BrickResult out;
   out.geometry = job.geometry;
   out.box = brick;
@@ -287,15 +302,18 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
       o.lipschitz = lv.lipschitz;
       o.evaluate_last = false;
       // The power iteration starts from the coarser level's eigenvector.
-      if (lv.lipschitz <= 0 && l + 1 < n_levels && levels[l + 1].eigenvector.storage_size() > 0) {
+      const Field* coarser_vector = l + 1 < n_levels ? &levels[l + 1].eigenvector : &probe_vector;
+      if (lv.lipschitz <= 0 && l + 1 <= n_levels && coarser_vector->storage_size() > 0) {
         lv.eigenvector = lv.a->make_domain();
-        prolong_field(levels[l + 1].eigenvector, lv.eigenvector);
+        prolong_field(*coarser_vector, lv.eigenvector);
       }
       o.eigenvector = l > 0 || n_levels > 1 ? &lv.eigenvector : nullptr;
       // λmax(AᵀA) halves with each finer level (a smooth vector's ‖Ax‖² gains
       // 4× the pixels, its ‖x‖² 8× the voxels).
       if (l + 1 < n_levels && levels[l + 1].lipschitz > 0)
         o.expected_eigenvalue = levels[l + 1].lipschitz / (2 * job.options.lipschitz_margin) / 2;
+      else if (l + 1 == n_levels && probe_lambda > 0)
+        o.expected_eigenvalue = probe_lambda / 2;
       o.warm_start = x.storage_size() > 0 && (job.initial || l < first);
       const std::string where = n_levels > 1 ? fmt::format("{}³: ", lv.geometry.size.x) : "";
       o.on_message = [&](const std::string& s) { progress.message(label + where + s); };
