@@ -188,3 +188,26 @@ def test_the_gil_is_released_while_computing():
     assert done.is_set()
     assert elapsed > 0.2, "the call was too short to tell"
     assert counted > 0.1 * rate * elapsed, (counted, rate, elapsed)
+
+
+def test_two_threads_reconstruct_at_once():
+    # Each run reports to its own callback and gives the answer it gives alone.
+    import threading
+    img_a, img_b = blob(), blob(36, 44)
+    ref_a = nebula3d.reconstruct(img_a, size=20, views=8)
+    ref_b = nebula3d.reconstruct(img_b, size=20, views=8)
+    out, calls = {}, {"a": [], "b": []}
+
+    def run(name, img):
+        out[name] = nebula3d.reconstruct(img, size=20, views=8,
+                                         progress=lambda what, done, total: calls[name].append(done))
+
+    threads = [threading.Thread(target=run, args=("a", img_a)), threading.Thread(target=run, args=("b", img_b))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    np.testing.assert_array_equal(out["a"], ref_a)
+    np.testing.assert_array_equal(out["b"], ref_b)
+    assert calls["a"] and calls["b"]
+    assert calls["a"] == sorted(calls["a"]) and calls["b"] == sorted(calls["b"])

@@ -18,8 +18,10 @@ Progress::Progress(std::string what, int total, bool quiet)
     : what_(std::move(what)), total_(total), quiet_(quiet), tty_(isatty(2)), start_(std::chrono::steady_clock::now()) {}
 
 namespace {
+// Per thread: a run reports on the thread that drives it, so two runs on two
+// threads (e.g. Python threads) each reach their own observer.
 ProgressObserver& observer() {
-  static ProgressObserver o;
+  thread_local ProgressObserver o;
   return o;
 }
 }  // namespace

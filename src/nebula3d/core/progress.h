@@ -26,7 +26,8 @@ class Progress {
 std::string format_duration(double seconds);
 
 // Also tells `observer` (when set) of every update, quiet or not: the Python
-// module's progress callback. One observer per process; empty: none.
+// module's progress callback. One observer per thread (the thread that runs
+// the job calls update); empty: none.
 using ProgressObserver = std::function<void(const std::string& what, int done, int total)>;
 void set_progress_observer(ProgressObserver observer);
 
