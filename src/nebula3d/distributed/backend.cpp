@@ -75,9 +75,12 @@ std::unique_ptr<LinearOperator> make_brick_operator(const VolumeGeometry& g, con
 std::unique_ptr<LinearOperator> make_operator(const VolumeGeometry& g, std::vector<View> views, Backend b,
                                               const Comm& comm) {
   const Backend r = resolve_backend(b);
+  // One GPU per process, chosen by the process's rank in the whole run (not
+  // in `comm`: the coarse levels run on a one-process comm on every rank).
   const int devices = r == Backend::cuda ? int(gpu::devices().size()) : 1;
+  const int device = Comm::world().rank() % devices;
   return std::make_unique<DistributedOperator>(
-      make_brick_operator(g, brick_of(g, comm.rank(), comm.size()), std::move(views), r, comm.rank() % devices), comm);
+      make_brick_operator(g, brick_of(g, comm.rank(), comm.size()), std::move(views), r, device), comm);
 }
 
 std::vector<std::string> backend_report() {

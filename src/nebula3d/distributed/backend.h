@@ -28,7 +28,7 @@ Backend resolve_backend(Backend b);
 std::unique_ptr<LinearOperator> make_brick_operator(const VolumeGeometry& g, const Box3& brick, std::vector<View> views,
                                                     Backend b, int device = 0);
 // A of the views over this process's brick of g (brick_of), composited over
-// the ranks of comm; with CUDA, rank r uses device r mod (devices).
+// the ranks of comm; with CUDA, world rank r uses device r mod (devices).
 std::unique_ptr<LinearOperator> make_operator(const VolumeGeometry& g, std::vector<View> views, Backend b,
                                               const Comm& comm);
 
