@@ -6,10 +6,13 @@
 // same fine iterations.
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include <cmath>
 
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/pipeline/multilevel.h"
+#include "test_dir.h"
 #include "nebula3d/pipeline/reconstruct.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/solvers/fista.h"
@@ -216,6 +219,40 @@ TEST(Multilevel, CoarseLevelsReachASmallerErrorForTheSameFineIterations) {
   job.coarse_iterations = 20;
   const double multi = error(run_reconstruction(job));
   EXPECT_LT(multi, 0.8 * single) << single << " " << multi;
+}
+
+TEST(CoarseToFine, ProbedPowerIterationFindsTheSameLipschitzConstant) {
+  // probe_power: λmax on a grid half as fine, its eigenvector prolonged,
+  // then one or two quotients at the level itself. L must agree with the
+  // full power iteration to well inside the 5 % margin, and never exceed
+  // λmax (a Rayleigh quotient cannot).
+  const int n = 32;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  CameraSetup cs;
+  cs.symmetry = Symmetry::axial;
+  cs.views = 24;
+  cs.jitter = 4;
+  cs.width = cs.height = n;
+  ReconstructJob job;
+  job.geometry = g;
+  job.views = make_symmetry_views(cs);
+  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n, 0.1f);
+  job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
+  job.options.iterations = 1;
+  job.options.inner = 0;
+  job.quiet = true;
+  const std::string dir = test::test_dir("multilevel_test_files");
+  auto lipschitz = [&](bool probe) {
+    job.probe_power = probe;
+    job.log_json = dir + (probe ? "/probe.json" : "/full.json");
+    run_reconstruction(job);
+    std::ifstream in(job.log_json);
+    const nlohmann::json log = nlohmann::json::parse(in);
+    return log["levels"][0]["lipschitz"].get<double>();
+  };
+  const double full = lipschitz(false), probed = lipschitz(true);
+  EXPECT_NEAR(probed / full, 1.0, 0.01) << full << " " << probed;
+  EXPECT_LE(probed, full * 1.0001);
 }
 
 }  // namespace

@@ -153,6 +153,7 @@ void run(const Options& o) {
                         possible));
     job.levels = possible;
     job.coarse_iterations = o.coarse_iterations;
+    job.probe_power = o.views_file.empty();
   }
   if (o.tau == "auto" || o.tau == "r*auto")
     job.tau = automatic_tau(job, axial, axis, o.tau_scale, comm);

@@ -200,7 +200,8 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   // quotients, as each finer level's is ended (at 64³: 3.0 s → 0.7 s on M27).
   Field probe_vector;
   double probe_lambda = 0;
-  if (n_levels > 1 && possible_levels(levels.back().geometry, levels.back().views, 2, 16) == 2) {
+  if ((n_levels > 1 || job.probe_power) && job.options.iterations > 0 && job.options.lipschitz <= 0 &&
+      possible_levels(levels.back().geometry, levels.back().views, 2, 16) == 2) {
     const auto t_probe = clock::now();
     Level probe = coarser_level(levels.back());
     make_operators(probe, local_comm(), 0, job.backend);
@@ -307,7 +308,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
         lv.eigenvector = lv.a->make_domain();
         prolong_field(*coarser_vector, lv.eigenvector);
       }
-      o.eigenvector = l > 0 || n_levels > 1 ? &lv.eigenvector : nullptr;
+      o.eigenvector = l > 0 || n_levels > 1 || probe_lambda > 0 ? &lv.eigenvector : nullptr;
       // λmax(AᵀA) halves with each finer level (a smooth vector's ‖Ax‖² gains
       // 4× the pixels, its ‖x‖² 8× the voxels).
       if (l + 1 < n_levels && levels[l + 1].lipschitz > 0)

@@ -26,6 +26,12 @@ struct ReconstructJob {
   // fine level alone), each coarser one with `coarse_iterations` iterations.
   int levels = 1;
   int coarse_iterations = 10;
+  // Start the coarsest level's power iteration from the eigenvector of a
+  // grid half as fine (1/8 the cost; L within about 0.5 % of the converged
+  // one, inside the 5 % margin). Always with coarse levels; with one level
+  // only when asked (photographs ask; a views file's run keeps the full
+  // power iteration that its validation figures were measured with).
+  bool probe_power = false;
   Backend backend = Backend::cpu;  // resolved by make_operator (distributed/backend.h)
   // The Earth-view constraint fills empty voxels only inside this ball (world
   // units; EqualityConstraint::support_radius); 0: everywhere.
