@@ -167,8 +167,8 @@ def test_info_lists_the_cpu():
 
 def test_the_gil_is_released_while_computing():
     # While one thread reconstructs, this one keeps counting. With the GIL held
-    # for the call it would count only before the call takes the GIL (a switch
-    # interval, 5 ms), a few per cent of the call's time at most.
+    # for the calls it would count only between them (a switch interval, 5 ms,
+    # each), a few per cent of the time at most.
     import threading
     import time
     t0, rate_count = time.perf_counter(), 0
@@ -177,7 +177,13 @@ def test_the_gil_is_released_while_computing():
     rate = rate_count / 0.05  # counts per second alone
     img = blob()
     done = threading.Event()
-    worker = threading.Thread(target=lambda: (nebula3d.reconstruct(img, size=40, views=32, iterations=2), done.set()))
+    def work():  # calls until half a second has gone, however fast the machine
+        start = time.perf_counter()
+        while time.perf_counter() - start < 0.5:
+            nebula3d.reconstruct(img, size=40, views=32, iterations=2)
+        done.set()
+
+    worker = threading.Thread(target=work)
     counted = 0
     t0 = time.perf_counter()
     worker.start()
@@ -186,7 +192,6 @@ def test_the_gil_is_released_while_computing():
         counted += 1
     elapsed = time.perf_counter() - t0
     assert done.is_set()
-    assert elapsed > 0.2, "the call was too short to tell"
     assert counted > 0.1 * rate * elapsed, (counted, rate, elapsed)
 
 
