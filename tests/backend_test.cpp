@@ -18,6 +18,7 @@
 #include "nebula3d/gpu/cuda.h"
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/render/render.h"
+#include "test_views.h"
 
 namespace neb {
 namespace {
@@ -53,26 +54,12 @@ class BackendSuite : public ::testing::TestWithParam<Variant> {
   }
 };
 
-View make_view(Vec3 d, Vec3 up, int w, int h, double s, Vec3 offset = {}) {
-  View v;
-  v.direction = d;
-  v.up = up;
-  v.width = w;
-  v.height = h;
-  v.pixel_size = s;
-  v.offset = offset;
-  validate_view(v, "test");
-  return v;
-}
+using test::make_view;
 
 std::vector<View> random_views(int n, int w, int h, double s, unsigned seed) {
   std::mt19937 rng(seed);
-  std::normal_distribution<double> nd;
-  std::uniform_real_distribution<double> off(-2, 2);
   std::vector<View> out;
-  for (int k = 0; k < n; ++k)
-    out.push_back(make_view({nd(rng), nd(rng), nd(rng)}, {nd(rng), nd(rng), nd(rng)}, w, h, s,
-                            {off(rng), off(rng), off(rng)}));
+  for (int k = 0; k < n; ++k) out.push_back(test::random_view(rng, w, h, s));
   return out;
 }
 

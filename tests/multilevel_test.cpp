@@ -181,6 +181,19 @@ TEST(Multilevel, PossibleLevelsKeepSizesEven) {
   EXPECT_EQ(possible_levels({{96, 96, 96}, 1.0}, {earth_view(96, 96, 1.0)}, 3), 2);  // 48 (24 < 32)
 }
 
+// An axial job of n³ voxels and `views` cameras of n² pixels (images to add).
+ReconstructJob axial_job(int n, int views, double jitter) {
+  CameraSetup cs;
+  cs.symmetry = Symmetry::axial;
+  cs.views = views;
+  cs.jitter = jitter;
+  cs.width = cs.height = n;
+  ReconstructJob job;
+  job.geometry = {{n, n, n}, 1.0};
+  job.views = make_symmetry_views(cs);
+  return job;
+}
+
 // A symmetric phantom from jittered axial views with the Earth view enforced:
 // two coarser levels give a smaller error than the fine level alone, for the
 // same fine iterations.
@@ -190,14 +203,7 @@ TEST(Multilevel, CoarseLevelsReachASmallerErrorForTheSameFineIterations) {
   const std::vector<float> truth = make_phantom("bipolar", g);
   Field xt(g, Box3::whole(g));
   xt.from_dense(truth.data());
-  CameraSetup cs;
-  cs.symmetry = Symmetry::axial;
-  cs.views = 32;
-  cs.jitter = 0;
-  cs.width = cs.height = n;
-  ReconstructJob job;
-  job.geometry = g;
-  job.views = make_symmetry_views(cs);
+  ReconstructJob job = axial_job(n, 32, 0);
   Projector earth(g, Box3::whole(g), {job.views[0]});
   auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
   earth.forward(xt, img->data());
@@ -227,15 +233,7 @@ TEST(CoarseToFine, ProbedPowerIterationFindsTheSameLipschitzConstant) {
   // full power iteration to well inside the 5 % margin, and never exceed
   // λmax (a Rayleigh quotient cannot).
   const int n = 32;
-  const VolumeGeometry g{{n, n, n}, 1.0};
-  CameraSetup cs;
-  cs.symmetry = Symmetry::axial;
-  cs.views = 24;
-  cs.jitter = 4;
-  cs.width = cs.height = n;
-  ReconstructJob job;
-  job.geometry = g;
-  job.views = make_symmetry_views(cs);
+  ReconstructJob job = axial_job(n, 24, 4);
   auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n, 0.1f);
   job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
   job.options.iterations = 1;

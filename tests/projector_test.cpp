@@ -13,29 +13,13 @@
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/symmetry/cameras.h"
 #include "reference.h"
+#include "test_views.h"
 
 namespace neb {
 namespace {
 
-View make_view(Vec3 d, Vec3 up, int w, int h, double s, Vec3 offset = {}) {
-  View v;
-  v.direction = d;
-  v.up = up;
-  v.width = w;
-  v.height = h;
-  v.pixel_size = s;
-  v.offset = offset;
-  validate_view(v, "test");
-  return v;
-}
-
-View random_view(std::mt19937& rng, int w, int h, double s) {
-  std::normal_distribution<double> n;
-  Vec3 d{n(rng), n(rng), n(rng)};
-  Vec3 up{n(rng), n(rng), n(rng)};
-  std::uniform_real_distribution<double> off(-2, 2);
-  return make_view(d, up, w, h, s, {off(rng), off(rng), off(rng)});
-}
+using test::make_view;
+using test::random_view;
 
 std::vector<float> project(const VolumeGeometry& g, const std::vector<float>& dense, const std::vector<View>& views) {
   Field x(g, Box3::whole(g));

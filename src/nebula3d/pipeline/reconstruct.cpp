@@ -304,11 +304,11 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
       o.evaluate_last = false;
       // The power iteration starts from the coarser level's eigenvector.
       const Field* coarser_vector = l + 1 < n_levels ? &levels[l + 1].eigenvector : &probe_vector;
-      if (lv.lipschitz <= 0 && l + 1 <= n_levels && coarser_vector->storage_size() > 0) {
+      if (lv.lipschitz <= 0 && coarser_vector->storage_size() > 0) {
         lv.eigenvector = lv.a->make_domain();
         prolong_field(*coarser_vector, lv.eigenvector);
       }
-      o.eigenvector = l > 0 || n_levels > 1 || probe_lambda > 0 ? &lv.eigenvector : nullptr;
+      o.eigenvector = n_levels > 1 || probe_lambda > 0 ? &lv.eigenvector : nullptr;
       // λmax(AᵀA) halves with each finer level (a smooth vector's ‖Ax‖² gains
       // 4× the pixels, its ‖x‖² 8× the voxels).
       if (l + 1 < n_levels && levels[l + 1].lipschitz > 0)

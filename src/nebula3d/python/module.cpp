@@ -123,11 +123,7 @@ View view_from_dict(const py::dict& d) {
   if (d.contains("pixel_size")) v.pixel_size = d["pixel_size"].cast<double>();
   if (d.contains("constraint")) v.constraint = d["constraint"].cast<bool>();
   if (d.contains("image")) v.image = d["image"].cast<std::string>();
-  try {
-    validate_view(v, "view");
-  } catch (const InputError& e) {
-    throw py::value_error(e.what());
-  }
+  validate_view(v, "view");  // InputError: ValueError (the module's translator)
   return v;
 }
 
@@ -136,14 +132,6 @@ std::vector<View> views_from(const py::list& views) {
   std::vector<View> out;
   for (const auto& v : views) out.push_back(view_from_dict(v.cast<py::dict>()));
   return out;
-}
-
-Backend backend_from(const std::string& name) {
-  try {
-    return resolve_backend(parse_backend(name));
-  } catch (const InputError& e) {
-    throw py::value_error(e.what());
-  }
 }
 
 // A temporary folder that is removed with everything in it.
@@ -291,12 +279,8 @@ PYBIND11_MODULE(nebula3d, m) {
       [](const std::string& symmetry, int views, int size, double axis_angle, const std::string& distribution,
          double jitter, std::uint64_t seed) {
         CameraSetup c;
-        try {
-          c.symmetry = parse_symmetry(symmetry);
-          c.distribution = parse_distribution(distribution);
-        } catch (const InputError& e) {
-          throw py::value_error(e.what());
-        }
+        c.symmetry = parse_symmetry(symmetry);
+        c.distribution = parse_distribution(distribution);
         if (views < 1 || size < 1) throw py::value_error("views and size must be positive");
         c.views = views;
         c.width = c.height = size;
@@ -327,7 +311,7 @@ PYBIND11_MODULE(nebula3d, m) {
       [](const py::object& volume, const py::list& views, double voxel_size, const std::string& backend) {
         const Volume v = to_volume(volume, voxel_size);
         const std::vector<View> vs = views_from(views);
-        const Backend b = backend_from(backend);
+        const Backend b = resolve_backend(parse_backend(backend));
         std::vector<Image> images;
         {
           py::gil_scoped_release release;
@@ -370,7 +354,7 @@ PYBIND11_MODULE(nebula3d, m) {
                                   std::to_string(vs[k].width) + " single-channel image, as its view says");
           std::copy(img.data.begin(), img.data.end(), flat.begin() + layout.image_offset(int(k)));
         }
-        const Backend b = backend_from(backend);
+        const Backend b = resolve_backend(parse_backend(backend));
         Volume out;
         out.geometry = g;
         {
@@ -407,7 +391,7 @@ PYBIND11_MODULE(nebula3d, m) {
         if (!(zoom > 0)) throw py::value_error("zoom must be positive");
         o.camera.zoom = zoom;
         o.absorption = absorption;
-        const Backend b = backend_from(backend);
+        const Backend b = resolve_backend(parse_backend(backend));
         Image raw;
         {
           py::gil_scoped_release release;

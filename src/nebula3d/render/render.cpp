@@ -87,12 +87,16 @@ Image Renderer::render(const View& view, const RenderOptions& o) const {
   Image out(view.width, view.height, channels);
   const RenderRays rays = render_rays(g, view, o);
   std::vector<float> img(std::size_t(view.pixel_count()));
+  // Emission only, orthographic: exactly the forward projection (one
+  // operator for all channels).
+  const auto projection = o.camera.projection == Projection::orthographic && o.absorption == 0
+                              ? make_brick_operator(g, Box3::whole(g), {view}, backend_)
+                              : nullptr;
   for (int ch = 0; ch < channels; ++ch) {
     const Field& x = fields_[ch];
     const RayGrid grid = ray_grid(x);
-    if (o.camera.projection == Projection::orthographic && o.absorption == 0) {
-      // Emission only, orthographic: exactly the forward projection.
-      make_brick_operator(g, Box3::whole(g), {view}, backend_)->apply(x, img.data());
+    if (projection) {
+      projection->apply(x, img.data());
     } else if (backend_ == Backend::cuda) {
       gpu::render(rays, grid, x.data(), std::int64_t(x.storage_size()), img.data());
     } else {
