@@ -67,7 +67,9 @@ std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm) {
   const std::int64_t coarse = job.levels > 1 && job.options.iterations > 0
                                   ? whole + (fista_memory_bytes(whole, range, data, constraint) / 4) / 6
                                   : 0;
-  return fista_memory_bytes(domain, range, data, constraint) + 4ull * (out + compositing + coarse);
+  // The constraint's support mask: one byte a voxel of the brick.
+  const std::uint64_t mask = job.support_radius > 0 && job.options.inner > 0 ? std::uint64_t(domain) : 0;
+  return fista_memory_bytes(domain, range, data, constraint) + 4ull * (out + compositing + coarse) + mask;
 }
 
 std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {

@@ -11,7 +11,6 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
-#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <random>
@@ -181,7 +180,7 @@ std::vector<std::string> cli_flags(const py::kwargs& kw) {
 // Runs a command line of the CLI without the GIL; its errors become
 // ValueError (bad input) or RuntimeError.
 void run_cli(const std::vector<std::string>& args, const py::object& progress) {
-  std::atomic<bool> failed_callback{false};
+  bool failed_callback = false;  // the observer runs on this thread (it is per thread)
   std::string callback_error;
   if (!progress.is_none()) {
     set_progress_observer([&](const std::string& what, int done, int total) {

@@ -162,9 +162,21 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   const LinearOperator& bop = *con.op;
   const std::int64_t n = bop.range_size();
   const std::int64_t m = std::int64_t(x.storage_size());
-  std::vector<float> r(n), p(n), q(n), z(n), eps_field;
+  std::vector<float> r(n), p(n), q(n), z(n);
   const double cnorm = std::sqrt(dot(con.data.data(), con.data.data(), n));
   if (cnorm == 0) return 0;
+  // The support ball as a mask (1 inside; empty: everywhere): ε is zero
+  // outside it, where a voxel that holds nothing stays empty (a ray's
+  // residual would otherwise spread along the whole ray, e.g. a line through
+  // a star, out of the nebula). One byte a voxel, made once per call.
+  std::vector<std::uint8_t> inside;
+  if (con.support_radius > 0) {
+    inside.assign(std::size_t(m), 0);
+    const VolumeGeometry& g = x.geometry();
+    for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t at) {
+      for (int i = i0; i < i1; ++i) inside[at + i - i0] = norm(g.voxel_position(i, j, k)) <= con.support_radius;
+    });
+  }
   auto residual = [&] {
     bop.apply(x, r.data());
     for (std::int64_t i = 0; i < n; ++i) r[i] = con.data[i] - r[i];
@@ -190,22 +202,13 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     }
     double totals[2] = {bop.sum_domain(sum), bop.sum_domain(double(support))};
     const float eps = totals[1] > 0 ? float(0.1 * totals[0] / totals[1]) : 1.0f;
-    // ε per voxel: zero outside the support ball, where a voxel that holds
-    // nothing stays empty (a ray's residual would otherwise spread along the
-    // whole ray, e.g. a line through a star, out of the nebula).
-    if (eps_field.size() != std::size_t(m)) eps_field.assign(std::size_t(m), 0.0f);
-    for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t at) {
-      const VolumeGeometry& g = x.geometry();
-      for (int i = i0; i < i1; ++i)
-        eps_field[at + i - i0] =
-            con.support_radius <= 0 || norm(g.voxel_position(i, j, k)) <= con.support_radius ? eps : 0.0f;
-    });
-    const float* ew = eps_field.data();
+    const std::uint8_t* in_ball = inside.empty() ? nullptr : inside.data();
+    auto weight = [&](std::int64_t i) { return xd[i] + (in_ball && !in_ball[i] ? 0.0f : eps); };
     auto apply_bdbt = [&](const std::vector<float>& in, std::vector<float>& out) {
       bop.adjoint(in.data(), work);
       float* w = work.data();
 #pragma omp parallel for schedule(static)
-      for (std::int64_t i = 0; i < m; ++i) w[i] *= xd[i] + ew[i];
+      for (std::int64_t i = 0; i < m; ++i) w[i] *= weight(i);
       work.zero_halo();
       bop.apply(work, out.data());
     };
@@ -231,7 +234,7 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     float* xw = x.data();
     const float* w = work.data();
 #pragma omp parallel for schedule(static)
-    for (std::int64_t i = 0; i < m; ++i) xw[i] = std::max(xw[i] + (xw[i] + ew[i]) * w[i], 0.0f);
+    for (std::int64_t i = 0; i < m; ++i) xw[i] = std::max(xw[i] + weight(i) * w[i], 0.0f);
     x.zero_halo();
     rel = residual();
   }
