@@ -8,8 +8,12 @@
 // bipolar phantom; spherical: a shell) to measured errors.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <random>
+
+#include <nlohmann/json.hpp>
 
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/pipeline/experiments.h"
@@ -19,6 +23,8 @@
 #include "nebula3d/pipeline/prepare.h"
 #include "nebula3d/pipeline/stars.h"
 #include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/projectors/projector.h"
+#include "nebula3d/symmetry/abel.h"
 #include "nebula3d/symmetry/cameras.h"
 #include "test_dir.h"
 
@@ -133,7 +139,9 @@ TEST(Stars, PlantedStarsRemovedNebulaKept) {
         for (int dc = -2; dc <= 2; ++dc)
           if (r + dr >= 0 && r + dr < n && c + dc >= 0 && c + dc < n && mask[std::size_t(r + dr) * n + c + dc])
             near_footprint = true;
-      if (!near_footprint) EXPECT_EQ(removed.data[i], img.data[i]);
+      if (!near_footprint) {
+        EXPECT_EQ(removed.data[i], img.data[i]);
+      }
     }
 }
 
@@ -363,6 +371,76 @@ TEST(Reconstruct, SphericalShellFromItsEarthView) {
   const double e = reconstruct_symmetric("shell", Symmetry::spherical, 32, 64, 0.0);
   std::printf("shell, spherical, 32^3, 64 views: relative squared error %.4g\n", e);
   EXPECT_LT(e, 0.01);
+}
+
+TEST(Reconstruct, PreviewIsHeldToTheEarthView) {
+  // --iterations 0 on an object that is not symmetric (the bipolar phantom
+  // plus an off-axis clump): the inversion alone misses the clump's share of
+  // the Earth view; the preview, the inversion held by the constraint's
+  // steps of a last iteration (inner + final_inner), reproduces the Earth
+  // view within 1 % and is no farther from the truth. The log keeps both
+  // residuals. Measured at 32³: 17 % → 0.12 %, error 11.7 % → 9.1 %.
+  const int n = 32;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  std::vector<float> truth = make_phantom("bipolar", g);
+  const float peak = *std::max_element(truth.begin(), truth.end());
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const Vec3 d = g.voxel_position(i, j, k) - Vec3{0.45 * n / 2, 0.2 * n / 2, 0.1 * n / 2};
+        truth[i + std::size_t(n) * (j + std::size_t(n) * k)] += float(0.5 * peak * std::exp(-dot(d, d) / 2.0));
+      }
+  Field xt(g, Box3::whole(g));
+  xt.from_dense(truth.data());
+  const Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
+  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
+  earth.forward(xt, img->data());
+  CameraSetup cs;
+  cs.symmetry = Symmetry::axial;
+  cs.views = 16;
+  cs.width = cs.height = n;
+  ReconstructJob job;
+  job.geometry = g;
+  job.views = make_symmetry_views(cs);
+  job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
+  Image photo(n, n, 1);
+  photo.data = *img;
+  job.initial = [photo](int, Field& x) { axial_inversion(photo, 0.0, x); };
+  job.options.iterations = 0;
+  job.options.final_inner = 8;
+  job.quiet = true;
+  job.log_json = test::test_dir("pipeline_test_files") + "/preview.json";
+  struct Figures {
+    double residual, error;
+  };
+  auto run = [&](int inner) {
+    job.options.inner = inner;
+    const BrickResult r = run_reconstruction(job);
+    Field x(g, Box3::whole(g));
+    x.from_dense(r.data.data());
+    std::vector<float> bx(img->size());
+    earth.forward(x, bx.data());
+    double r2 = 0, b2 = 0, e2 = 0, t2 = 0;
+    for (std::size_t i = 0; i < bx.size(); ++i) {
+      r2 += double(bx[i] - (*img)[i]) * (bx[i] - (*img)[i]);
+      b2 += double((*img)[i]) * (*img)[i];
+    }
+    for (std::size_t i = 0; i < truth.size(); ++i) {
+      e2 += (double(r.data[i]) - truth[i]) * (double(r.data[i]) - truth[i]);
+      t2 += double(truth[i]) * truth[i];
+    }
+    return Figures{std::sqrt(r2 / b2), e2 / t2};
+  };
+  const Figures alone = run(0), held = run(2);
+  std::printf("Earth residual %.4g -> %.4g, error %.4g -> %.4g\n", alone.residual, held.residual, alone.error,
+              held.error);
+  EXPECT_GT(alone.residual, 0.03);
+  EXPECT_LT(held.residual, 0.01);
+  EXPECT_LE(held.error, alone.error);
+  std::ifstream in(job.log_json);
+  const nlohmann::json log = nlohmann::json::parse(in)["iterations"].at(0);
+  EXPECT_NEAR(log["inversion_residual"].get<double>(), alone.residual, 1e-4);
+  EXPECT_NEAR(log["constraint_residual"].get<double>(), held.residual, 1e-4);
 }
 
 TEST(Jobs, CompareReplaysTheRecordedPreparation) {

@@ -90,7 +90,7 @@ void run(const Options& o) {
   require(o.iterations >= 0, "--iterations must not be negative");
   require(o.init == "abel" || o.init == "zero", "--init must be abel or zero, not '" + o.init + "'");
   require(o.iterations >= 1 || (o.init == "abel" && o.views_file.empty()),
-          "--iterations 0 writes the symmetric inversion alone: it needs an IMAGE and --init abel");
+          "--iterations 0 writes the symmetric inversion (the preview): it needs an IMAGE and --init abel");
   require(o.inner >= 0, "--inner must not be negative");
   require(o.final_inner >= 0, "--final-inner must not be negative");
   require(o.coarse_iterations >= 0, "--coarse-iterations must not be negative");
@@ -189,7 +189,7 @@ void add_reconstruct(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--views", opt->views, "number of virtual cameras")->capture_default_str();
   sub->add_option("--size", opt->size, "volume edge N (N³ voxels)")->capture_default_str();
-  sub->add_option("--iterations", opt->iterations, "outer FISTA iterations at the full size, after the coarser levels (0: the symmetric inversion alone)")
+  sub->add_option("--iterations", opt->iterations, "outer FISTA iterations at the full size, after the coarser levels (0: the symmetric inversion held to the Earth view; with --inner 0, the inversion alone)")
       ->capture_default_str();
   sub->add_option("--levels", opt->levels, "coarse to fine: levels in all (1: the full size only), or auto")
       ->capture_default_str();

@@ -275,8 +275,35 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
           den += double(c[i]) * c[i];
         }
         const double residual = den > 0 ? std::sqrt(num / den) : 0.0;
-        progress.message(fmt::format("{}start: the symmetric inversion, |Bx-c|/|c| = {:.3g}", label, residual));
-        log.push_back({{"channel", ch}, {"iteration", 0}, {"constraint_residual", residual}, {"start", "abel"}});
+        nlohmann::json entry = {{"channel", ch}, {"iteration", 0}, {"constraint_residual", residual}, {"start", "abel"}};
+        if (job.options.iterations == 0) {
+          // The preview (no FISTA iteration) is held to the Earth view by the
+          // constraint's steps of a last iteration (inner + final_inner), as
+          // every run's result is: the asymmetric rest of the photograph goes
+          // along the lines of sight, weighted by the inversion, so the novel
+          // views barely change while the Earth view becomes the photograph
+          // (M27 at 128³: Earth-view error 0.188 → 0.017 for 0.55 s; the
+          // symmetric phantoms' errors fall too, docs/validation.md). A FISTA
+          // run starts from the inversion itself: holding that start gained
+          // nothing after the first iteration and brought back a line through
+          // Abell 39's central star.
+          EqualityConstraint con;
+          con.support_radius = job.support_radius;
+          con.op = top.bop.get();
+          con.data = std::move(c);
+          Field work = top.a->make_domain();
+          const auto t_hold = clock::now();
+          const double held =
+              enforce_constraint(con, x, work, job.options.inner + job.options.final_inner, job.options.cg_steps);
+          levels[0].constraint_seconds += std::chrono::duration<double>(clock::now() - t_hold).count();
+          progress.message(fmt::format("{}the symmetric inversion, |Bx-c|/|c| = {:.3g}; held to the Earth view: {:.3g}",
+                                       label, residual, held));
+          entry["inversion_residual"] = residual;
+          entry["constraint_residual"] = held;
+        } else {
+          progress.message(fmt::format("{}start: the symmetric inversion, |Bx-c|/|c| = {:.3g}", label, residual));
+        }
+        log.push_back(entry);
       }
     }
     int done = 0;  // iterations of this channel so far, over all levels
