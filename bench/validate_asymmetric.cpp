@@ -26,21 +26,7 @@ int main(int argc, char** argv) {
   const int inner = std::atoi(argv[4]);
   const int final_inner = argc > 7 ? std::atoi(argv[7]) : 0, cg_steps = argc > 8 ? std::atoi(argv[8]) : 4;
   const VolumeGeometry g{{n, n, n}, 1.0};
-  std::vector<float> truth = make_phantom("bipolar", g);
-  float peak = 0;
-  for (float v : truth) peak = std::max(peak, v);
-  // Clumps at (x, y, z) in volume radii, σ = n/32.
-  const double clumps[3][3] = {{0.45, 0.2, 0.1}, {-0.3, -0.5, -0.2}, {0.15, 0.55, 0.35}};
-  for (int k = 0; k < n; ++k)
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        const Vec3 p = g.voxel_position(i, j, k);
-        for (const auto& c : clumps) {
-          const Vec3 q{c[0] * n / 2, c[1] * n / 2, c[2] * n / 2};
-          const double d2 = dot(p - q, p - q), s = n / 32.0;
-          truth[i + std::size_t(n) * (j + std::size_t(n) * k)] += float(0.5 * peak * std::exp(-d2 / (2 * s * s)));
-        }
-      }
+  const std::vector<float> truth = make_phantom("bipolar-clumps", g);
   Field xt(g, Box3::whole(g));
   xt.from_dense(truth.data());
   const Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});

@@ -375,21 +375,14 @@ TEST(Reconstruct, SphericalShellFromItsEarthView) {
 
 TEST(Reconstruct, PreviewIsHeldToTheEarthView) {
   // --iterations 0 on an object that is not symmetric (the bipolar phantom
-  // plus an off-axis clump): the inversion alone misses the clump's share of
+  // plus three off-axis clumps): the inversion alone misses the clump's share of
   // the Earth view; the preview, the inversion held by the constraint's
   // steps of a last iteration (inner + final_inner), reproduces the Earth
   // view within 1 % and is no farther from the truth. The log keeps both
-  // residuals. Measured at 32³: 17 % → 0.12 %, error 11.7 % → 9.1 %.
+  // residuals. Measured at 32³: 17 % → 0.11 %, error 11.8 % → 9.3 %.
   const int n = 32;
   const VolumeGeometry g{{n, n, n}, 1.0};
-  std::vector<float> truth = make_phantom("bipolar", g);
-  const float peak = *std::max_element(truth.begin(), truth.end());
-  for (int k = 0; k < n; ++k)
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        const Vec3 d = g.voxel_position(i, j, k) - Vec3{0.45 * n / 2, 0.2 * n / 2, 0.1 * n / 2};
-        truth[i + std::size_t(n) * (j + std::size_t(n) * k)] += float(0.5 * peak * std::exp(-dot(d, d) / 2.0));
-      }
+  const std::vector<float> truth = make_phantom("bipolar-clumps", g);
   Field xt(g, Box3::whole(g));
   xt.from_dense(truth.data());
   const Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});

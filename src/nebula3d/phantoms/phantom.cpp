@@ -27,7 +27,9 @@ double bump(double s, double width) {
 
 }  // namespace
 
-std::vector<std::string> phantom_names() { return {"marschner-lobb", "ball", "box", "shell", "bipolar", "torus"}; }
+std::vector<std::string> phantom_names() {
+  return {"marschner-lobb", "ball", "box", "shell", "bipolar", "bipolar-clumps", "torus"};
+}
 
 double phantom_density(const std::string& name, double x, double y, double z) {
   const double r = std::sqrt(x * x + y * y + z * z);
@@ -41,6 +43,19 @@ double phantom_density(const std::string& name, double x, double y, double z) {
     const double rho = std::sqrt(x * x + z * z);
     const double lobe = bump(std::hypot(rho / 0.45, (std::abs(y) - 0.42) / 0.42) - 0.85, 0.2);
     return lobe + 0.8 * bump(std::hypot(rho - 0.25, y), 0.1);
+  }
+  // The bipolar nebula plus three off-axis Gaussian clumps of half its peak
+  // (σ = 1/16): no symmetry holds it, so its Earth view is matched only with
+  // the constraint (issue #16's asymmetric object).
+  if (name == "bipolar-clumps") {
+    constexpr double clumps[3][3] = {{0.45, 0.2, 0.1}, {-0.3, -0.5, -0.2}, {0.15, 0.55, 0.35}};
+    constexpr double s = 1.0 / 16;
+    double v = phantom_density("bipolar", x, y, z);
+    for (const auto& c : clumps) {
+      const double d2 = (x - c[0]) * (x - c[0]) + (y - c[1]) * (y - c[1]) + (z - c[2]) * (z - c[2]);
+      v += 0.5 * std::exp(-d2 / (2 * s * s));
+    }
+    return v;
   }
   if (name == "torus") return bump(std::hypot(std::sqrt(x * x + z * z) - 0.5, y), 0.2);
   std::string known;
