@@ -373,6 +373,18 @@ TEST(Reconstruct, SphericalShellFromItsEarthView) {
   EXPECT_LT(e, 0.01);
 }
 
+TEST(Phantoms, BipolarClumpsIsTheBipolarPlusOffAxisClumps) {
+  // Half the bipolar's peak at each clump's centre (the others add < 1e-6),
+  // nothing at the centre mirrored across the axis: no axial symmetry.
+  const double c[3] = {0.45, 0.2, 0.1};
+  auto extra = [](double x, double y, double z) {
+    return phantom_density("bipolar-clumps", x, y, z) - phantom_density("bipolar", x, y, z);
+  };
+  EXPECT_NEAR(extra(c[0], c[1], c[2]), 0.5, 1e-6);
+  EXPECT_NEAR(extra(-c[0], c[1], c[2]), 0.0, 1e-6);
+  EXPECT_NEAR(extra(0, 0, 0), 0.0, 1e-6);
+}
+
 TEST(Reconstruct, PreviewIsHeldToTheEarthView) {
   // --iterations 0 on an object that is not symmetric (the bipolar phantom
   // plus three off-axis clumps): the inversion alone misses the clump's share of
