@@ -174,6 +174,37 @@ TEST(Stars, CentralStarKeptNebulaKnotsKept) {
   EXPECT_LT(kept.at(170, 20), 0.05f);
 }
 
+TEST(Stars, KnotsOnASharpRimKept) {
+  // A small nebula's sharp rim (IC 418 in stellarium's 256² image): a ridge
+  // of 2 px σ at radius 30 on a faint disc, with PSF-sized knots on it, as
+  // bright again as the rim. A ring about a knot meets the rim twice, in a
+  // minority of its samples, so the median alone passes it as a star; on the
+  // nebula the ring's 90th percentile must be low too. Stars on dark sky
+  // (one 10 px from another) and on the disc's smooth inside still go.
+  const int n = 160;
+  Image img(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double rad = std::hypot(c - 80.0, r - 80.0);
+      img.at(c, r) = float(0.4 * std::exp(-(rad - 30) * (rad - 30) / (2 * 2.0 * 2.0)) + (rad < 30 ? 0.15 : 0.0) +
+                           (rad >= 30 && rad < 32 ? 0.15 * (32 - rad) / 2 : 0.0));
+    }
+  for (int k = 0; k < 7; ++k) {
+    const double a = 0.4 + k * 2 * M_PI / 7;
+    add_star(img, 80 + 30 * std::cos(a), 80 + 30 * std::sin(a), 0.4);
+  }
+  // The brightest is a star (an 8-bit photograph clips stars, not IC 418's rim).
+  const Planted stars[] = {{20, 20, 1.0}, {30.5, 24.5, 0.3}, {140.2, 130.7, 0.4}, {72.3, 86.6, 0.5}};
+  for (const Planted& s : stars) add_star(img, s.x, s.y, s.peak);
+  const StarField field = detect_stars(img);
+  for (const Star& s : field.stars)
+    EXPECT_GT(std::abs(std::hypot(s.x - 80, s.y - 80) - 30), 4) << "a knot on the rim taken for a star at " << s.x
+                                                                << ", " << s.y;
+  for (const Planted& p : stars)
+    EXPECT_NE(field.owner[std::size_t(std::lround(p.y)) * n + std::size_t(std::lround(p.x))], 0)
+        << "star at " << p.x << ", " << p.y << " missed";
+}
+
 // A bipolar nebula (two lobes along the axis at θ, a waist between them),
 // centred at (cx, cy), with 200 random stars up to twice as bright as the
 // lobes, saturating at 1.

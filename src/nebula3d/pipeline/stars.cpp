@@ -22,12 +22,14 @@ float bilinear(const cv::Mat& m, double x, double y) {
   return (1 - fy) * ((1 - fx) * a + fx * b) + fy * ((1 - fx) * d + fx * e);
 }
 
-// Median of m on the ring of radius rho about (x, y).
-float ring_median(const cv::Mat& m, double x, double y, double rho) {
+// m at 32 points on the ring of radius rho about (x, y).
+std::vector<float> ring(const cv::Mat& m, double x, double y, double rho) {
   std::vector<float> v(32);
   for (int k = 0; k < 32; ++k) v[k] = bilinear(m, x + rho * std::cos(2 * kPi * k / 32), y + rho * std::sin(2 * kPi * k / 32));
-  return float(median_of(v));
+  return v;
 }
+
+float ring_median(const cv::Mat& m, double x, double y, double rho) { return float(median_of(ring(m, x, y, rho))); }
 
 cv::Mat top_hat(const cv::Mat& lum, double fwhm) {
   const int r = std::max(3, int(std::ceil(3 * fwhm)));
@@ -240,7 +242,15 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
     // nebula hardly show, and the nebula's own fine knots do not.
     if (!saturated && linear_peak < 0.25 * under) continue;
     if (!saturated && med_hw > 0.65 * fwhm + 0.5 && (med_hw > 1.5 * fwhm + 0.5 || linear_peak < 5 * under)) continue;
-    if (ring_median(t_linear, p.x, p.y, std::max(2.0, 3 * med_hw)) > 0.25 * linear_peak) continue;
+    // Isolated: the top-hat on a ring at 3 half-widths is low all round. A
+    // ridge crossing the ring (a filament, a nebula's sharp rim) fills only
+    // a minority of it, so the median alone passes a knot on a rim as a star
+    // (IC 418 in stellarium's 256² image lost five rim knots to discs of
+    // nebula-interior colour). On bright nebula (more than 8 % of white
+    // under the peak), where such knots are, 90 % of the ring must be low;
+    // on dark sky the median, so that a star beside another still counts.
+    const std::vector<float> around = ring(t_linear, p.x, p.y, std::max(2.0, 3 * med_hw));
+    if ((under > 0.08 * white ? percentile_of(around, 90) : median_of(around)) > 0.25 * linear_peak) continue;
     // A saturated star sits at its clipped core's centroid, not at the
     // plateau pixel that sorted first.
     const cv::Point at = saturated ? cv::Point(int(std::lround(centres.at<double>(blobs.at<int>(p.y, p.x), 0))),

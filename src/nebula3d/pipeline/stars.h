@@ -14,7 +14,8 @@
 //     and drops the nebula's extended emission.
 //  2. A star is a local maximum of T standing k·σ over the noise with a
 //     point-like profile: the median of T on a ring at 3 half-widths is a small
-//     fraction of the peak (a filament or a ridge crossing the ring is not).
+//     fraction of the peak (a filament or a ridge crossing the ring is not);
+//     on bright nebula its 90th percentile (a knot on a sharp rim is not).
 //  3. Its footprint grows with its brightness: the radius where its radial
 //     profile has come down to the local sky, plus, for saturated stars, the
 //     connected top-hat pixels near it (halo and diffraction spikes).
@@ -26,7 +27,8 @@
 // processed photograph's noise is even and a star is what the eye sees.
 //
 // Tests: pipeline_test Stars.* (planted stars of known flux on a known
-// nebula, bright stars with spikes, the central star kept).
+// nebula, bright stars with spikes, the central star kept, knots on a sharp
+// rim kept).
 #pragma once
 #include <cstdint>
 #include <optional>
