@@ -106,7 +106,10 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
                           Field* vector, double expected) {
   Field v = a.make_domain(), w = a.make_domain();
   const bool warm = vector && vector->storage_size() == v.storage_size() && dot(a, *vector, *vector) > 0;
-  if (warm) v = *vector;
+  if (warm) {
+    v = *vector;
+    v.zero_halo();  // a prolonged vector may carry values into the halo, which A reads and Aᵀ does not fill
+  }
   // Deterministic positive start (every process, every run): AᵀA's top
   // eigenvector is non-negative, so a positive start cannot be orthogonal to it.
   std::uint64_t state = 0x9E3779B97F4A7C15ull;
@@ -128,6 +131,24 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
     const float s = float(1.0 / nv);
     for (std::size_t i = 0; i < v.storage_size(); ++i) v.data()[i] *= s;
     a.apply(v, av.data());
+    if (warm && it == 0 && expected > 0) {
+      // From a coarser level's eigenvector (prolonged) the first Rayleigh
+      // quotient vᵀAᵀAv = ‖Av‖² is already within a few 0.1 % of λmax (the
+      // error of a Rayleigh quotient is quadratic in the vector's); when it
+      // agrees with the coarse level's prediction to 2 % it ends the
+      // iteration, and the adjoint that would make the next iterate is not
+      // needed (the range is whole on every process: no reduction). At 128³
+      // × 128 views that saves one back projection, about 1 s of M27's 12.
+      double q = 0;
+      const float* y = av.data();
+      const std::int64_t n = a.range_size();
+#pragma omp parallel for reduction(+ : q) schedule(static)
+      for (std::int64_t i = 0; i < n; ++i) q += double(y[i]) * y[i];
+      if (std::abs(q - expected) <= 0.02 * expected) {
+        lambda = q;
+        break;
+      }
+    }
     a.adjoint(av.data(), w);
     const double next = dot(a, v, w);  // Rayleigh quotient vᵀAᵀAv with ‖v‖ = 1
     std::swap(v, w);
@@ -139,13 +160,10 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
     // the geometric series, δ·r/(1 − r), is below `extrapolated`·λ: the
     // caller's margin (5 %) then still covers the shortfall.
     const double delta = next - lambda;
-    // From a coarser level's eigenvector (prolonged) the first quotient is
-    // already within a few 0.1 % of λmax (the error of a Rayleigh quotient is
-    // quadratic in the vector's): when it agrees with the coarse level's
-    // prediction to 2 %, it ends the iteration; otherwise two quotients that
-    // agree to 0.3 % do. The caller's 5 % margin covers the rest.
+    // From a warm start that missed the prediction (or had none), two
+    // quotients that agree to 0.3 % end it. The caller's 5 % margin covers
+    // the rest.
     bool done = it > (warm ? 0 : 2) && std::abs(delta) <= (warm ? std::max(tolerance, 3e-3) : tolerance) * next;
-    if (warm && it == 0 && expected > 0 && std::abs(next - expected) <= 0.02 * expected) done = true;
     if (it > 2 && delta > 0 && last_delta > 0) {
       const double r = delta / last_delta;
       done = done || (r < 0.9 && delta * r / (1 - r) <= extrapolated * next);
