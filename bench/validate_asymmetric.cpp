@@ -11,7 +11,7 @@
 #include <cstdio>
 #include <cstdlib>
 
-#include "nebula3d/phantoms/phantom.h"
+#include "nebula3d/pipeline/experiments.h"
 #include "nebula3d/solvers/fista.h"
 #include "nebula3d/symmetry/abel.h"
 #include "nebula3d/symmetry/cameras.h"
@@ -26,12 +26,8 @@ int main(int argc, char** argv) {
   const int inner = std::atoi(argv[4]);
   const int final_inner = argc > 7 ? std::atoi(argv[7]) : 0, cg_steps = argc > 8 ? std::atoi(argv[8]) : 4;
   const VolumeGeometry g{{n, n, n}, 1.0};
-  const std::vector<float> truth = make_phantom("bipolar-clumps", g);
-  Field xt(g, Box3::whole(g));
-  xt.from_dense(truth.data());
+  const auto [truth, img] = phantom_earth_view("bipolar-clumps", g);
   const Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
-  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
-  earth.forward(xt, img->data());
   CameraSetup cs;
   cs.symmetry = Symmetry::axial;
   cs.distribution = argc > 6 ? parse_distribution(argv[6]) : Distribution::uniform;

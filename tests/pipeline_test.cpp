@@ -425,12 +425,8 @@ TEST(Reconstruct, PreviewIsHeldToTheEarthView) {
   // residuals. Measured at 32³: 17 % → 0.11 %, error 11.8 % → 9.3 %.
   const int n = 32;
   const VolumeGeometry g{{n, n, n}, 1.0};
-  const std::vector<float> truth = make_phantom("bipolar-clumps", g);
-  Field xt(g, Box3::whole(g));
-  xt.from_dense(truth.data());
+  const auto [truth, img] = phantom_earth_view("bipolar-clumps", g);
   const Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
-  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
-  earth.forward(xt, img->data());
   CameraSetup cs;
   cs.symmetry = Symmetry::axial;
   cs.views = 16;

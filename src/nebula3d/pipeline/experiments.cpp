@@ -6,15 +6,21 @@
 
 namespace neb {
 
+PhantomView phantom_earth_view(const std::string& phantom, const VolumeGeometry& g) {
+  PhantomView out;
+  out.truth = make_phantom(phantom, g);
+  Field x(g, Box3::whole(g));
+  x.from_dense(out.truth.data());
+  const Projector earth(g, Box3::whole(g), {earth_view(g.size.x, g.size.y, g.voxel_size)});
+  out.image = std::make_shared<std::vector<float>>(std::size_t(g.size.x) * g.size.y);
+  earth.forward(x, out.image->data());
+  return out;
+}
+
 ExperimentResult run_symmetric_experiment(const SymmetricExperiment& e) {
   const int n = e.size;
   const VolumeGeometry g{{n, n, n}, 1.0};
-  const auto truth = make_phantom(e.phantom, g);
-  Field xt(g, Box3::whole(g));
-  xt.from_dense(truth.data());
-  Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
-  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
-  earth.forward(xt, img->data());
+  const auto [truth, img] = phantom_earth_view(e.phantom, g);
   ReconstructJob job;
   job.geometry = g;
   CameraSetup cs;

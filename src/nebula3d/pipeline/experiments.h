@@ -2,11 +2,21 @@
 // an exactly symmetric phantom projected into its Earth view alone and
 // reconstructed with the matching symmetry setup (docs/validation.md).
 #pragma once
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "nebula3d/symmetry/cameras.h"
 
 namespace neb {
+
+// A phantom of g (experiments use n³ voxels of size 1) and its Earth view
+// (n × n pixels of the voxel size), projected exactly.
+struct PhantomView {
+  std::vector<float> truth;                    // dense, x fastest
+  std::shared_ptr<std::vector<float>> image;   // the Earth view
+};
+PhantomView phantom_earth_view(const std::string& phantom, const VolumeGeometry& g);
 
 struct SymmetricExperiment {
   std::string phantom = "bipolar";
