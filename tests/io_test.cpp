@@ -334,9 +334,13 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   w.offset = {0.5, 0, 0.5};
   w.constraint = false;
   s.views.push_back(w);
+  s.support_radius = 3.25;
+  s.emission_radius = 2.5;
   write_views_file(dir + "/views.json", s);
   const ViewSet back = read_views_file(dir + "/views.json");
   ASSERT_EQ(back.views.size(), 2u);
+  EXPECT_EQ(back.support_radius, 3.25);
+  EXPECT_EQ(back.emission_radius, 2.5);
   EXPECT_EQ(back.volume.size, s.volume.size);
   EXPECT_TRUE(back.views[0].constraint);
   EXPECT_NEAR(back.views[1].direction.x, w.direction.x, 1e-12);
@@ -360,6 +364,9 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   EXPECT_NE(bad(R"({"views": []})").find("volume"), std::string::npos);
   EXPECT_NE(bad("{" + vol + R"(, "views": []})").find("empty"), std::string::npos);
   EXPECT_NE(bad("{ not json").find("JSON"), std::string::npos);
+  EXPECT_NE(bad("{" + vol + R"(, "emission_radius": -1, "views": [{"image": "a.fits", "direction": [0,0,1], "up": [0,1,0]}]})")
+                .find("emission_radius"),
+            std::string::npos);
   EXPECT_NE(bad("{" + vol + R"(, "views": [{"direction": [0,0,1], "up": [0,1,0]}]})").find("image"), std::string::npos);
 }
 

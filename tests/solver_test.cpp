@@ -313,5 +313,40 @@ TEST(Constraint, SupportRadiusKeepsEmptyVoxelsOutsideItEmpty) {
   EXPECT_GT(y.at(10, 10, 0), 0.0f);
 }
 
+TEST(Fista, EmissionRadiusKeepsXZeroOutsideItsBall) {
+  // Inconsistent data (each view sees a different ball) leave emission all
+  // over the cube; with an emission radius x is exactly 0 beyond it, the
+  // start included, and the fit inside is as close to the truth.
+  Problem p = make_problem("ball", 20, 8);
+  std::vector<float> shifted(std::size_t(p.a->range_size()));
+  Field moved(p.g, Box3::whole(p.g));
+  moved.from_dense(make_phantom("box", p.g).data());
+  p.a->apply(moved, shifted.data());
+  for (std::size_t k = 0; k < p.b.images.size(); k += 2) {
+    auto img = std::make_shared<std::vector<float>>(shifted.begin() + p.b.offsets[k], shifted.begin() + p.b.offsets[k + 1]);
+    p.b.images[k] = img;
+  }
+  FistaOptions o;
+  o.iterations = 30;
+  auto outside = [&](const Field& x, double radius) {
+    int count = 0;
+    for (int k = 0; k < 20; ++k)
+      for (int j = 0; j < 20; ++j)
+        for (int i = 0; i < 20; ++i) count += norm(p.g.voxel_position(i, j, k)) > radius && x.at(i, j, k) != 0.0f;
+    return count;
+  };
+  Field free_x;
+  fista(*p.a, p.b, TauField{}, nullptr, free_x, o);
+  EXPECT_GT(outside(free_x, 7.0), 100);  // the box's corners reach beyond the ball
+  Field x = p.a->make_domain();
+  x.fill(1.0f);  // a start with emission everywhere
+  o.warm_start = true;
+  o.emission_radius = 7.0;
+  fista(*p.a, p.b, TauField{}, nullptr, x, o);
+  EXPECT_EQ(outside(x, 7.0), 0);
+  EXPECT_TRUE(nonnegative(x));
+  EXPECT_LE(relative_squared_error(x, p.truth), relative_squared_error(free_x, p.truth));
+}
+
 }  // namespace
 }  // namespace neb

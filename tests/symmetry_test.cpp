@@ -117,8 +117,12 @@ TEST(Abel, UniformBallProjectsToItsChords) {
   for (int k = 0; k < 60; ++k) p[k] = k * h < R ? 2 * std::sqrt(R * R - k * h * k * h) : 0.0;
   const std::vector<double> f = abel_invert(p, h);
   for (int k = 0; k < 60; ++k) {
-    if (k * h < R - 4 * h) EXPECT_NEAR(f[k], 1.0, 0.03) << k;
-    if (k * h > R + h) EXPECT_EQ(f[k], 0.0) << k;
+    if (k * h < R - 4 * h) {
+      EXPECT_NEAR(f[k], 1.0, 0.03) << k;
+    }
+    if (k * h > R + h) {
+      EXPECT_EQ(f[k], 0.0) << k;
+    }
   }
 }
 

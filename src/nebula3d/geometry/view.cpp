@@ -70,6 +70,11 @@ ViewSet read_views_file(const std::string& path) {
               path + ": 'support_radius' must be a non-negative number");
       set.support_radius = doc["support_radius"].get<double>();
     }
+    if (doc.contains("emission_radius")) {
+      require(doc["emission_radius"].is_number() && doc["emission_radius"].get<double>() >= 0,
+              path + ": 'emission_radius' must be a non-negative number");
+      set.emission_radius = doc["emission_radius"].get<double>();
+    }
     const json& vol = doc.at("volume");
     require(vol.contains("size") && vol["size"].is_array() && vol["size"].size() == 3,
             path + ": volume.size must be an array of 3 integers");
@@ -120,6 +125,7 @@ void write_views_file(const std::string& path, const ViewSet& set) {
   doc["views"] = views;
   if (!set.start.empty()) doc["start"] = set.start;
   if (set.support_radius > 0) doc["support_radius"] = set.support_radius;
+  if (set.emission_radius > 0) doc["emission_radius"] = set.emission_radius;
   const std::string text = doc.dump(1) + "\n";
   write_file_atomically(path, text.data(), text.size());
 }

@@ -43,6 +43,9 @@ struct ViewSet {
   // Optional "support_radius" (world units): the Earth-view constraint fills
   // empty voxels only inside this ball (EqualityConstraint); 0: everywhere.
   double support_radius = 0;
+  // Optional "emission_radius" (world units): FISTA keeps x = 0 outside this
+  // ball (FistaOptions::emission_radius); 0: nowhere.
+  double emission_radius = 0;
 };
 
 // Views file (CONTRACT §4). Paths in "image" stay as written; resolve them

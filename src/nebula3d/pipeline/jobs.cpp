@@ -91,6 +91,13 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   // error from −0.013 (Abell 39) to +0.010 (Jones–Emberson 1). 1.08 R + 2 cut
   // the clutter 4–5× but raised the Earth-view error by up to 0.02.
   job.support_radius = prep.nebula_radius > 0 ? 1.25 * prep.nebula_radius + 4.0 : 0.0;
+  // A spherically symmetric nebula is no larger in depth than on the sky, so
+  // FISTA keeps its emission inside a ball a little larger than R (a tilted
+  // axial nebula is longer in depth than its projection: no ball there).
+  // 1.06 R + 3.4 voxels cut the hair that inconsistent views leave around
+  // the shell: worst clutter M57 1.64 → 0.70 %, Helix 0.73 → 0.51 %, with
+  // the Earth-view error as low or lower (docs/gallery.md).
+  job.options.emission_radius = !axial && prep.nebula_radius > 0 ? 1.06 * prep.nebula_radius + 3.4 : 0.0;
   out.axial = axial;
   out.axis = axial_axis(prep.axis_angle);
   if (talk)
@@ -119,7 +126,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
     const std::filesystem::path vf(s.save_views);
     const std::string name = vf.stem().string() + "_input.fits";
     write_fits_image((vf.parent_path() / name).string(), img, out.fits_cards);
-    ViewSet set{job.geometry, job.views, "", job.support_radius};
+    ViewSet set{job.geometry, job.views, "", job.support_radius, job.options.emission_radius};
     for (View& v : set.views) v.image = name;
     if (job.initial) {
       // FISTA's start too, so the replay starts where this run did.
@@ -165,6 +172,7 @@ ReconstructJob views_file_job(const std::string& path, bool use_start, const Com
   }
   job.views = set.views;
   job.support_radius = set.support_radius;
+  job.options.emission_radius = set.emission_radius;
   if (!set.start.empty() && use_start) {
     // The run this views file was saved from started here.
     const auto start = std::make_shared<const Volume>(read_volume(resolve_image_path(path, set.start)));

@@ -68,7 +68,10 @@ std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm) {
                                   ? whole + (fista_memory_bytes(whole, range, data, constraint) / 4) / 6
                                   : 0;
   // The constraint's support mask: one byte a voxel of the brick.
-  const std::uint64_t mask = job.support_radius > 0 && job.options.inner > 0 ? std::uint64_t(domain) : 0;
+  // The support masks: one byte a voxel of the brick each, the constraint's
+  // and FISTA's.
+  const std::uint64_t mask = (job.support_radius > 0 && job.options.inner > 0 ? std::uint64_t(domain) : 0) +
+                             (job.options.emission_radius > 0 ? std::uint64_t(domain) : 0);
   return fista_memory_bytes(domain, range, data, constraint) + 4ull * (out + compositing + coarse) + mask;
 }
 
@@ -96,6 +99,7 @@ std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
   mix(&job.options.cg_steps, sizeof(int));
   mix(&job.options.final_inner, sizeof(int));
   mix(&job.support_radius, sizeof(double));
+  mix(&job.options.emission_radius, sizeof(double));
   mix(&channel, sizeof(int));
   return h;
 }

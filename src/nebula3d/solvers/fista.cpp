@@ -176,6 +176,15 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
   return lambda;
 }
 
+std::vector<std::uint8_t> ball_mask(const Field& x, double radius) {
+  std::vector<std::uint8_t> inside(x.storage_size(), 0);
+  const VolumeGeometry& g = x.geometry();
+  for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t at) {
+    for (int i = i0; i < i1; ++i) inside[at + i - i0] = norm(g.voxel_position(i, j, k)) <= radius;
+  });
+  return inside;
+}
+
 double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, int inner, int cg_steps) {
   const LinearOperator& bop = *con.op;
   const std::int64_t n = bop.range_size();
@@ -187,14 +196,8 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   // outside it, where a voxel that holds nothing stays empty (a ray's
   // residual would otherwise spread along the whole ray, e.g. a line through
   // a star, out of the nebula). One byte a voxel, made once per call.
-  std::vector<std::uint8_t> inside;
-  if (con.support_radius > 0) {
-    inside.assign(std::size_t(m), 0);
-    const VolumeGeometry& g = x.geometry();
-    for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t at) {
-      for (int i = i0; i < i1; ++i) inside[at + i - i0] = norm(g.voxel_position(i, j, k)) <= con.support_radius;
-    });
-  }
+  const std::vector<std::uint8_t> inside =
+      con.support_radius > 0 ? ball_mask(x, con.support_radius) : std::vector<std::uint8_t>{};
   auto residual = [&] {
     bop.apply(x, r.data());
     for (std::int64_t i = 0; i < n; ++i) r[i] = con.data[i] - r[i];
@@ -272,6 +275,19 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
   const bool warm = opt.warm_start && x.storage_size() == xp.storage_size() && x.box().lo == xp.box().lo &&
                     x.box().hi == xp.box().hi;
   if (!warm) x = a.make_domain();
+  // The support ball, a convex set like x ≥ 0: the prox projects onto both
+  // (zeroing outside commutes with the non-negative shrinkage), and the
+  // start is put inside it.
+  const std::vector<std::uint8_t> support =
+      opt.emission_radius > 0 ? ball_mask(x, opt.emission_radius) : std::vector<std::uint8_t>{};
+  auto keep_inside = [&](Field& f) {
+    float* d = f.data();
+    const std::int64_t n = std::int64_t(f.storage_size());
+#pragma omp parallel for schedule(static)
+    for (std::int64_t i = 0; i < n; ++i)
+      if (!support[i]) d[i] = 0.0f;
+  };
+  if (warm && !support.empty()) keep_inside(x);
   std::vector<float> ax(m, 0.0f), axp(m, 0.0f), r(m);
   if (warm) {
     // x_0 = x_{−1} = the start: no momentum at first, A x_0 once.
@@ -339,6 +355,7 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
 #pragma omp parallel for schedule(static)
       for (std::int64_t i = 0; i < n; ++i) xn[i] = xc[i] + fb * (xc[i] - xn[i]) - two_over_l * g[i];
       prox_nonnegative_l1(xp, tau, 1.0 / L);
+      if (!support.empty()) keep_inside(xp);
       xp.zero_halo();
     }
     std::swap(x, xp);  // x = x_{i+1}, xp = x_i

@@ -25,6 +25,7 @@
 // Memory: three domain volumes (x_i, x_{i−1}, one work volume) and three
 // range stacks (A x_i, A x_{i−1}, the residual), plus b.
 #pragma once
+#include <cstdint>
 #include <functional>
 #include <string>
 #include <vector>
@@ -62,6 +63,10 @@ struct FistaOptions {
   // without it); a short run saves a projection by skipping it.
   bool evaluate_last = true;
   bool warm_start = false;      // start from x as given (e.g. the Abel inversion) instead of 0
+  // > 0: x = 0 outside this ball about the volume's centre (world units), a
+  // support constraint that joins x ≥ 0 in the prox (docs/guide.md, "Solver
+  // notes"); 0: none.
+  double emission_radius = 0;
   std::string checkpoint;       // path; empty: no checkpoints
   int checkpoint_every = 5;
   bool resume = false;          // continue from `checkpoint` if it exists
@@ -102,6 +107,10 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
 // Projects x (approximately) onto {Bx = c} and then onto {x ≥ 0}, `inner`
 // times; `work` is a scratch volume. Returns ‖Bx − c‖/‖c‖ after the last
 // projection. Test: tests/solver_test.cpp (ConstraintResidualFalls).
+// 1 for the voxels of x's storage (halo included) within `radius` of the
+// volume's centre, 0 elsewhere.
+std::vector<std::uint8_t> ball_mask(const Field& x, double radius);
+
 double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, int inner, int cg_steps);
 
 // Minimises F from x = 0, from x as given (warm_start, when x has the
