@@ -108,7 +108,7 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
   const bool warm = vector && vector->storage_size() == v.storage_size() && dot(a, *vector, *vector) > 0;
   if (warm) {
     v = *vector;
-    v.zero_halo();  // a prolonged vector may carry values into the halo, which A reads and Aᵀ does not fill
+    v.zero_halo();  // the halo is not part of the domain (a prolonged vector may carry values there)
   }
   // Deterministic positive start (every process, every run): AᵀA's top
   // eigenvector is non-negative, so a positive start cannot be orthogonal to it.
@@ -138,7 +138,8 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
       // agrees with the coarse level's prediction to 2 % it ends the
       // iteration, and the adjoint that would make the next iterate is not
       // needed (the range is whole on every process: no reduction). At 128³
-      // × 128 views that saves one back projection, about 1 s of M27's 12.
+      // × 128 views that saves one back projection: M27's 128³ power
+      // iteration 1.63 → 0.69 s.
       double q = 0;
       const float* y = av.data();
       const std::int64_t n = a.range_size();
