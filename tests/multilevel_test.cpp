@@ -13,6 +13,7 @@
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/pipeline/multilevel.h"
 #include "test_dir.h"
+#include "test_jobs.h"
 #include "nebula3d/pipeline/reconstruct.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/solvers/fista.h"
@@ -181,18 +182,7 @@ TEST(Multilevel, PossibleLevelsKeepSizesEven) {
   EXPECT_EQ(possible_levels({{96, 96, 96}, 1.0}, {earth_view(96, 96, 1.0)}, 3), 2);  // 48 (24 < 32)
 }
 
-// An axial job of n³ voxels and `views` cameras of n² pixels (images to add).
-ReconstructJob axial_job(int n, int views, double jitter) {
-  CameraSetup cs;
-  cs.symmetry = Symmetry::axial;
-  cs.views = views;
-  cs.jitter = jitter;
-  cs.width = cs.height = n;
-  ReconstructJob job;
-  job.geometry = {{n, n, n}, 1.0};
-  job.views = make_symmetry_views(cs);
-  return job;
-}
+using test::axial_job;
 
 // A symmetric phantom from jittered axial views with the Earth view enforced:
 // two coarser levels give a smaller error than the fine level alone, for the

@@ -27,6 +27,7 @@
 #include "nebula3d/symmetry/abel.h"
 #include "nebula3d/symmetry/cameras.h"
 #include "test_dir.h"
+#include "test_jobs.h"
 
 namespace neb {
 namespace {
@@ -427,13 +428,7 @@ TEST(Reconstruct, PreviewIsHeldToTheEarthView) {
   const VolumeGeometry g{{n, n, n}, 1.0};
   const auto [truth, img] = phantom_earth_view("bipolar-clumps", g);
   const Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
-  CameraSetup cs;
-  cs.symmetry = Symmetry::axial;
-  cs.views = 16;
-  cs.width = cs.height = n;
-  ReconstructJob job;
-  job.geometry = g;
-  job.views = make_symmetry_views(cs);
+  ReconstructJob job = test::axial_job(n, 16, 0);
   job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
   Image photo(n, n, 1);
   photo.data = *img;

@@ -67,7 +67,6 @@ std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm) {
   const std::int64_t coarse = job.levels > 1 && job.options.iterations > 0
                                   ? whole + (fista_memory_bytes(whole, range, data, constraint) / 4) / 6
                                   : 0;
-  // The constraint's support mask: one byte a voxel of the brick.
   // The support masks: one byte a voxel of the brick each, the constraint's
   // and FISTA's.
   const std::uint64_t mask = (job.support_radius > 0 && job.options.inner > 0 ? std::uint64_t(domain) : 0) +
@@ -146,6 +145,19 @@ Level coarser_level(const Level& fine) {
     }
   }
   return c;
+}
+
+// The Earth-view constraint Bx = c of a level for one channel: c is the
+// constrained views' images in order (empty without a constraint operator).
+EqualityConstraint level_constraint(const Level& l, int ch, double support_radius) {
+  EqualityConstraint con;
+  con.support_radius = support_radius;
+  if (l.bop) {
+    con.op = l.bop.get();
+    for (int k : l.constrained)
+      con.data.insert(con.data.end(), l.channel_images[ch][k]->begin(), l.channel_images[ch][k]->end());
+  }
+  return con;
 }
 
 void make_operators(Level& l, const Comm& comm, int inner, Backend backend) {
@@ -268,17 +280,11 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
       start_seconds += std::chrono::duration<double>(clock::now() - t_start).count();
       x.zero_halo();
       if (top.bop) {
-        // How far the start is from the Earth view, before any iteration.
-        std::vector<float> bx(std::size_t(top.bop->range_size())), c;
-        for (int k : top.constrained)
-          c.insert(c.end(), top.channel_images[ch][k]->begin(), top.channel_images[ch][k]->end());
-        top.bop->apply(x, bx.data());
-        double num = 0, den = 0;
-        for (std::size_t i = 0; i < bx.size(); ++i) {
-          num += double(bx[i] - c[i]) * (bx[i] - c[i]);
-          den += double(c[i]) * c[i];
-        }
-        const double residual = den > 0 ? std::sqrt(num / den) : 0.0;
+        // How far the start is from the Earth view, before any iteration
+        // (the constraint with no steps only measures ‖Bx − c‖/‖c‖).
+        const EqualityConstraint con = level_constraint(top, ch, job.support_radius);
+        Field work = top.a->make_domain();
+        const double residual = enforce_constraint(con, x, work, 0, 0);
         nlohmann::json entry = {{"channel", ch}, {"iteration", 0}, {"constraint_residual", residual}, {"start", "abel"}};
         if (job.options.iterations == 0) {
           // The preview (no FISTA iteration) is held to the Earth view by the
@@ -291,11 +297,6 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
           // run starts from the inversion itself: holding that start gained
           // nothing after the first iteration and brought back a line through
           // Abell 39's central star.
-          EqualityConstraint con;
-          con.support_radius = job.support_radius;
-          con.op = top.bop.get();
-          con.data = std::move(c);
-          Field work = top.a->make_domain();
           const auto t_hold = clock::now();
           const double held =
               enforce_constraint(con, x, work, job.options.inner + job.options.final_inner, job.options.cg_steps);
@@ -320,12 +321,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
         b.images.push_back(lv.channel_images[ch][k]);
         b.offsets.push_back(b.offsets.back() + lv.views[k].pixel_count());
       }
-      EqualityConstraint con;
-      con.support_radius = job.support_radius;
-      if (lv.bop) {
-        con.op = lv.bop.get();
-        for (int k : lv.constrained) con.data.insert(con.data.end(), b.images[k]->begin(), b.images[k]->end());
-      }
+      const EqualityConstraint con = level_constraint(lv, ch, job.support_radius);
       FistaOptions o = l == 0 ? fine_options : job.options;
       if (l > 0) {
         o.iterations = coarse_its;

@@ -140,11 +140,7 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
       // needed (the range is whole on every process: no reduction). At 128³
       // × 128 views that saves one back projection: M27's 128³ power
       // iteration 1.63 → 0.69 s.
-      double q = 0;
-      const float* y = av.data();
-      const std::int64_t n = a.range_size();
-#pragma omp parallel for reduction(+ : q) schedule(static)
-      for (std::int64_t i = 0; i < n; ++i) q += double(y[i]) * y[i];
+      const double q = dot(av.data(), av.data(), a.range_size());
       if (std::abs(q - expected) <= 0.02 * expected) {
         lambda = q;
         break;
@@ -196,9 +192,10 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   // The support ball as a mask (1 inside; empty: everywhere): ε is zero
   // outside it, where a voxel that holds nothing stays empty (a ray's
   // residual would otherwise spread along the whole ray, e.g. a line through
-  // a star, out of the nebula). One byte a voxel, made once per call.
+  // a star, out of the nebula). One byte a voxel, made once per call that
+  // takes steps.
   const std::vector<std::uint8_t> inside =
-      con.support_radius > 0 ? ball_mask(x, con.support_radius) : std::vector<std::uint8_t>{};
+      con.support_radius > 0 && inner > 0 ? ball_mask(x, con.support_radius) : std::vector<std::uint8_t>{};
   auto residual = [&] {
     bop.apply(x, r.data());
     for (std::int64_t i = 0; i < n; ++i) r[i] = con.data[i] - r[i];
