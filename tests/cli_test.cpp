@@ -154,6 +154,25 @@ TEST(Cli, PhotographFramedAndTheBoxRecorded) {
   EXPECT_LE(w[1], 0);
   EXPECT_GE(w[2], 120);
   EXPECT_GE(w[3], 90);
+  // --size auto (the default): N is the box's side rounded up to 16, logged
+  // as "size"; the solve size below it leaves a held level at N. compare
+  // reports the detail kept.
+  ASSERT_EQ(run("reconstruct " + dir + "/photo.png -o " + dir + "/n.nrrd --log-json " + dir + "/n.json --symmetry "
+                "spherical --views 4 --iterations 2 --solve-size 16 -q").status,
+            0);
+  const Volume nv = read_volume(dir + "/n.nrrd");
+  const std::array<int, 4> nb = box_of(nv);
+  EXPECT_EQ(nv.geometry.size.x, (nb[2] - nb[0] + 15) / 16 * 16);
+  std::ifstream nlog(dir + "/n.json");
+  const nlohmann::json nj = nlohmann::json::parse(nlog);
+  EXPECT_EQ(nj.at("size").get<int>(), nv.geometry.size.x);
+  EXPECT_TRUE(nj.at("levels").back().at("hold").get<bool>());
+  ASSERT_EQ(run("compare " + dir + "/photo.png " + dir + "/n.nrrd -o " + dir + "/n_sheet.png --json " + dir + "/n_fig.json").status, 0);
+  std::ifstream fig(dir + "/n_fig.json");
+  const double detail = nlohmann::json::parse(fig).at("detail").get<double>();
+  EXPECT_GT(detail, 0.05);
+  EXPECT_LT(detail, 2.0);
+  EXPECT_NE(run("reconstruct " + dir + "/photo.png -o " + dir + "/bad.nrrd --size huge").status, 0);
 }
 
 TEST(Cli, BadInputOneLineErrorNoOutput) {

@@ -245,3 +245,111 @@ TEST(CoarseToFine, ProbedPowerIterationFindsTheSameLipschitzConstant) {
 
 }  // namespace
 }  // namespace neb
+
+namespace neb {
+namespace {
+
+// Any ratio (the solve level, issue #22): area averaging keeps an image's
+// mean and a constant; the trilinear prolongation from a coarse grid of the
+// same world cube is exact on linear fields between the outermost coarse
+// centres, whatever N/M.
+TEST(Multilevel, AnyRatioKeepsMeansAndLinearFields) {
+  std::vector<float> img(20 * 20);
+  for (std::size_t i = 0; i < img.size(); ++i) img[i] = float(i % 7) + 0.5f * float(i / 20);
+  const std::vector<float> small = scaled_image(img, 20, 20, 8, 8);
+  double a = 0, b = 0;
+  for (float v : img) a += v;
+  for (float v : small) b += v;
+  EXPECT_NEAR(a / img.size(), b / small.size(), 1e-4);
+  const std::vector<float> flat = scaled_image(std::vector<float>(400, 2.5f), 20, 20, 6, 6);
+  for (float v : flat) EXPECT_NEAR(v, 2.5f, 1e-5);
+
+  const VolumeGeometry g{{30, 30, 30}, 1.0};
+  const VolumeGeometry c = scaled(g, 12);
+  EXPECT_DOUBLE_EQ(c.voxel_size, 2.5);
+  const View v = scaled(earth_view(30, 30, 1.0), g, c);
+  EXPECT_EQ(v.width, 12);
+  EXPECT_DOUBLE_EQ(v.pixel_size, 2.5);
+  Field lin(c, Box3::whole(c));
+  auto f = [](Vec3 p) { return float(3 + 0.2 * p.x - 0.1 * p.y + 0.05 * p.z); };
+  for (int k = 0; k < 12; ++k)
+    for (int j = 0; j < 12; ++j)
+      for (int i = 0; i < 12; ++i) lin.at(i, j, k) = f(c.voxel_position(i, j, k));
+  Field fine(g, {{0, 0, 4}, {30, 30, 25}});
+  prolong_field(lin, fine);
+  const double edge = 0.5 * (12 - 1) * 2.5;  // the outermost coarse centres
+  int checked = 0;
+  for (int k = 4; k < 25; ++k)
+    for (int j = 0; j < 30; ++j)
+      for (int i = 0; i < 30; ++i) {
+        const Vec3 p = g.voxel_position(i, j, k);
+        if (std::abs(p.x) > edge || std::abs(p.y) > edge || std::abs(p.z) > edge) continue;
+        EXPECT_NEAR(fine.at(i, j, k), f(p), 1e-4);
+        ++checked;
+      }
+  EXPECT_GT(checked, 10000);
+  // With `add`: a correction on a start, clamped at zero.
+  Field start(g, Box3::whole(g));
+  start.fill(-100.0f);
+  prolong_field(lin, start, true);
+  EXPECT_EQ(start.at(15, 15, 15), 0.0f);
+  // τ keeps its balance: K·r becomes s²·K at the solve grid.
+  TauField t;
+  t.kind = TauField::Kind::radial;
+  t.value = 0.5;
+  EXPECT_DOUBLE_EQ(scaled_tau(t, g, c).value, 0.5 * 2.5 * 2.5);
+}
+
+// The hold level: FISTA at the solve size, the job's N³ from the symmetric
+// start plus the prolonged correction, held to the Earth view by exact
+// column-sum steps. On an asymmetric phantom (a bipolar nebula with clumps)
+// the Earth view is met at N and the volume is as close to the truth as
+// FISTA's at N with the same iterations (which costs far more).
+TEST(CoarseToFine, HoldLevelMeetsTheEarthViewAtTheFullSize) {
+  const int n = 48;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  const std::vector<float> truth = make_phantom("bipolar-clumps", g);
+  Field xt(g, Box3::whole(g));
+  xt.from_dense(truth.data());
+  ReconstructJob job = axial_job(n, 32, 4);
+  job.views[0].constraint = true;
+  Projector earth(g, Box3::whole(g), {job.views[0]});
+  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
+  earth.forward(xt, img->data());
+  job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
+  job.options.iterations = 4;
+  job.options.inner = 2;
+  job.options.final_inner = 2;
+  job.exact_earth = true;
+  job.quiet = true;
+  auto error = [&](const std::vector<float>& r) {
+    double e = 0, t = 0;
+    for (std::size_t i = 0; i < truth.size(); ++i) {
+      e += (double(r[i]) - truth[i]) * (double(r[i]) - truth[i]);
+      t += double(truth[i]) * truth[i];
+    }
+    return std::sqrt(e / t);
+  };
+  auto earth_residual = [&](const std::vector<float>& r) {
+    Field x(g, Box3::whole(g));
+    x.from_dense(r.data());
+    std::vector<float> y(img->size());
+    earth.forward(x, y.data());
+    return relative_difference(y, *img);
+  };
+  const std::string log = ::testing::TempDir() + "/hold_log.json";
+  job.log_json = log;
+  const double at_n = error(run_reconstruction(job).data);
+  job.solve_size = 24;
+  const BrickResult held = run_reconstruction(job);
+  EXPECT_LT(earth_residual(held.data), 5e-3);  // measured 0.0029 (the start: 0.5)
+  EXPECT_LT(error(held.data), 1.3 * at_n) << at_n;
+  std::ifstream in(log);
+  const auto doc = nlohmann::json::parse(in);
+  EXPECT_EQ(doc["size"], n);
+  EXPECT_EQ(doc["levels"][0]["size"], 24);
+  EXPECT_TRUE(doc["levels"].back()["hold"].get<bool>());
+}
+
+}  // namespace
+}  // namespace neb

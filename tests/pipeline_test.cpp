@@ -513,3 +513,50 @@ TEST(Jobs, CompareReplaysTheRecordedPreparation) {
 
 }  // namespace
 }  // namespace neb
+
+namespace neb {
+namespace {
+
+// --size auto (CONTRACT §8): the region's pixel size rounded up to 16, capped.
+TEST(Prepare, AutomaticSizeFollowsTheRegion) {
+  EXPECT_EQ(automatic_size(107, 512), 112);
+  EXPECT_EQ(automatic_size(112, 512), 112);
+  EXPECT_EQ(automatic_size(363, 512), 368);
+  EXPECT_EQ(automatic_size(602, 512), 512);
+  EXPECT_EQ(automatic_size(602, 500), 496);
+  EXPECT_EQ(automatic_size(3, 512), 16);
+}
+
+// The detail measure: a photograph scores 1 against itself, a blurred copy
+// less, and the excluded pixels do not count.
+TEST(PhotoMetrics, DetailRatioFallsWithBlur) {
+  Image photo(64, 64, 1);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (float& v : photo.data) v = u(rng);
+  EXPECT_NEAR(detail_ratio(photo, photo, {}), 1.0, 1e-9);
+  Image scaled = photo;
+  for (float& v : scaled.data) v *= 3;  // the exposure is fitted
+  EXPECT_NEAR(detail_ratio(scaled, photo, {}), 1.0, 1e-6);
+  Image blurred = photo;
+  for (int r = 0; r < 64; ++r)
+    for (int c = 0; c < 64; ++c) {
+      double s = 0;
+      int k = 0;
+      for (int dr = -1; dr <= 1; ++dr)
+        for (int dc = -1; dc <= 1; ++dc)
+          if (r + dr >= 0 && r + dr < 64 && c + dc >= 0 && c + dc < 64) {
+            s += photo.at(c + dc, r + dr);
+            ++k;
+          }
+      blurred.at(c, r) = float(s / k);
+    }
+  const double d = detail_ratio(blurred, photo, {});
+  EXPECT_LT(d, 0.5);
+  EXPECT_GT(d, 0.01);
+  std::vector<std::uint8_t> all(64 * 64, 1);
+  EXPECT_EQ(detail_ratio(blurred, photo, all), 0.0);
+}
+
+}  // namespace
+}  // namespace neb

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <random>
 
+#include "nebula3d/projectors/earth_columns.h"
 #include "nebula3d/projectors/occupancy.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/symmetry/cameras.h"
@@ -400,6 +401,64 @@ TEST(Projector, SparseVolumesSkipEmptySpaceExactly) {
           }
       }
     }
+}
+
+}  // namespace
+}  // namespace neb
+
+namespace neb {
+namespace {
+
+// The grid-aligned Earth view as column sums (projectors/earth_columns.h):
+// equal to the exact projector's line integrals pixel by pixel, on every
+// brick, its adjoint the transpose, and B W Bᵀ its normal diagonal.
+TEST(EarthColumns, EqualTheProjectorOnBricksAndAreItsTranspose) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<float> u(0, 1);
+  const VolumeGeometry g{{13, 11, 9}, 0.7};
+  const View earth = earth_view(13, 11, 0.7);
+  ASSERT_TRUE(is_grid_earth_view(g, earth));
+  View shifted = earth;
+  shifted.offset = {0.1, 0, 0};
+  EXPECT_FALSE(is_grid_earth_view(g, shifted));
+  EXPECT_FALSE(is_grid_earth_view(g, earth_view(13, 11, 1.4)));
+  std::vector<float> dense(std::size_t(g.voxel_count())), y(13 * 11);
+  for (float& q : dense) q = u(rng);
+  for (float& q : y) q = u(rng);
+  const std::vector<float> want = project(g, dense, {earth});
+  for (const Box3& box : {Box3::whole(g), Box3{{0, 0, 2}, {13, 11, 6}}, Box3{{3, 1, 0}, {10, 11, 9}}}) {
+    Field x(g, box);
+    for (int k = box.lo.z; k < box.hi.z; ++k)
+      for (int j = box.lo.y; j < box.hi.y; ++j)
+        for (int i = box.lo.x; i < box.hi.x; ++i) x.at(i, j, k) = dense[(std::size_t(k) * 11 + j) * 13 + i];
+    EarthColumnOperator b(g, box);
+    Projector p(g, box, {earth});
+    std::vector<float> got(y.size()), ref(y.size());
+    b.apply(x, got.data());
+    p.forward(x, ref.data());
+    for (std::size_t i = 0; i < got.size(); ++i) EXPECT_NEAR(got[i], ref[i], 1e-5 * (1 + ref[i]));
+    Field bt = b.make_domain(), pt = b.make_domain();
+    b.adjoint(y.data(), bt);
+    p.backward(y.data(), pt);
+    for (std::size_t i = 0; i < bt.storage_size(); ++i) EXPECT_NEAR(bt.data()[i], pt.data()[i], 1e-5);
+    // B W Bᵀ is diagonal: (B W Bᵀ e_p)_p = B(w · Bᵀ e_p)_p.
+    std::vector<float> d(y.size());
+    ASSERT_TRUE(b.normal_diagonal(x, d.data()));
+    for (int pix : {0, 17, 140}) {
+      std::vector<float> e(y.size(), 0.0f), col(y.size());
+      e[std::size_t(pix)] = 1;
+      Field t = b.make_domain();
+      b.adjoint(e.data(), t);
+      for (std::size_t i = 0; i < t.storage_size(); ++i) t.data()[i] *= x.data()[i];
+      b.apply(t, col.data());
+      for (std::size_t q = 0; q < col.size(); ++q) EXPECT_NEAR(col[q], q == std::size_t(pix) ? d[q] : 0.0f, 1e-5);
+    }
+  }
+  ProjectionOperator general(Projector(g, Box3::whole(g), {earth}));
+  Field w(g, Box3::whole(g));
+  std::vector<float> d(y.size(), -1.0f);
+  EXPECT_FALSE(general.normal_diagonal(w, d.data()));
+  EXPECT_EQ(d[0], -1.0f);
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/phantoms/phantom.h"
+#include "nebula3d/projectors/earth_columns.h"
 #include "nebula3d/solvers/fista.h"
 #include "nebula3d/symmetry/cameras.h"
 
@@ -346,6 +347,41 @@ TEST(Fista, EmissionRadiusKeepsXZeroOutsideItsBall) {
   EXPECT_EQ(outside(x, 7.0), 0);
   EXPECT_TRUE(nonnegative(x));
   EXPECT_LE(relative_squared_error(x, p.truth), relative_squared_error(free_x, p.truth));
+}
+
+}  // namespace
+}  // namespace neb
+
+namespace neb {
+namespace {
+
+// With the column-sum Earth view (B W Bᵀ diagonal) each constraint step is
+// the exact weighted projection: one step meets Bx = c to float rounding
+// when no voxel is clamped (c above Bx everywhere), where the projector's
+// CG steps leave a residual.
+TEST(Constraint, ExactEarthColumnsProjectInOneStep) {
+  const VolumeGeometry g{{12, 12, 12}, 1.0};
+  Field x(g, Box3::whole(g));
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> u(0, 1);
+  std::vector<float> dense(std::size_t(g.voxel_count()));
+  for (float& v : dense) v = u(rng) * u(rng);  // every column its own sum
+  x.from_dense(dense.data());
+  auto column = std::make_unique<EarthColumnOperator>(g, Box3::whole(g));
+  ProjectionOperator general(Projector(g, Box3::whole(g), {earth_view(12, 12, 1.0)}));
+  EqualityConstraint con{column.get(), std::vector<float>(144)};
+  column->apply(x, con.data.data());
+  for (std::size_t i = 0; i < con.data.size(); ++i) con.data[i] = 1.3f * con.data[i] + 0.2f;
+  Field a = x, work = x;
+  const double before = enforce_constraint(con, a, work, 0, 0);
+  const double exact = enforce_constraint(con, a, work, 1, 4);
+  con.op = &general;
+  Field b = x;
+  const double cg = enforce_constraint(con, b, work, 1, 4);
+  EXPECT_GT(before, 0.1);
+  EXPECT_LT(exact, 1e-5);
+  EXPECT_LT(exact, 0.1 * cg) << cg;
+  EXPECT_TRUE(nonnegative(a));
 }
 
 }  // namespace

@@ -77,6 +77,11 @@ void add_compare(CLI::App& app) {
     const double err_photo = displayed_error(earth, as_is), err_sky = displayed_error(earth, input),
                  err_seen = displayed_error(earth, seen);
     const PointSourceCount stars = point_sources_left(sky, box, earth, 4.0);
+    // Fine detail at the photograph's own resolution (the box's pixels).
+    const int w = box.width();
+    const Image native = resample_box(sky, box, w);
+    const Image earth_native = renderer.render(earth_view(w, w, n * v.geometry.voxel_size / w), ro);
+    const double detail = detail_ratio(earth_native, native, point_source_mask(native));
     // The nebula's flux: the photograph's within the box less its stars'
     // (luminance, in the render's units).
     double flux_render = 0, flux_input = 0;
@@ -88,6 +93,8 @@ void add_compare(CLI::App& app) {
     std::printf("Earth view, displayed, exposure fitted: relative error %.4f against the photograph, %.4f against it "
                 "with the sky subtracted, %.4f against the input as reconstructed (stars removed)\n",
                 err_photo, err_sky, err_seen);
+    std::printf("detail (band-pass energy, σ 0.7–2 px, at the photograph's %d px, stars left out): %.3f of the "
+                "photograph's\n", w, detail);
     std::printf("point sources: %d in the photograph's box, %d left in the Earth view (%.1f %% gone); nebula flux "
                 "(the box's less its stars') kept %.1f %%\n",
                 stars.in_photo, stars.in_render,
@@ -128,6 +135,7 @@ void add_compare(CLI::App& app) {
     write_png(opt->out, side_by_side(tiles), 8, true);
     if (!opt->json.empty()) {
       const nlohmann::json doc = {{"earth_displayed_error", err_photo},
+                                  {"detail", detail},
                                   {"earth_displayed_error_sky_subtracted", err_sky},
                                   {"earth_displayed_error_input_as_reconstructed", err_seen},
                                   {"point_sources_photo", stars.in_photo},

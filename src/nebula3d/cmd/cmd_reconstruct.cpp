@@ -22,12 +22,21 @@ namespace neb::cmd {
 
 namespace {
 
+// --size: "auto" (0) or N.
+int parse_size(const std::string& text) {
+  if (text == "auto") return 0;
+  char* end = nullptr;
+  const long n = std::strtol(text.c_str(), &end, 10);
+  require(end && *end == '\0' && !text.empty() && n >= 1 && n <= 2048, "--size must be auto or between 1 and 2048, not '" + text + "'");
+  return int(n);
+}
+
 struct Options {
   std::string image, out, views_file, save_views, log_json, checkpoint, config;
   std::string symmetry = "axial", axis_angle = "0", distribution = "random", tau = "auto", channels = "auto";
-  std::string centre, crop = "auto", init = "abel", levels = "auto", backend = "auto";
-  int views = 128, size = 128, iterations = 1, inner = 2, checkpoint_every = 5, cg_steps = 4;
-  int coarse_iterations = 6, final_inner = 8;
+  std::string centre, crop = "auto", init = "abel", levels = "auto", backend = "auto", size = "auto";
+  int views = 128, max_size = 512, solve_size = 64, iterations = -1, inner = 2, checkpoint_every = 5, cg_steps = 4;
+  int coarse_iterations = 6, final_inner = -1;
   double jitter = -1, tolerance = 0, tau_scale = 0.02;
   std::uint64_t seed = 1;
   bool keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;
@@ -44,7 +53,8 @@ PhotoSetup photo_setup(const Options& o) {
   s.abel_start = o.init == "abel";
   s.save_views = o.save_views;
   PrepareOptions& p = s.prepare;
-  p.size = o.size;
+  p.size = parse_size(o.size);
+  p.max_size = o.max_size;
   p.background = !o.no_background;
   p.keep_stars = o.keep_stars;
   if (o.crop == "auto") {
@@ -79,6 +89,49 @@ PhotoSetup photo_setup(const Options& o) {
   return s;
 }
 
+// The run's options on a job (a photograph's or a views file's): FISTA,
+// the constraint, checkpoints, and the schedule of levels.
+void configure(ReconstructJob& job, const Options& o, bool photo) {
+  job.quiet = o.quiet;
+  job.log_json = o.log_json;
+  job.options.iterations = o.iterations >= 0 ? o.iterations : photo ? 6 : 1;
+  job.options.inner = o.inner;
+  job.options.cg_steps = o.cg_steps;
+  // A photograph's last constraint steps are exact projections at N (the
+  // column sums): 2 more after the inner ones bring the Earth residual to
+  // about 5e-4 (M27 at 256³: 10 steps 3e-4). A views file's are CG steps.
+  job.options.final_inner = o.inner > 0 ? (o.final_inner >= 0 ? o.final_inner : photo || job.exact_earth ? 2 : 8) : 0;
+  job.options.tolerance = o.tolerance;
+  job.options.checkpoint = o.checkpoint;
+  job.options.checkpoint_every = o.checkpoint_every;
+  job.options.resume = o.resume;
+  // A photograph's FISTA runs at the solve size and its N³ is held to the
+  // Earth view (pipeline/reconstruct.h, issue #22); 0: at N.
+  job.solve_size = photo ? o.solve_size : 0;
+  // Coarse to fine (pipeline/multilevel.h): "auto" halves while the coarsest
+  // level keeps at least 64 voxels an edge, at most 3 levels, for a
+  // photograph (below the solve size: with the default 64, the solve level
+  // alone). A 32³ level was tried as the default and dropped: it saves no
+  // time and its coarse correction, prolonged, left rings in spherical
+  // reconstructions (Abell 39: displayed Earth-view error 0.062 against
+  // 0.028; docs/performance.md). A views file is solved as given (one
+  // level), as a tomography user expects of FISTA's iterations.
+  int wanted = photo ? 3 : 1;
+  if (o.levels != "auto") {
+    char* end = nullptr;
+    const long v = std::strtol(o.levels.c_str(), &end, 10);
+    require(end && *end == '\0' && v >= 1 && v <= 6, "--levels must be auto or a number from 1 to 6");
+    wanted = int(v);
+  }
+  const int possible = possible_levels(solve_geometry(job), solve_views(job), wanted, o.levels == "auto" ? 64 : 4);
+  require(o.levels == "auto" || possible == wanted,
+          fmt::format("--levels {}: the volume and image sizes allow only {} (each level halves them)", wanted,
+                      possible));
+  job.levels = possible;
+  job.coarse_iterations = o.coarse_iterations;
+  job.probe_power = photo;
+}
+
 void run(const Options& o) {
   const Comm& comm = Comm::world();
   if (const char* f = std::getenv("NEB_TEST_FAIL_RANK"); f && std::atoi(f) == comm.rank() && comm.distributed())
@@ -87,12 +140,12 @@ void run(const Options& o) {
   check_writable(o.out);
   const std::string ext = lower_extension(o.out);
   require_volume_extension(o.out);
-  require(o.iterations >= 0, "--iterations must not be negative");
+  require(o.iterations >= -1, "--iterations must not be negative");
   require(o.init == "abel" || o.init == "zero", "--init must be abel or zero, not '" + o.init + "'");
-  require(o.iterations >= 1 || (o.init == "abel" && o.views_file.empty()),
+  require(o.iterations != 0 || (o.init == "abel" && o.views_file.empty()),
           "--iterations 0 writes the symmetric inversion (the preview): it needs an IMAGE and --init abel");
   require(o.inner >= 0, "--inner must not be negative");
-  require(o.final_inner >= 0, "--final-inner must not be negative");
+  require(o.final_inner >= -1, "--final-inner must not be negative");
   require(o.coarse_iterations >= 0, "--coarse-iterations must not be negative");
   require(o.channels == "auto" || o.channels == "rgb" || o.channels == "luma", "--channels must be rgb or luma");
   const Backend backend = resolve_backend(parse_backend(o.backend));  // before any work: a missing GPU stops here
@@ -109,11 +162,27 @@ void run(const Options& o) {
       require(job.channel_images.size() == 1, "--channels luma needs a single-channel views file");
   } else {
     require(!o.image.empty(), "give an IMAGE or --views-file");
-    require(o.size > 0 && o.size <= 2048, "--size must be between 1 and 2048");
+    require(o.max_size >= 16 && o.max_size <= 2048, "--max-size must be between 16 and 2048");
+    require(o.solve_size >= 0, "--solve-size must not be negative");
     require(o.views >= 1, "--views must be at least 1");
     require(o.crop == "auto" || o.crop == "none" || o.crop.find(',') != std::string::npos,
             "--crop must be auto, none or X0,Y0,X1,Y1, not '" + o.crop + "'");
-    PhotoJob pj = photo_job(photo_setup(o), !o.quiet && comm.rank() == 0, comm);
+    PhotoSetup setup = photo_setup(o);
+    setup.memory_at = [&o, &setup, &comm](int n, int channels) {
+      // A stand-in job at N³ with this run's options (the images' sizes are what count).
+      ReconstructJob probe;
+      probe.geometry = {{n, n, n}, 1.0};
+      CameraSetup cs = setup.cameras;
+      cs.width = cs.height = n;
+      cs.jitter = std::max(0.0, cs.jitter);
+      probe.views = make_symmetry_views(cs);
+      const auto image = std::make_shared<const std::vector<float>>(std::size_t(n) * n);
+      probe.channel_images.assign(std::size_t(channels), std::vector(probe.views.size(), image));
+      configure(probe, o, true);
+      probe.support_radius = 1;
+      return job_memory_bytes(probe, comm);
+    };
+    PhotoJob pj = photo_job(setup, !o.quiet && comm.rank() == 0, comm);
     job = std::move(pj.job);
     axial = pj.axial;
     axis = pj.axis;
@@ -121,41 +190,11 @@ void run(const Options& o) {
     keys = std::move(pj.keys);
     prepare_seconds = pj.prepare_seconds;
   }
-  job.quiet = o.quiet;
-  job.log_json = o.log_json;
-  job.options.iterations = o.iterations;
-  job.options.inner = o.inner;
-  job.options.cg_steps = o.cg_steps;
-  job.options.final_inner = o.inner > 0 ? o.final_inner : 0;
-  job.options.tolerance = o.tolerance;
-  job.options.checkpoint = o.checkpoint;
-  job.options.checkpoint_every = o.checkpoint_every;
-  job.options.resume = o.resume;
+  configure(job, o, o.views_file.empty());
   job.backend = backend;
-  {
-    // Coarse to fine (pipeline/multilevel.h): "auto" halves while the coarsest
-    // level keeps at least 64 voxels an edge, at most 3 levels, for a
-    // photograph (128³: 64³ then 128³). A 32³ level was tried as the default
-    // and dropped: it saves no time and its coarse correction, prolonged,
-    // left rings in spherical reconstructions (Abell 39: displayed Earth-view
-    // error 0.062 against 0.028; docs/performance.md). A views file is solved
-    // as given (one level), as a tomography user expects of FISTA's iterations.
-    int wanted = o.views_file.empty() ? 3 : 1;
-    if (o.levels != "auto") {
-      char* end = nullptr;
-      const long v = std::strtol(o.levels.c_str(), &end, 10);
-      require(end && *end == '\0' && v >= 1 && v <= 6, "--levels must be auto or a number from 1 to 6");
-      wanted = int(v);
-    }
-    const int possible = possible_levels(job.geometry, job.views, wanted, o.levels == "auto" ? 64 : 4);
-    require(o.levels == "auto" || possible == wanted,
-            fmt::format("--levels {}: the volume and image sizes allow only {} (each level halves them)", wanted,
-                        possible));
-    job.levels = possible;
-    job.coarse_iterations = o.coarse_iterations;
-    job.probe_power = o.views_file.empty();
-  }
-  if (o.tau == "auto" || o.tau == "r*auto")
+  if (job.options.iterations == 0)
+    job.tau = TauField{};  // the preview runs no FISTA
+  else if (o.tau == "auto" || o.tau == "r*auto")
     job.tau = automatic_tau(job, axial, axis, o.tau_scale, comm);
   else
     job.tau = parse_tau(o.tau, job.geometry, axial, {0, 0, 0}, axis);
@@ -165,13 +204,15 @@ void run(const Options& o) {
   VolumeWriteOptions wo;
   wo.fits_cards = fits_cards;
   const auto t_write = std::chrono::steady_clock::now();
-  write_bricks(o.out, part, comm, wo);
+  const int channels = part.channels;
+  const double solver_seconds = part.solver_seconds;
+  write_bricks(o.out, std::move(part), comm, wo);
   const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_write).count();
   // The result is safe on disk: the checkpoints are spent.
-  remove_checkpoints(o.checkpoint, part.channels, comm);
+  remove_checkpoints(o.checkpoint, channels, comm);
   if (!o.quiet && comm.rank() == 0)
     std::fprintf(stderr, "wrote %s (prepare %.2f s, solve %.2f s, write %.2f s)\n", o.out.c_str(), prepare_seconds,
-                 part.solver_seconds, write_seconds);
+                 solver_seconds, write_seconds);
 }
 
 }  // namespace
@@ -188,17 +229,21 @@ void add_reconstruct(CLI::App& app) {
   sub->add_option("--axis-angle", opt->axis_angle, "axial: degrees counter-clockwise from image up, or 'auto'")
       ->capture_default_str();
   sub->add_option("--views", opt->views, "number of virtual cameras")->capture_default_str();
-  sub->add_option("--size", opt->size, "volume edge N (N³ voxels)")->capture_default_str();
-  sub->add_option("--iterations", opt->iterations, "outer FISTA iterations at the full size, after the coarser levels (0: the symmetric inversion held to the Earth view; with --inner 0, the inversion alone)")
+  sub->add_option("--size", opt->size, "volume edge N (N³ voxels), or auto: the nebula's region in pixels, rounded up to 16")
       ->capture_default_str();
+  sub->add_option("--max-size", opt->max_size, "the largest N that --size auto takes")->capture_default_str();
+  sub->add_option("--solve-size", opt->solve_size,
+                  "photographs: FISTA runs at this edge and the N³ volume is its correction on the symmetric "
+                  "inversion at N, held to the Earth view (0: FISTA at N)")
+      ->capture_default_str();
+  sub->add_option("--iterations", opt->iterations, "outer FISTA iterations at the solve size (default 6 for a photograph, 1 for a views file; 0: the symmetric inversion held to the Earth view; with --inner 0, the inversion alone)");
   sub->add_option("--levels", opt->levels, "coarse to fine: levels in all (1: the full size only), or auto")
       ->capture_default_str();
   sub->add_option("--coarse-iterations", opt->coarse_iterations, "FISTA iterations at each coarser level")
       ->capture_default_str();
   sub->add_option("--init", opt->init, "FISTA's start: abel (the symmetric inversion) or zero")->capture_default_str();
   sub->add_option("--inner", opt->inner, "Earth-view constraint iterations (0: none)")->capture_default_str();
-  sub->add_option("--final-inner", opt->final_inner, "extra Earth-view constraint iterations after the last one")
-      ->capture_default_str();
+  sub->add_option("--final-inner", opt->final_inner, "extra Earth-view constraint iterations after the last one (default 2 for a photograph, 8 for a views file)");
   sub->add_option("--cg-steps", opt->cg_steps, "CG steps per constraint iteration")->capture_default_str();
   sub->add_option("--tau", opt->tau, "number, r*K, a volume file, or auto")->capture_default_str();
   sub->add_option("--tau-scale", opt->tau_scale, "auto tau: tau at the edge as a fraction of max 2A'b")

@@ -7,6 +7,7 @@
 #include "nebula3d/core/parallel.h"
 #include "nebula3d/distributed/distributed_operator.h"
 #include "nebula3d/gpu/cuda.h"
+#include "nebula3d/projectors/earth_columns.h"
 
 namespace neb {
 
@@ -81,6 +82,14 @@ std::unique_ptr<LinearOperator> make_operator(const VolumeGeometry& g, std::vect
   const int device = Comm::world().rank() % devices;
   return std::make_unique<DistributedOperator>(
       make_brick_operator(g, brick_of(g, comm.rank(), comm.size()), std::move(views), r, device), comm);
+}
+
+std::unique_ptr<LinearOperator> make_constraint_operator(const VolumeGeometry& g, std::vector<View> views, Backend b,
+                                                         const Comm& comm) {
+  if (views.size() == 1 && is_grid_earth_view(g, views[0]))
+    return std::make_unique<DistributedOperator>(
+        std::make_unique<EarthColumnOperator>(g, brick_of(g, comm.rank(), comm.size())), comm);
+  return make_operator(g, std::move(views), b, comm);
 }
 
 std::vector<std::string> backend_report() {

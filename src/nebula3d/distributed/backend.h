@@ -32,6 +32,13 @@ std::unique_ptr<LinearOperator> make_brick_operator(const VolumeGeometry& g, con
 std::unique_ptr<LinearOperator> make_operator(const VolumeGeometry& g, std::vector<View> views, Backend b,
                                               const Comm& comm);
 
+// B of the constrained views over this process's brick: the exact column
+// sums of projectors/earth_columns.h when it is the grid-aligned Earth view
+// alone (on the CPU whatever the backend: one memory pass), else
+// make_operator's projector.
+std::unique_ptr<LinearOperator> make_constraint_operator(const VolumeGeometry& g, std::vector<View> views, Backend b,
+                                                         const Comm& comm);
+
 // One line per backend for `nebula3d info`: "cpu: 16 lanes, 2 threads",
 // "cuda: compiled, no device (…)" or the device list.
 std::vector<std::string> backend_report();

@@ -27,6 +27,23 @@ void DistributedOperator::apply(const Field& x, float* y) const {
     return;
   }
   brick_->apply(x, partial_.data());
+  composite(y, t0);
+}
+
+bool DistributedOperator::normal_diagonal(const Field& w, float* d) const {
+  const double t0 = now();
+  if (!comm_.distributed()) {
+    const bool exact = brick_->normal_diagonal(w, d);
+    times_.projection += now() - t0;
+    return exact;
+  }
+  // Every rank's brick operator is of one kind: all answer alike.
+  if (!brick_->normal_diagonal(w, partial_.data())) return false;
+  composite(d, t0);
+  return true;
+}
+
+void DistributedOperator::composite(float* y, double t0) const {
   const double t1 = now();
   comm_.reduce_scatter_sum(partial_.data(), chunk_.data(), counts_);
   const double t2 = now();

@@ -28,10 +28,13 @@ class DistributedOperator : public LinearOperator {
   Field make_domain() const override { return brick_->make_domain(); }
   void apply(const Field& x, float* y) const override;
   void adjoint(const float* y, Field& x) const override;
+  bool normal_diagonal(const Field& w, float* d) const override;
   double sum_domain(double local) const override { return comm_.sum(local); }
   PhaseTimes times() const override { return times_; }
 
  private:
+  // The partial images of all ranks summed into y (the compositing).
+  void composite(float* y, double t0) const;
   std::unique_ptr<LinearOperator> brick_;
   const Comm& comm_;
   std::vector<int> counts_;

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "nebula3d/core/huge_pages.h"
 #include "nebula3d/core/vec3.h"
 
 namespace neb {
@@ -87,7 +88,7 @@ class Field {
   VolumeGeometry geometry_;
   Box3 box_;
   Index3 padded_;
-  std::vector<float> data_;
+  std::vector<float, HugePageAllocator<float>> data_;
 };
 
 // Visits the interior voxels of a field row by row: body(i_lo, i_hi, j, k, row)

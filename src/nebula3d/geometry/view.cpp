@@ -70,6 +70,10 @@ ViewSet read_views_file(const std::string& path) {
               path + ": 'support_radius' must be a non-negative number");
       set.support_radius = doc["support_radius"].get<double>();
     }
+    if (doc.contains("earth_columns")) {
+      require(doc["earth_columns"].is_boolean(), path + ": 'earth_columns' must be true or false");
+      set.earth_columns = doc["earth_columns"].get<bool>();
+    }
     if (doc.contains("emission_radius")) {
       require(doc["emission_radius"].is_number() && doc["emission_radius"].get<double>() >= 0,
               path + ": 'emission_radius' must be a non-negative number");
@@ -126,6 +130,7 @@ void write_views_file(const std::string& path, const ViewSet& set) {
   if (!set.start.empty()) doc["start"] = set.start;
   if (set.support_radius > 0) doc["support_radius"] = set.support_radius;
   if (set.emission_radius > 0) doc["emission_radius"] = set.emission_radius;
+  if (set.earth_columns) doc["earth_columns"] = true;
   const std::string text = doc.dump(1) + "\n";
   write_file_atomically(path, text.data(), text.size());
 }

@@ -46,6 +46,11 @@ struct ViewSet {
   // Optional "emission_radius" (world units): FISTA keeps x = 0 outside this
   // ball (FistaOptions::emission_radius); 0: nowhere.
   double emission_radius = 0;
+  // Optional "earth_columns": the Earth-view constraint projects exactly by
+  // the column sums where the Earth view is grid-aligned, with a
+  // photograph's 2 final steps (projectors/earth_columns.h), as the
+  // photograph's run that saved the file did; false: the projector and CG.
+  bool earth_columns = false;
 };
 
 // Views file (CONTRACT §4). Paths in "image" stay as written; resolve them

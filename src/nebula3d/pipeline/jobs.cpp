@@ -9,6 +9,7 @@
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/io/image.h"
+#include "nebula3d/pipeline/multilevel.h"
 #include "nebula3d/symmetry/abel.h"
 
 namespace neb {
@@ -38,7 +39,22 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
     const Image photo = read_image(s.image, {s.linear});
     if (p.crop == CropMode::box && !s.crop_box.empty()) p.box = parse_crop_box(s.crop_box, photo.width, photo.height);
     out.prepared = prepare_photograph(photo, p);
-    if (s.luma) out.prepared.image = luminance(out.prepared.image);
+    PreparedImage& pr = out.prepared;
+    if (p.size == 0 && s.memory_at) {
+      // --size auto: step down while the run would not fit in memory.
+      const int wanted = pr.image.width, channels = s.luma ? 1 : pr.image.channels;
+      const std::uint64_t have = available_memory_bytes();
+      int n = wanted;
+      while (n > 16 && s.memory_at(n, channels) >= have) n -= 16;
+      if (n != wanted) {
+        if (talk)
+          std::fprintf(stderr, "size auto: %d³ would need about %.0f MiB but %.0f MiB are available; using %d³\n",
+                       wanted, s.memory_at(wanted, channels) / 1048576.0, have / 1048576.0, n);
+        pr.nebula_radius *= double(n) / wanted;
+        pr.image = resample_box(pr.cleaned, pr.input_box, n);
+      }
+    }
+    if (s.luma) pr.image = luminance(pr.image);
   }
   out.prepare_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   PreparedImage& prep = out.prepared;
@@ -55,7 +71,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   prep.fwhm = shared[4];
   prep.input_box = {int(shared[5]), int(shared[6]), int(shared[7]), int(shared[8])};
   const CropBox& box = prep.input_box;
-  const int n = s.prepare.size;
+  const int n = img.width;  // --size, or the automatic size
   if (is_fits_path(s.image) && comm.rank() == 0)
     out.fits_cards =
         resample_wcs_cards(read_fits_wcs_cards(s.image), box.x0, box.y1, double(box.width()) / n, prep.cleaned.height);
@@ -79,6 +95,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   if (cs.jitter < 0) cs.jitter = axial ? 4.0 : 0.0;
   cs.width = cs.height = n;
   job.geometry = {{n, n, n}, 1.0};
+  job.exact_earth = true;  // the Earth view is grid-aligned: exact column sums
   job.views = make_symmetry_views(cs);
   // Every point of a nebula symmetric about an axis in the sky plane (or a
   // centre) projects within its largest projected distance R from the
@@ -113,7 +130,14 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
     // FISTA starts from the symmetric inversion of each channel (symmetry/abel.h).
     const auto shared_img = std::make_shared<const Image>(img);
     job.initial = [shared_img, axial, angle = prep.axis_angle](int ch, Field& x) {
-      const Image plane = shared_img->channel(ch);
+      Image plane = shared_img->channel(ch);
+      const int m = x.geometry().size.x;
+      if (m != plane.width) {
+        // A level of another size (the solve size): the image area-averaged to it.
+        Image small(m, m, 1);
+        small.data = scaled_image(plane.data, plane.width, plane.height, m, m);
+        plane = std::move(small);
+      }
       if (axial)
         axial_inversion(plane, angle, x);
       else
@@ -126,7 +150,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
     const std::filesystem::path vf(s.save_views);
     const std::string name = vf.stem().string() + "_input.fits";
     write_fits_image((vf.parent_path() / name).string(), img, out.fits_cards);
-    ViewSet set{job.geometry, job.views, "", job.support_radius, job.options.emission_radius};
+    ViewSet set{job.geometry, job.views, "", job.support_radius, job.options.emission_radius, job.exact_earth};
     for (View& v : set.views) v.image = name;
     if (job.initial) {
       // FISTA's start too, so the replay starts where this run did.
@@ -173,6 +197,7 @@ ReconstructJob views_file_job(const std::string& path, bool use_start, const Com
   job.views = set.views;
   job.support_radius = set.support_radius;
   job.options.emission_radius = set.emission_radius;
+  job.exact_earth = set.earth_columns;
   if (!set.start.empty() && use_start) {
     // The run this views file was saved from started here.
     const auto start = std::make_shared<const Volume>(read_volume(resolve_image_path(path, set.start)));
@@ -194,18 +219,42 @@ ReconstructJob views_file_job(const std::string& path, bool use_start, const Com
 }
 
 TauField automatic_tau(const ReconstructJob& job, bool axial, Vec3 axis, double tau_scale, const Comm& comm) {
-  const auto a = make_operator(job.geometry, job.views, job.backend, comm);
+  // Measured where FISTA runs (the solve size's grid, whole on every
+  // process, or the job's over the bricks), then stated at the job's grid.
+  const bool hold = has_hold_level(job);
+  const VolumeGeometry g = solve_geometry(job);
+  const std::vector<View> views = solve_views(job);
+  static const Comm local;  // the operator keeps a reference
+  const auto a = make_operator(g, views, job.backend, hold ? local : comm);
   std::vector<float> b;
-  for (const auto& img : job.channel_images[0]) b.insert(b.end(), img->begin(), img->end());
+  for (std::size_t k = 0; k < views.size(); ++k) {
+    const auto& img = *job.channel_images[0][k];
+    if (!hold) {
+      b.insert(b.end(), img.begin(), img.end());
+    } else {
+      const bool same = k > 0 && job.channel_images[0][k] == job.channel_images[0][k - 1];
+      const std::size_t n = std::size_t(views[k].pixel_count());
+      if (same) {
+        b.resize(b.size() + n);
+        std::copy(b.end() - 2 * std::ptrdiff_t(n), b.end() - std::ptrdiff_t(n), b.end() - std::ptrdiff_t(n));
+      } else {
+        const auto small = scaled_image(img, job.views[k].width, job.views[k].height, views[k].width, views[k].height);
+        b.insert(b.end(), small.begin(), small.end());
+      }
+    }
+  }
   Field atb = a->make_domain();
   a->adjoint(b.data(), atb);
   double mx = 0;
   for (std::size_t i = 0; i < atb.storage_size(); ++i) mx = std::max(mx, 2.0 * atb.data()[i]);
-  mx = comm.max(mx);
+  mx = hold ? mx : comm.max(mx);
   TauField t;
   t.kind = axial ? TauField::Kind::axial : TauField::Kind::radial;
   t.axis = axis;
-  t.value = tau_scale * mx / std::max(1.0, 0.5 * job.geometry.size.x);
+  t.value = tau_scale * mx / std::max(1.0, 0.5 * g.size.x);
+  // K·r at the solve grid is (K/s²)·r at the job's (multilevel.h, scaled_tau).
+  const double s = g.voxel_size / job.geometry.voxel_size;
+  t.value /= s * s;
   return t;
 }
 

@@ -6,6 +6,8 @@
 // reads and prepares, and the others receive the result.
 // Test: tests/pipeline_test.cpp, tests/cli_test.cpp, tests/mpi_test.cpp.
 #pragma once
+#include <cstdint>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -25,6 +27,9 @@ struct PhotoSetup {
   CameraSetup cameras;         // symmetry, distribution, views, jitter (< 0: the default), seed
   bool abel_start = true;      // start FISTA from the symmetric inversion
   std::string save_views;      // also write the virtual cameras as a views file (rank 0)
+  // With prepare.size 0 (auto): the memory a run at N³ with this many
+  // channels would need; N steps down by 16 until it fits what is available.
+  std::function<std::uint64_t(int n, int channels)> memory_at;
 };
 
 struct PhotoJob {

@@ -33,6 +33,75 @@ std::vector<float> coarser_image(const std::vector<float>& image, int width, int
   return out;
 }
 
+VolumeGeometry scaled(const VolumeGeometry& g, int size) {
+  require(size > 0 && g.size.x == g.size.y && g.size.y == g.size.z, "a scaled level needs a cube");
+  return {{size, size, size}, g.voxel_size * g.size.x / size};
+}
+
+View scaled(const View& v, const VolumeGeometry& fine, const VolumeGeometry& coarse) {
+  View c = v;
+  const double s = coarse.voxel_size / fine.voxel_size;
+  c.width = int(std::lround(v.width / s));
+  c.height = int(std::lround(v.height / s));
+  require(std::abs(c.width * s - v.width) < 1e-6 * v.width && std::abs(c.height * s - v.height) < 1e-6 * v.height,
+          "a scaled level needs images that cover the same square");
+  c.pixel_size *= s;
+  return c;
+}
+
+std::vector<float> scaled_image(const std::vector<float>& image, int width, int height, int new_width, int new_height) {
+  // Separable exact area averaging: each output pixel is the mean of the
+  // piecewise-constant input over its footprint.
+  auto weights = [](int n, int m) {
+    std::vector<std::vector<std::pair<int, double>>> w(static_cast<std::size_t>(m));
+    const double s = double(n) / m;
+    for (int o = 0; o < m; ++o) {
+      const double a = o * s, b = a + s;
+      for (int i = int(std::floor(a)); i < std::min(n, int(std::ceil(b))); ++i) {
+        const double f = std::min(b, i + 1.0) - std::max(a, double(i));
+        if (f > 0) w[std::size_t(o)].emplace_back(i, f / s);
+      }
+    }
+    return w;
+  };
+  const auto wx = weights(width, new_width), wy = weights(height, new_height);
+  std::vector<float> out(std::size_t(new_width) * new_height);
+  for (int r = 0; r < new_height; ++r)
+    for (int c = 0; c < new_width; ++c) {
+      double sum = 0;
+      for (const auto& [ir, fy] : wy[std::size_t(r)])
+        for (const auto& [ic, fx] : wx[std::size_t(c)]) sum += fy * fx * image[std::size_t(ir) * width + ic];
+      out[std::size_t(r) * new_width + c] = float(sum);
+    }
+  return out;
+}
+
+TauField scaled_tau(const TauField& tau, const VolumeGeometry& fine, const VolumeGeometry& coarse) {
+  if (coarse.size.x * 2 == fine.size.x && tau.kind == TauField::Kind::volume) return coarser_tau(tau, fine);
+  const double s = coarse.voxel_size / fine.voxel_size;
+  TauField t = tau;
+  switch (tau.kind) {
+    case TauField::Kind::constant:
+      t.value = s * tau.value;
+      break;
+    case TauField::Kind::radial:
+    case TauField::Kind::axial:
+      t.value = s * s * tau.value;
+      break;
+    case TauField::Kind::volume: {
+      // τ's samples taken at the coarse voxel centres (trilinear), times s.
+      Field f(fine, Box3::whole(fine)), c(coarse, Box3::whole(coarse));
+      f.from_dense(tau.samples->data());
+      prolong_field(f, c);
+      auto samples = std::make_shared<std::vector<float>>(c.to_dense());
+      for (float& v : *samples) v = float(v * s);
+      t.samples = samples;
+      break;
+    }
+  }
+  return t;
+}
+
 TauField coarser_tau(const TauField& tau, const VolumeGeometry& fine) {
   TauField t = tau;
   switch (tau.kind) {
@@ -94,30 +163,40 @@ void restrict_field(const Field& fine, Field& coarse) {
   });
 }
 
-void prolong_field(const Field& coarse, Field& fine) {
+void prolong_field(const Field& coarse, Field& fine, bool add) {
   const Box3 fb = fine.box();
-  const Index3 n = coarse.geometry().size;
-  // Fine voxel i lies at coarse coordinate (i − ½)/2: weights of the two
-  // coarse samples around it; a sample beyond the volume reads the halo (0).
+  const VolumeGeometry& cg = coarse.geometry();
+  const VolumeGeometry& fg = fine.geometry();
+  const Index3 n = cg.size;
+  // Fine voxel i lies at coarse grid coordinate (i − (N−1)/2)·h_f/h_c +
+  // (M−1)/2 ((i − ½)/2 for a ratio of 2): weights of the two coarse samples
+  // around it; a sample beyond the volume reads the halo (0).
   struct Tap {
     int i0;
     float w0, w1;
   };
-  auto taps = [](int lo, int hi, int size) {
+  const double ratio = fg.voxel_size / cg.voxel_size;
+  auto taps = [&](int lo, int hi, int size, int fine_size) {
     std::vector<Tap> t;
     for (int i = lo; i < hi; ++i) {
-      const double u = (i - 0.5) / 2;
+      const double u = ratio == 0.5 ? (i - 0.5) / 2 : (i - 0.5 * (fine_size - 1)) * ratio + 0.5 * (size - 1);
       const int i0 = int(std::floor(u));
       const float f = float(u - i0);
-      t.push_back({std::clamp(i0, -1, size - 1), 1 - f, f});
+      if (i0 < -1 || i0 >= size) {
+        t.push_back({-1, 0.0f, 0.0f});  // beyond the coarse field: both taps on the halo
+        continue;
+      }
+      t.push_back({i0, 1 - f, f});
     }
     return t;
   };
-  const auto tx = taps(fb.lo.x, fb.hi.x, n.x), ty = taps(fb.lo.y, fb.hi.y, n.y), tz = taps(fb.lo.z, fb.hi.z, n.z);
+  const auto tx = taps(fb.lo.x, fb.hi.x, n.x, fg.size.x), ty = taps(fb.lo.y, fb.hi.y, n.y, fg.size.y),
+             tz = taps(fb.lo.z, fb.hi.z, n.z, fg.size.z);
   parallel_for(fb.extent().z, [&](std::int64_t kk) {
     const Tap z = tz[std::size_t(kk)];
     for (int jj = 0; jj < fb.extent().y; ++jj) {
       const Tap y = ty[std::size_t(jj)];
+      float* out = &fine.at(fb.lo.x, fb.lo.y + jj, fb.lo.z + int(kk));
       for (int ii = 0; ii < fb.extent().x; ++ii) {
         const Tap x = tx[std::size_t(ii)];
         float v = 0;
@@ -125,7 +204,7 @@ void prolong_field(const Field& coarse, Field& fine) {
           const float w = ((c & 1) ? x.w1 : x.w0) * ((c >> 1 & 1) ? y.w1 : y.w0) * ((c >> 2) ? z.w1 : z.w0);
           v += w * coarse.at(x.i0 + (c & 1), y.i0 + (c >> 1 & 1), z.i0 + (c >> 2));
         }
-        fine.at(fb.lo.x + ii, fb.lo.y + jj, fb.lo.z + kk) = v;
+        out[ii] = add ? std::max(0.0f, out[ii] + v) : v;
       }
     }
   });

@@ -33,6 +33,19 @@ std::vector<float> coarser_image(const std::vector<float>& image, int width, int
 // τ at the coarse level of `fine` (see above).
 TauField coarser_tau(const TauField& tau, const VolumeGeometry& fine);
 
+// Any ratio (the solve level of a photograph, pipeline/reconstruct.h): the
+// same world cube on `size` voxels an edge (voxel edge h·N/size), a view's
+// image on the same square at width·size/N pixels, and images resampled by
+// exact area averaging (so that the coarse data are line integrals in the
+// same units). With size = N/2 these are coarser() and coarser_image().
+VolumeGeometry scaled(const VolumeGeometry& g, int size);
+View scaled(const View& v, const VolumeGeometry& fine, const VolumeGeometry& coarse);
+std::vector<float> scaled_image(const std::vector<float>& image, int width, int height, int new_width, int new_height);
+// τ at the coarse grid of the same world cube (any ratio s = N/size): a
+// coarse pixel stands for s² fine pixels and a voxel for s³, so τ_c = s·τ_f
+// at the same world point (K·r: K_c = s²·K_f).
+TauField scaled_tau(const TauField& tau, const VolumeGeometry& fine, const VolumeGeometry& coarse);
+
 // How many levels (1 = fine only, at most `most`) keep every size even at
 // each halving and the coarsest volume at least `min_size` voxels on its
 // shortest edge.
@@ -40,7 +53,9 @@ int possible_levels(const VolumeGeometry& g, const std::vector<View>& views, int
 
 // coarse = the 2×2×2 means of fine; both whole volumes, coarse at coarser(fine's geometry).
 void restrict_field(const Field& fine, Field& coarse);
-// fine (any brick) = the trilinear field of `coarse` (the whole coarser volume) at fine's voxel centres.
-void prolong_field(const Field& coarse, Field& fine);
+// fine (any brick) = the trilinear field of `coarse` (the whole coarser
+// volume of the same world cube, any ratio) at fine's voxel centres; with
+// `add`, fine = max(0, fine + that field) (a correction on a start).
+void prolong_field(const Field& coarse, Field& fine, bool add = false);
 
 }  // namespace neb

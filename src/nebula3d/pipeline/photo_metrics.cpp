@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <opencv2/imgproc.hpp>
+
 #include "nebula3d/core/error.h"
 #include "nebula3d/pipeline/stars.h"
 #include "nebula3d/render/render.h"
@@ -92,6 +94,51 @@ double angular_fine_structure(const Image& view, double radius) {
     }
   }
   return all > 0 ? fine / all : 0.0;
+}
+
+double detail_ratio(const Image& render, const Image& photo, const std::vector<std::uint8_t>& exclude) {
+  require(render.width == photo.width && render.height == photo.height,
+          "detail_ratio: the render and the photograph differ in size");
+  const Image r = luminance(render), p = luminance(photo);
+  const std::size_t n = r.data.size();
+  require(exclude.empty() || exclude.size() == n, "detail_ratio: the mask differs in size");
+  double rp = 0, rr = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    rp += double(r.data[i]) * p.data[i];
+    rr += double(r.data[i]) * r.data[i];
+  }
+  const double s = rr > 0 ? rp / rr : 0;
+  auto band_energy = [&](const Image& img) {
+    cv::Mat m(img.height, img.width, CV_32F, const_cast<float*>(img.data.data())), a, b;
+    cv::GaussianBlur(m, a, cv::Size(0, 0), 0.7, 0.7, cv::BORDER_REPLICATE);
+    cv::GaussianBlur(m, b, cv::Size(0, 0), 2.0, 2.0, cv::BORDER_REPLICATE);
+    double e = 0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x) {
+        if (!exclude.empty() && exclude[std::size_t(y) * img.width + x]) continue;
+        const double d = double(a.at<float>(y, x)) - b.at<float>(y, x);
+        e += d * d;
+      }
+    return e;
+  };
+  const double ep = band_energy(p);
+  return ep > 0 ? s * s * band_energy(r) / ep : 0.0;
+}
+
+std::vector<std::uint8_t> point_source_mask(const Image& photo, int margin) {
+  const std::vector<std::uint8_t> stars = detect_stars(photo).mask();
+  std::vector<std::uint8_t> out(stars.size(), 0);
+  const int w = photo.width, h = photo.height;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      if (!stars[std::size_t(y) * w + x]) continue;
+      for (int dy = -margin; dy <= margin; ++dy)
+        for (int dx = -margin; dx <= margin; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          if (xx >= 0 && yy >= 0 && xx < w && yy < h) out[std::size_t(yy) * w + xx] = 1;
+        }
+    }
+  return out;
 }
 
 PointSourceCount point_sources_left(const Image& photo, const CropBox& box, const Image& render, double keep_radius) {

@@ -5,6 +5,9 @@
 //
 // Tests: pipeline_test PhotoMetrics.*.
 #pragma once
+#include <cstdint>
+#include <vector>
+
 #include "nebula3d/io/image.h"
 #include "nebula3d/pipeline/prepare.h"
 
@@ -33,6 +36,17 @@ double outside_peak(const Image& view, double radius);
 // symmetric reconstruction holds no finer angular detail than the Earth
 // view, so the ratio of the two measures the streaks.
 double angular_fine_structure(const Image& view, double radius);
+
+// Fine detail kept (CONTRACT §8 "detail", issue #22): the band-pass energy
+// (difference of Gaussians, σ 0.7 and 2 pixels) of the luminance of
+// `render` over that of `photo`, both at the photograph's resolution and
+// size, the render's exposure fitted in linear light, over the pixels where
+// `exclude` is 0 (the photograph's point sources and a margin). 1: as sharp
+// as the photograph; a 128³ volume of a 512-pixel nebula scores about 0.4.
+double detail_ratio(const Image& render, const Image& photo, const std::vector<std::uint8_t>& exclude);
+// The pixels of the photograph's point sources (its star footprints grown by
+// `margin` pixels), for detail_ratio.
+std::vector<std::uint8_t> point_source_mask(const Image& photo, int margin = 2);
 
 // The photograph's point sources (detected at full resolution in the
 // sky-subtracted `photo`) inside `box`, and how many of them are still point

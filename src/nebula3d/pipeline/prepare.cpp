@@ -342,8 +342,13 @@ Image square_and_resample(const Image& img, int n, std::optional<std::pair<doubl
   return resample_square(img, cx - half, cy - half, 2 * half, n);
 }
 
+int automatic_size(int region_pixels, int max_size) {
+  const int n = (std::max(1, region_pixels) + 15) / 16 * 16;
+  return std::max(16, std::min(n, max_size / 16 * 16));
+}
+
 PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
-  require(o.size > 0, "--size must be positive");
+  require(o.size >= 0, "--size must be positive");
   PreparedImage out;
   Image img = photo;
   if (o.background) subtract_background(img, estimate_background(img));
@@ -441,8 +446,9 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
       break;
     }
   }
-  out.image = resample_box(img, out.input_box, o.size);
-  out.nebula_radius = radius * o.size / out.input_box.width();
+  const int n = o.size > 0 ? o.size : automatic_size(out.input_box.width(), o.max_size);
+  out.image = resample_box(img, out.input_box, n);
+  out.nebula_radius = radius * n / out.input_box.width();
   return out;
 }
 

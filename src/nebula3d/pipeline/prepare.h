@@ -75,8 +75,13 @@ Image square_and_resample(const Image& img, int n, std::optional<std::pair<doubl
 
 enum class CropMode { automatic, none, box };
 
+// --size auto (CONTRACT §8): the covered region's pixel size rounded up to
+// a multiple of 16, at most max_size (and at least 16).
+int automatic_size(int region_pixels, int max_size);
+
 struct PrepareOptions {
-  int size = 128;
+  int size = 128;           // N; 0: automatic_size of the input box
+  int max_size = 512;       // the cap of size 0
   bool background = true;   // subtract the sky level
   bool keep_stars = false;  // leave point sources in
   CropMode crop = CropMode::automatic;

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <fstream>
 #include <sstream>
 
@@ -28,26 +29,37 @@ std::uint64_t available_memory_bytes() {
   return ~0ull;
 }
 
-Volume BrickResult::to_volume() const {
+Volume BrickResult::to_volume() && {
   require(box.count() == geometry.voxel_count(), "the volume is distributed over several processes");
   Volume v;
   v.geometry = geometry;
   v.channels = channels;
-  v.data = data;
+  v.data = std::move(data);
   v.keys = keys;
   return v;
+}
+
+bool has_hold_level(const ReconstructJob& job) {
+  return job.solve_size > 0 && job.solve_size < job.geometry.size.x && job.options.iterations > 0;
+}
+
+VolumeGeometry solve_geometry(const ReconstructJob& job) {
+  return has_hold_level(job) ? scaled(job.geometry, job.solve_size) : job.geometry;
+}
+
+std::vector<View> solve_views(const ReconstructJob& job) {
+  if (!has_hold_level(job)) return job.views;
+  const VolumeGeometry c = solve_geometry(job);
+  std::vector<View> out;
+  for (const View& v : job.views) out.push_back(scaled(v, job.geometry, c));
+  return out;
 }
 
 std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm) {
   const auto& s = job.geometry.size;
   const Box3 brick = brick_of(job.geometry, comm.rank(), comm.size());
   const std::int64_t domain = std::int64_t(s.x + 2) * (s.y + 2) * (brick.extent().z + 2);
-  std::int64_t range = 0, constraint = 0;
-  for (const View& v : job.views) {
-    range += v.pixel_count();
-    if (v.constraint) constraint += v.pixel_count();
-  }
-  // Distinct data buffers, all channels.
+  // Distinct data buffers, all channels, at the job's grid.
   std::int64_t data = 0;
   for (const auto& ch : job.channel_images) {
     std::vector<const void*> seen;
@@ -57,21 +69,41 @@ std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm) {
         data += std::int64_t(img->size());
       }
   }
+  // FISTA's grid (the job's, or the solve size's) and its range.
+  const VolumeGeometry fg = solve_geometry(job);
+  const std::vector<View> fviews = solve_views(job);
+  std::int64_t range = 0, constraint = 0;
+  for (const View& v : fviews) {
+    range += v.pixel_count();
+    if (v.constraint) constraint += v.pixel_count();
+  }
+  const bool hold = has_hold_level(job);
+  const double shrink = double(fg.voxel_count()) / double(job.geometry.voxel_count());
+  const std::int64_t fista_domain =
+      hold ? std::int64_t(fg.size.x + 2) * (fg.size.y + 2) * (fg.size.z + 2) : domain;
+  const std::int64_t fista_data = hold ? std::int64_t(data * std::cbrt(shrink) * std::cbrt(shrink)) + 1 : data;
   // + this process's part of the output, all channels, and the compositing
   // buffers of a distributed run (one partial stack and one chunk).
   const std::int64_t out = brick.count() * std::int64_t(job.channel_images.size());
-  const std::int64_t compositing = comm.distributed() ? range + range / comm.size() + 1 : 0;
+  const std::int64_t compositing = comm.distributed() && !hold ? range + range / comm.size() + 1 : 0;
   // Coarse to fine: every process holds the whole start once, and the coarser
   // levels (each an eighth of the one above in volume, a quarter in images).
   const std::int64_t whole = std::int64_t(s.x + 2) * (s.y + 2) * (s.z + 2);
   const std::int64_t coarse = job.levels > 1 && job.options.iterations > 0
-                                  ? whole + (fista_memory_bytes(whole, range, data, constraint) / 4) / 6
+                                  ? (hold ? 0 : whole) + (fista_memory_bytes(fista_domain, range, fista_data, constraint) / 4) / 6
                                   : 0;
   // The support masks: one byte a voxel of the brick each, the constraint's
   // and FISTA's.
   const std::uint64_t mask = (job.support_radius > 0 && job.options.inner > 0 ? std::uint64_t(domain) : 0) +
-                             (job.options.emission_radius > 0 ? std::uint64_t(domain) : 0);
-  return fista_memory_bytes(domain, range, data, constraint) + 4ull * (out + compositing + coarse) + mask;
+                             (job.options.emission_radius > 0 ? std::uint64_t(fista_domain) : 0);
+  // FISTA itself; the preview holds x and one work volume; the hold level x,
+  // its start and one work volume (its images are the job's data), plus
+  // FISTA's two starts at the solve size.
+  const std::uint64_t solve = job.options.iterations == 0
+                                  ? 4ull * (2ull * domain + data + 4ull * constraint)
+                                  : fista_memory_bytes(fista_domain, range, fista_data, constraint) +
+                                        (hold ? 4ull * (3ull * domain + data + 2ull * fista_domain) : 0);
+  return solve + 4ull * (out + compositing + coarse) + mask;
 }
 
 std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
@@ -105,10 +137,14 @@ std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
 
 namespace {
 
+using clock = std::chrono::steady_clock;
+double seconds_since(clock::time_point t) { return std::chrono::duration<double>(clock::now() - t).count(); }
+
 // One level of the coarse-to-fine solve: the problem at one resolution.
 // Coarser levels hold whole volumes on every process (they cost 1/8 or less
 // of the fine level, so ranks repeat them rather than talk); the finest
-// level is the job's own, over this process's brick.
+// level is the job's own, over this process's brick. The hold level (a
+// photograph above its solve size) has only its Earth-view operator.
 struct Level {
   VolumeGeometry geometry;
   std::vector<View> views;
@@ -119,6 +155,9 @@ struct Level {
   double lipschitz = 0;          // shared by the channels
   Field eigenvector;             // the power iteration's vector, to start the next level's
   double seconds = 0, power_seconds = 0, constraint_seconds = 0;
+  int iterations = 0;            // FISTA iterations per channel
+  Box3 box;                      // the part this process holds: whole, or the job's brick
+  Field domain() const { return Field(geometry, box); }
 };
 
 const Comm& local_comm() {
@@ -126,24 +165,33 @@ const Comm& local_comm() {
   return one;
 }
 
-Level coarser_level(const Level& fine) {
-  Level c;
-  c.geometry = coarser(fine.geometry);
-  for (const View& v : fine.views) c.views.push_back(coarser(v));
-  c.tau = coarser_tau(fine.tau, fine.geometry);
+// The images of `fine` resampled for the views of `c` (shared buffers once).
+void scale_images(const Level& fine, Level& c) {
   for (const auto& images : fine.channel_images) {
-    std::vector<std::pair<const void*, std::shared_ptr<const std::vector<float>>>> done;  // shared buffers once
+    std::vector<std::pair<const void*, std::shared_ptr<const std::vector<float>>>> done;
     auto& out = c.channel_images.emplace_back();
     for (std::size_t k = 0; k < images.size(); ++k) {
       auto it = std::find_if(done.begin(), done.end(), [&](const auto& d) { return d.first == images[k].get(); });
       if (it == done.end()) {
-        done.emplace_back(images[k].get(), std::make_shared<const std::vector<float>>(coarser_image(
-                                               *images[k], fine.views[k].width, fine.views[k].height)));
+        const View &f = fine.views[k], &v = c.views[k];
+        done.emplace_back(images[k].get(), std::make_shared<const std::vector<float>>(
+                                               v.width * 2 == f.width && v.height * 2 == f.height
+                                                   ? coarser_image(*images[k], f.width, f.height)
+                                                   : scaled_image(*images[k], f.width, f.height, v.width, v.height)));
         it = done.end() - 1;
       }
       out.push_back(it->second);
     }
   }
+}
+
+Level coarser_level(const Level& fine) {
+  Level c;
+  c.geometry = coarser(fine.geometry);
+  c.box = Box3::whole(c.geometry);
+  for (const View& v : fine.views) c.views.push_back(coarser(v));
+  c.tau = coarser_tau(fine.tau, fine.geometry);
+  scale_images(fine, c);
   return c;
 }
 
@@ -160,73 +208,265 @@ EqualityConstraint level_constraint(const Level& l, int ch, double support_radiu
   return con;
 }
 
-void make_operators(Level& l, const Comm& comm, int inner, Backend backend) {
-  l.a = make_operator(l.geometry, l.views, backend, comm);
+void make_operators(Level& l, const Comm& comm, const ReconstructJob& job, bool projector = true) {
+  if (projector) l.a = make_operator(l.geometry, l.views, job.backend, comm);
   std::vector<View> constrained;
   for (std::size_t k = 0; k < l.views.size(); ++k)
     if (l.views[k].constraint) {
       constrained.push_back(l.views[k]);
       l.constrained.push_back(int(k));
     }
-  if (!constrained.empty() && inner > 0) l.bop = make_operator(l.geometry, constrained, backend, comm);
+  if (!constrained.empty() && job.options.inner > 0)
+    l.bop = job.exact_earth ? make_constraint_operator(l.geometry, constrained, job.backend, comm)
+                            : make_operator(l.geometry, constrained, job.backend, comm);
+}
+
+// The levels of a job: FISTA's, finest first (the job's grid over this
+// process's brick, or the solve size's whole grid), and the hold level at
+// the job's grid when the solve size is below it.
+struct Schedule {
+  std::vector<Level> levels;
+  std::optional<Level> hold;
+  int fista_iterations() const {
+    int n = 0;
+    for (const Level& l : levels) n += l.iterations;
+    return n;
+  }
+};
+
+Schedule make_schedule(const ReconstructJob& job, const Comm& comm) {
+  Schedule s;
+  const int n_levels = job.options.iterations > 0 ? std::max(1, job.levels) : 1;
+  Level fine;
+  fine.geometry = job.geometry;
+  fine.views = job.views;
+  fine.channel_images = job.channel_images;
+  fine.tau = job.tau;
+  fine.lipschitz = job.options.lipschitz;
+  fine.iterations = job.options.iterations;
+  fine.box = brick_of(job.geometry, comm.rank(), comm.size());
+  if (has_hold_level(job)) {
+    Level top;
+    top.geometry = solve_geometry(job);
+    top.box = Box3::whole(top.geometry);
+    top.views = solve_views(job);
+    top.tau = scaled_tau(job.tau, job.geometry, top.geometry);
+    top.lipschitz = job.options.lipschitz;
+    top.iterations = job.options.iterations;
+    scale_images(fine, top);
+    make_operators(top, local_comm(), job);
+    make_operators(fine, comm, job, false);
+    fine.iterations = 0;
+    s.hold = std::move(fine);
+    s.levels.push_back(std::move(top));
+  } else {
+    // The preview (no iteration) needs the Earth view's operator alone.
+    make_operators(fine, comm, job, job.options.iterations > 0);
+    s.levels.push_back(std::move(fine));
+  }
+  for (int l = 1; l < n_levels; ++l) {
+    s.levels.push_back(coarser_level(s.levels.back()));
+    s.levels.back().iterations = std::max(0, job.coarse_iterations);
+    make_operators(s.levels.back(), local_comm(), job);
+  }
+  return s;
+}
+
+// The coarsest level's power iteration would start from a random vector
+// (about 20 projection pairs); on a grid half as fine the same costs 1/8,
+// and its eigenvector, prolonged, ends the coarsest level's in one or two
+// quotients, as each finer level's is ended (at 64³: 3.0 s → 0.7 s on M27).
+double probe_eigenvector(const ReconstructJob& job, Level& coarsest, Field& vector) {
+  if (!(job.levels > 1 || job.probe_power || has_hold_level(job)) || job.options.iterations <= 0 ||
+      job.options.lipschitz > 0 || possible_levels(coarsest.geometry, coarsest.views, 2, 16) != 2)
+    return 0;
+  const auto t = clock::now();
+  Level probe = coarser_level(coarsest);
+  probe.a = make_operator(probe.geometry, probe.views, job.backend, local_comm());
+  vector = probe.a->make_domain();
+  const double lambda = largest_eigenvalue(*probe.a, job.options.power_iterations, 1e-4, 0.003, &vector);
+  coarsest.power_seconds += seconds_since(t);
+  return lambda;
+}
+
+// The start of every FISTA level for one channel: the job's (e.g. the
+// symmetric inversion) at the finest FISTA level, restricted (whole) to the
+// coarser grids; starts[l] for l ≤ first. Empty without a start.
+std::vector<Field> level_starts(const ReconstructJob& job, const Schedule& s, int ch, int first, const Comm& comm) {
+  std::vector<Field> starts;
+  if (!job.initial) return starts;
+  starts.resize(std::size_t(first) + 1);
+  starts[0] = s.levels[0].domain();
+  job.initial(ch, starts[0]);
+  starts[0].zero_halo();
+  if (first == 0) return starts;
+  // The coarse grids need the whole start: one process's brick is it (or the
+  // solve level is whole), a rank of an MPI run makes its own.
+  Field whole;
+  const bool brick = !s.hold && comm.distributed();
+  if (brick) {
+    whole = Field(job.geometry, Box3::whole(job.geometry));
+    job.initial(ch, whole);
+  }
+  for (int l = 1; l <= first; ++l) {
+    starts[std::size_t(l)] = Field(s.levels[l].geometry, Box3::whole(s.levels[l].geometry));
+    const Field& finer = l > 1 ? starts[std::size_t(l) - 1] : brick ? whole : starts[0];
+    restrict_field(finer, starts[std::size_t(l)]);
+  }
+  return starts;
+}
+
+// FISTA's options at one level, its power iteration started from the
+// coarser level's eigenvector (or the probe's).
+FistaOptions level_options(const ReconstructJob& job, Schedule& s, int l, const FistaOptions& fine_options,
+                           const Field& probe_vector, double probe_lambda) {
+  Level& lv = s.levels[l];
+  const int n_levels = int(s.levels.size());
+  FistaOptions o = l == 0 ? fine_options : job.options;
+  o.iterations = lv.iterations;
+  if (l > 0 || s.hold) {
+    o.final_inner = 0;  // the hold (or the finest level) meets the Earth view last
+    if (l > 0) {
+      o.checkpoint.clear();
+      o.resume = false;
+    }
+  }
+  o.lipschitz = lv.lipschitz;
+  o.evaluate_last = false;
+  const Field* coarser_vector = l + 1 < n_levels ? &s.levels[l + 1].eigenvector : &probe_vector;
+  if (lv.lipschitz <= 0 && coarser_vector->storage_size() > 0) {
+    lv.eigenvector = lv.domain();
+    prolong_field(*coarser_vector, lv.eigenvector);
+  }
+  o.eigenvector = n_levels > 1 || probe_lambda > 0 ? &lv.eigenvector : nullptr;
+  // λmax(AᵀA) halves with each finer level (a smooth vector's ‖Ax‖² gains
+  // 4× the pixels, its ‖x‖² 8× the voxels).
+  if (l + 1 < n_levels && s.levels[l + 1].lipschitz > 0)
+    o.expected_eigenvalue = s.levels[l + 1].lipschitz / (2 * job.options.lipschitz_margin) / 2;
+  else if (l + 1 == n_levels && probe_lambda > 0)
+    o.expected_eigenvalue = probe_lambda / 2;
+  return o;
+}
+
+// The stack b of one channel at one level.
+ImageStack level_data(const Level& lv, int ch) {
+  ImageStack b;
+  b.offsets.push_back(0);
+  for (std::size_t k = 0; k < lv.views.size(); ++k) {
+    b.images.push_back(lv.channel_images[ch][k]);
+    b.offsets.push_back(b.offsets.back() + lv.views[k].pixel_count());
+  }
+  return b;
+}
+
+// Carries a level's solution x up to the next finer grid `finer` (a zero
+// field there): the finer start plus this level's correction x − s, or x
+// alone without a start.
+void carry_up(Field& x, const Field* start_here, const Field* start_finer, Field& finer) {
+  if (start_here) {
+    for (std::size_t i = 0; i < x.storage_size(); ++i) x.data()[i] -= start_here->data()[i];
+    if (start_finer != &finer) std::copy(start_finer->data(), start_finer->data() + finer.storage_size(), finer.data());
+    prolong_field(x, finer, true);
+    finer.zero_halo();
+  } else {
+    prolong_field(x, finer);
+  }
+  x = std::move(finer);
+}
+
+nlohmann::json timers_json(const ReconstructJob& job, const Schedule& s, BrickResult& out, const Comm& comm,
+                           Progress& progress) {
+  for (const Level& l : s.levels) {
+    if (l.a) out.times += l.a->times();
+    if (l.bop) out.times += l.bop->times();
+  }
+  if (s.hold && s.hold->bop) out.times += s.hold->bop->times();
+  // Phase timers (paper Fig. 15): the mean over ranks, and the bytes moved by all.
+  double t[6] = {out.times.projection, out.times.gather, out.times.spread, out.times.backprojection,
+                 out.solver_seconds, out.times.bytes_moved};
+  comm.sum_in_place(t, 6);
+  for (int i = 0; i < 5; ++i) t[i] /= comm.size();
+  const double vector_ops = std::max(0.0, t[4] - t[0] - t[1] - t[2] - t[3]);
+  const std::uint64_t brick_bytes = 4ull * std::uint64_t(Field(job.geometry, out.box).storage_size());
+  progress.message(fmt::format("phases ({}): projection {:.2f} s, compositing gather {:.2f} s, compositing spread "
+                               "{:.2f} s, back projection {:.2f} s, vector ops and rest {:.2f} s; {:.1f} MiB moved; "
+                               "{:.1f} MiB per volume array per rank",
+                               comm.distributed() ? fmt::format("mean of {} ranks", comm.size()) : "one process",
+                               t[0], t[1], t[2], t[3], vector_ops, t[5] / 1048576.0, brick_bytes / 1048576.0));
+  return {{"ranks", comm.size()},
+          {"projection_s", t[0]},
+          {"compositing_gather_s", t[1]},
+          {"compositing_spread_s", t[2]},
+          {"back_projection_s", t[3]},
+          {"vector_ops_and_rest_s", vector_ops},
+          {"total_s", t[4]},
+          {"bytes_moved_all_ranks", t[5]},
+          {"volume_bytes_per_rank", brick_bytes}};
+}
+
+void write_log(const ReconstructJob& job, const Schedule& s, nlohmann::json log, nlohmann::json timers,
+               double start_seconds) {
+  nlohmann::json doc = job.log_extra.is_object() ? job.log_extra : nlohmann::json::object();
+  doc["size"] = job.geometry.size.x;
+  doc["iterations"] = std::move(log);
+  doc["timers"] = std::move(timers);
+  nlohmann::json lv = nlohmann::json::array();
+  for (std::size_t l = s.levels.size(); l-- > 0;)
+    lv.push_back({{"size", s.levels[l].geometry.size.x},
+                  {"iterations", s.levels[l].iterations},
+                  {"lipschitz", s.levels[l].lipschitz},
+                  {"seconds_all_channels", s.levels[l].seconds},
+                  {"power_iteration_s", s.levels[l].power_seconds},
+                  {"constraint_s", s.levels[l].constraint_seconds}});
+  if (s.hold)
+    lv.push_back({{"size", s.hold->geometry.size.x},
+                  {"iterations", 0},
+                  {"hold", true},
+                  {"seconds_all_channels", s.hold->seconds},
+                  {"constraint_s", s.hold->constraint_seconds}});
+  doc["levels"] = lv;
+  doc["start_s"] = start_seconds;
+  const std::string text = doc.dump(1) + "\n";
+  write_file_atomically(job.log_json, text.data(), text.size());
+}
+
+std::string level_sizes(const Schedule& s) {
+  std::string t;
+  for (std::size_t l = s.levels.size(); l-- > 0;)
+    t += fmt::format("{}{}³ {:.2f} s", l + 1 == s.levels.size() ? "" : ", ", s.levels[l].geometry.size.x,
+                     s.levels[l].seconds);
+  if (s.hold) t += fmt::format(", {}³ (held) {:.2f} s", s.hold->geometry.size.x, s.hold->seconds);
+  return t;
 }
 
 }  // namespace
 
 BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
-  using clock = std::chrono::steady_clock;
   const std::uint64_t need = job_memory_bytes(job, comm), have = available_memory_bytes();
   const bool talk = !job.quiet && comm.rank() == 0;
-  const int n_levels = job.options.iterations > 0 ? std::max(1, job.levels) : 1;
-  const int coarse_its = std::max(0, job.coarse_iterations);
-  Progress progress("reconstruct", std::max(1, job.options.iterations + (n_levels - 1) * coarse_its), !talk);
   const Box3 brick = brick_of(job.geometry, comm.rank(), comm.size());
+  require(need < have, fmt::format("not enough memory: the reconstruction needs about {:.0f} MiB but only {:.0f} MiB "
+                                   "are available (use a smaller --size or fewer --views)",
+                                   need / 1048576.0, have / 1048576.0));
+  Schedule s = make_schedule(job, comm);
+  const int n_levels = int(s.levels.size());
+  Progress progress("reconstruct", std::max(1, s.fista_iterations() + (s.hold ? 1 : 0)), !talk);
   progress.message(fmt::format("volume {}x{}x{}, {} views, {} channel(s), {}; estimated memory {:.1f} MiB{} "
                                "(available {:.1f} MiB)",
                                job.geometry.size.x, job.geometry.size.y, job.geometry.size.z, job.views.size(),
                                job.channel_images.size(), job.tau.describe(), need / 1048576.0,
                                comm.distributed() ? fmt::format(" per rank, {} ranks of z-slabs", comm.size()) : "",
                                have / 1048576.0));
-  require(need < have, fmt::format("not enough memory: the reconstruction needs about {:.0f} MiB but only {:.0f} MiB "
-                                   "are available (use a smaller --size or fewer --views)",
-                                   need / 1048576.0, have / 1048576.0));
-  // levels[0] is the finest (the job's), levels.back() the coarsest.
-  std::vector<Level> levels(1);
-  levels[0].geometry = job.geometry;
-  levels[0].views = job.views;
-  levels[0].channel_images = job.channel_images;
-  levels[0].tau = job.tau;
-  levels[0].lipschitz = job.options.lipschitz;
-  make_operators(levels[0], comm, job.options.inner, job.backend);
-  for (int l = 1; l < n_levels; ++l) {
-    levels.push_back(coarser_level(levels.back()));
-    make_operators(levels.back(), local_comm(), job.options.inner, job.backend);
+  if (n_levels > 1 || s.hold) {
+    std::string t;
+    for (int l = n_levels - 1; l >= 0; --l)
+      t += fmt::format("{}{} at {}³", l == n_levels - 1 ? "" : ", then ", s.levels[l].iterations,
+                       s.levels[l].geometry.size.x);
+    if (s.hold) t += fmt::format(", then held to the Earth view at {}³", s.hold->geometry.size.x);
+    progress.message("coarse to fine: FISTA iterations " + t);
   }
-  if (n_levels > 1)
-    progress.message(fmt::format("coarse to fine: {} iterations at each of {}, then {} at {}³", coarse_its,
-                                 [&] {
-                                   std::string t;
-                                   for (int l = n_levels - 1; l >= 1; --l)
-                                     t += fmt::format("{}{}³", l == n_levels - 1 ? "" : ", ", levels[l].geometry.size.x);
-                                   return t;
-                                 }(),
-                                 job.options.iterations, job.geometry.size.x));
-
-  // The coarsest level's power iteration would start from a random vector
-  // (about 20 projection pairs); on a grid half as fine the same costs 1/8,
-  // and its eigenvector, prolonged, ends the coarsest level's in one or two
-  // quotients, as each finer level's is ended (at 64³: 3.0 s → 0.7 s on M27).
   Field probe_vector;
-  double probe_lambda = 0;
-  if ((n_levels > 1 || job.probe_power) && job.options.iterations > 0 && job.options.lipschitz <= 0 &&
-      possible_levels(levels.back().geometry, levels.back().views, 2, 16) == 2) {
-    const auto t_probe = clock::now();
-    Level probe = coarser_level(levels.back());
-    make_operators(probe, local_comm(), 0, job.backend);
-    probe_vector = probe.a->make_domain();
-    probe_lambda = largest_eigenvalue(*probe.a, job.options.power_iterations, 1e-4, 0.003, &probe_vector);
-    levels.back().power_seconds += std::chrono::duration<double>(clock::now() - t_probe).count();
-  }
+  const double probe_lambda = probe_eigenvector(job, s.levels.back(), probe_vector);
 
   BrickResult out;
   out.geometry = job.geometry;
@@ -236,6 +476,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   nlohmann::json log = nlohmann::json::array();
   const auto start = clock::now();
   double start_seconds = 0;  // the start volumes (e.g. the symmetric inversion), all channels
+  Field hold_spare, hold_work;
   for (int ch = 0; ch < out.channels; ++ch) {
     const std::string label = out.channels > 1 ? fmt::format("channel {}/{}: ", ch + 1, out.channels) : "";
     FistaOptions fine_options = job.options;
@@ -247,43 +488,23 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
                           std::filesystem::exists(fine_options.checkpoint);
     const int first = resuming ? 0 : n_levels - 1;
 
-    // The start at every level: the job's (e.g. the symmetric inversion) on
-    // this process's brick, restricted (whole) to the coarser grids; or zero.
-    // Each level then starts from its own start plus the coarser level's
+    // Each level starts from its own start plus the coarser level's
     // correction, s_l + P(x_{l+1} − s_{l+1}): the coarse solves supply what
     // converges slowly at the fine level's cost (the low frequencies), and
     // the fine start keeps its detail (a coarse solution prolonged alone is
     // blurred by the grid).
-    std::vector<Field> starts(std::size_t(first) + 1);
     const auto t_start = clock::now();
-    const Level& top = levels[first];
-    Field x = top.a->make_domain();
-    if (job.initial) {
-      starts[0] = levels[0].a->make_domain();
-      job.initial(ch, starts[0]);
-      starts[0].zero_halo();
-      if (first > 0) {
-        // The coarse grids need the whole start: one process's brick is it,
-        // a rank of an MPI run makes its own.
-        Field whole;
-        if (comm.distributed()) {
-          whole = Field(job.geometry, Box3::whole(job.geometry));
-          job.initial(ch, whole);
-        }
-        for (int l = 1; l <= first; ++l) {
-          starts[std::size_t(l)] = Field(levels[l].geometry, Box3::whole(levels[l].geometry));
-          const Field& finer = l > 1 ? starts[std::size_t(l) - 1] : comm.distributed() ? whole : starts[0];
-          restrict_field(finer, starts[std::size_t(l)]);
-        }
-      }
-      x = starts[std::size_t(first)];
-      start_seconds += std::chrono::duration<double>(clock::now() - t_start).count();
+    std::vector<Field> starts = level_starts(job, s, ch, first, comm);
+    const Level& top = s.levels[first];
+    Field x = starts.empty() ? top.domain() : starts[std::size_t(first)];
+    if (!starts.empty()) {
+      start_seconds += seconds_since(t_start);
       x.zero_halo();
       if (top.bop) {
         // How far the start is from the Earth view, before any iteration
         // (the constraint with no steps only measures ‖Bx − c‖/‖c‖).
         const EqualityConstraint con = level_constraint(top, ch, job.support_radius);
-        Field work = top.a->make_domain();
+        Field work = top.domain();
         const double residual = enforce_constraint(con, x, work, 0, 0);
         nlohmann::json entry = {{"channel", ch}, {"iteration", 0}, {"constraint_residual", residual}, {"start", "abel"}};
         if (job.options.iterations == 0) {
@@ -300,7 +521,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
           const auto t_hold = clock::now();
           const double held =
               enforce_constraint(con, x, work, job.options.inner + job.options.final_inner, job.options.cg_steps);
-          levels[0].constraint_seconds += std::chrono::duration<double>(clock::now() - t_hold).count();
+          s.levels[0].constraint_seconds += seconds_since(t_hold);
           progress.message(fmt::format("{}the symmetric inversion, |Bx-c|/|c| = {:.3g}; held to the Earth view: {:.3g}",
                                        label, residual, held));
           entry["inversion_residual"] = residual;
@@ -313,40 +534,14 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
     }
     int done = 0;  // iterations of this channel so far, over all levels
     for (int l = first; l >= 0 && job.options.iterations > 0; --l) {
-      Level& lv = levels[l];
+      Level& lv = s.levels[l];
       const auto t_level = clock::now();
-      ImageStack b;
-      b.offsets.push_back(0);
-      for (std::size_t k = 0; k < lv.views.size(); ++k) {
-        b.images.push_back(lv.channel_images[ch][k]);
-        b.offsets.push_back(b.offsets.back() + lv.views[k].pixel_count());
-      }
+      const ImageStack b = level_data(lv, ch);
       const EqualityConstraint con = level_constraint(lv, ch, job.support_radius);
-      FistaOptions o = l == 0 ? fine_options : job.options;
-      if (l > 0) {
-        o.iterations = coarse_its;
-        o.final_inner = 0;
-        o.checkpoint.clear();
-        o.resume = false;
-      }
-      o.lipschitz = lv.lipschitz;
-      o.evaluate_last = false;
-      // The power iteration starts from the coarser level's eigenvector.
-      const Field* coarser_vector = l + 1 < n_levels ? &levels[l + 1].eigenvector : &probe_vector;
-      if (lv.lipschitz <= 0 && coarser_vector->storage_size() > 0) {
-        lv.eigenvector = lv.a->make_domain();
-        prolong_field(*coarser_vector, lv.eigenvector);
-      }
-      o.eigenvector = n_levels > 1 || probe_lambda > 0 ? &lv.eigenvector : nullptr;
-      // λmax(AᵀA) halves with each finer level (a smooth vector's ‖Ax‖² gains
-      // 4× the pixels, its ‖x‖² 8× the voxels).
-      if (l + 1 < n_levels && levels[l + 1].lipschitz > 0)
-        o.expected_eigenvalue = levels[l + 1].lipschitz / (2 * job.options.lipschitz_margin) / 2;
-      else if (l + 1 == n_levels && probe_lambda > 0)
-        o.expected_eigenvalue = probe_lambda / 2;
+      FistaOptions o = level_options(job, s, l, fine_options, probe_vector, probe_lambda);
       o.warm_start = x.storage_size() > 0 && (job.initial || l < first);
-      const std::string where = n_levels > 1 ? fmt::format("{}³: ", lv.geometry.size.x) : "";
-      o.on_message = [&](const std::string& s) { progress.message(label + where + s); };
+      const std::string where = n_levels > 1 || s.hold ? fmt::format("{}³: ", lv.geometry.size.x) : "";
+      o.on_message = [&](const std::string& m) { progress.message(label + where + m); };
       o.on_iteration = [&](const IterationRecord& r, const Field&) {
         std::string status = std::isfinite(r.objective)
                                  ? fmt::format("{}{}F={:.5g} data={:.5g} dx={:.3g}", label, where, r.objective,
@@ -373,84 +568,60 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
       }
       done += o.iterations;
       if (l > 0) {
-        // Warm start of the next finer level (the finest: this process's
-        // brick): its own start plus this level's correction, or this
-        // level's solution alone when there is no start.
-        Field finer = l == 1 ? levels[0].a->make_domain() : Field(levels[l - 1].geometry, Box3::whole(levels[l - 1].geometry));
-        if (job.initial) {
-          const Field& s_here = starts[std::size_t(l)];
-          for (std::size_t i = 0; i < x.storage_size(); ++i) x.data()[i] -= s_here.data()[i];
-          prolong_field(x, finer);
-          const Field& s_finer = starts[std::size_t(l) - 1];
-          for (std::size_t i = 0; i < finer.storage_size(); ++i)
-            finer.data()[i] = std::max(0.0f, finer.data()[i] + s_finer.data()[i]);
-          finer.zero_halo();
-        } else {
-          prolong_field(x, finer);
-        }
-        x = std::move(finer);
+        // Warm start of the next finer level: its own start plus this
+        // level's correction, or this level's solution alone.
+        Field finer = s.levels[l - 1].domain();
+        carry_up(x, starts.empty() ? nullptr : &starts[std::size_t(l)],
+                 starts.empty() ? nullptr : &starts[std::size_t(l) - 1], finer);
       }
-      lv.seconds += std::chrono::duration<double>(clock::now() - t_level).count();
+      lv.seconds += seconds_since(t_level);
+    }
+    if (s.hold) {
+      // The job's grid: its own start (the symmetric inversion at N) plus the
+      // solve level's correction, held to the Earth view.
+      Level& hv = *s.hold;
+      const auto t_hold = clock::now();
+      // The N³ arrays are reused from channel to channel (first touches of
+      // fresh pages cost as much as the arithmetic here).
+      Field fine = hold_spare.storage_size() > 0 ? std::move(hold_spare) : hv.domain();
+      if (job.initial) {
+        job.initial(ch, fine);
+        fine.zero_halo();
+      }
+      carry_up(x, starts.empty() ? nullptr : &starts[0], job.initial ? &fine : nullptr, fine);
+      if (hv.bop) {
+        const EqualityConstraint con = level_constraint(hv, ch, job.support_radius);
+        if (hold_work.storage_size() == 0) hold_work = hv.domain();
+        Field& work = hold_work;
+        const auto tc = clock::now();
+        const double held = enforce_constraint(con, x, work, job.options.inner + job.options.final_inner, job.options.cg_steps);
+        hv.constraint_seconds += seconds_since(tc);
+        progress.update(done + 1, fmt::format("{}{}³: held to the Earth view, |Bx-c|/|c|={:.3g}", label,
+                                              hv.geometry.size.x, held));
+        log.push_back({{"channel", ch}, {"level_size", hv.geometry.size.x}, {"hold", true}, {"constraint_residual", held}});
+      }
+      hv.seconds += seconds_since(t_hold);
     }
     progress.finish();
-    if (x.storage_size() == 0) x = levels[0].a->make_domain();
-    const std::vector<float> dense = x.to_dense();
-    for (std::size_t i = 0; i < dense.size(); ++i) out.data[i * out.channels + ch] = dense[i];
+    if (x.storage_size() == 0) x = Field(job.geometry, brick);
+    for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t row) {
+      const Index3 e = brick.extent();
+      float* dst = out.data.data() +
+                   (std::size_t(i0 - brick.lo.x) + std::size_t(e.x) * (std::size_t(j - brick.lo.y) + std::size_t(e.y) * std::size_t(k - brick.lo.z))) * out.channels + ch;
+      const float* src = x.data() + row;
+      for (int i = 0; i < i1 - i0; ++i) dst[std::size_t(i) * out.channels] = src[i];
+    });
+    if (s.hold) hold_spare = std::move(x);
   }
-  out.solver_seconds = std::chrono::duration<double>(clock::now() - start).count();
-  for (std::size_t l = 0; l < levels.size(); ++l) {
-    out.times += levels[l].a->times();
-    if (levels[l].bop) out.times += levels[l].bop->times();
-  }
-  // Phase timers (paper Fig. 15): the mean over ranks, and the bytes moved by all.
-  double t[6] = {out.times.projection, out.times.gather, out.times.spread, out.times.backprojection,
-                 out.solver_seconds, out.times.bytes_moved};
-  comm.sum_in_place(t, 6);
-  for (int i = 0; i < 5; ++i) t[i] /= comm.size();
-  const double vector_ops = std::max(0.0, t[4] - t[0] - t[1] - t[2] - t[3]);
-  const std::uint64_t brick_bytes = 4ull * std::uint64_t(Field(job.geometry, brick).storage_size());
-  const nlohmann::json timers = {{"ranks", comm.size()},
-                                 {"projection_s", t[0]},
-                                 {"compositing_gather_s", t[1]},
-                                 {"compositing_spread_s", t[2]},
-                                 {"back_projection_s", t[3]},
-                                 {"vector_ops_and_rest_s", vector_ops},
-                                 {"total_s", t[4]},
-                                 {"bytes_moved_all_ranks", t[5]},
-                                 {"volume_bytes_per_rank", brick_bytes}};
-  if (n_levels > 1) {
-    std::string t;
-    for (std::size_t l = levels.size(); l-- > 0;)
-      t += fmt::format("{}{}³ {:.2f} s", l + 1 == levels.size() ? "" : ", ", levels[l].geometry.size.x, levels[l].seconds);
-    progress.message("levels (all channels, power iterations included): " + t);
-  }
-  progress.message(fmt::format("phases ({}): projection {:.2f} s, compositing gather {:.2f} s, compositing spread "
-                               "{:.2f} s, back projection {:.2f} s, vector ops and rest {:.2f} s; {:.1f} MiB moved; "
-                               "{:.1f} MiB per volume array per rank",
-                               comm.distributed() ? fmt::format("mean of {} ranks", comm.size()) : "one process",
-                               t[0], t[1], t[2], t[3], vector_ops, t[5] / 1048576.0, brick_bytes / 1048576.0));
-  if (!job.log_json.empty() && comm.rank() == 0) {
-    nlohmann::json doc = job.log_extra.is_object() ? job.log_extra : nlohmann::json::object();
-    doc["iterations"] = log;
-    doc["timers"] = timers;
-    nlohmann::json lv = nlohmann::json::array();
-    for (std::size_t l = levels.size(); l-- > 0;)
-      lv.push_back({{"size", levels[l].geometry.size.x},
-                    {"iterations", l == 0 ? job.options.iterations : coarse_its},
-                    {"lipschitz", levels[l].lipschitz},
-                    {"seconds_all_channels", levels[l].seconds},
-                    {"power_iteration_s", levels[l].power_seconds},
-                    {"constraint_s", levels[l].constraint_seconds}});
-    doc["levels"] = lv;
-    doc["start_s"] = start_seconds;
-    const std::string text = doc.dump(1) + "\n";
-    write_file_atomically(job.log_json, text.data(), text.size());
-  }
+  out.solver_seconds = seconds_since(start);
+  if (n_levels > 1 || s.hold) progress.message("levels (all channels, power iterations included): " + level_sizes(s));
+  nlohmann::json timers = timers_json(job, s, out, comm, progress);
+  if (!job.log_json.empty() && comm.rank() == 0) write_log(job, s, std::move(log), std::move(timers), start_seconds);
   return out;
 }
 
-void write_bricks(const std::string& path, const BrickResult& part, const Comm& comm, const VolumeWriteOptions& options) {
-  if (!comm.distributed()) return write_volume(path, part.to_volume(), options);
+void write_bricks(const std::string& path, BrickResult&& part, const Comm& comm, const VolumeWriteOptions& options) {
+  if (!comm.distributed()) return write_volume(path, std::move(part).to_volume(), options);
   require(lower_extension(path) == ".nrrd", "an MPI run writes NRRD volumes (convert afterwards): '" + path + "'");
   // Rank 0 writes the header and streams each rank's slab in z order; a slab
   // is contiguous in the file because z is the slowest axis.

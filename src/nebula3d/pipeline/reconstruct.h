@@ -32,6 +32,19 @@ struct ReconstructJob {
   // only when asked (photographs ask; a views file's run keeps the full
   // power iteration that its validation figures were measured with).
   bool probe_power = false;
+  // The solve size M (photographs, issue #22): 0 or ≥ N, FISTA runs at the
+  // job's N. Below N, FISTA (and its coarser levels) runs on the same world
+  // cube at M³ with the images area-averaged to M², and the job's N³ is
+  // reached without a tomographic iteration: the start at N (the symmetric
+  // inversion, which carries the photograph's full-resolution symmetric
+  // detail) plus the prolonged correction x_M − s_M, held to the Earth view
+  // by the constraint's steps (inner + final_inner), which at N cost one
+  // pass over the volume each (projectors/earth_columns.h).
+  int solve_size = 0;
+  // The Earth-view constraint uses the exact column sums where the Earth
+  // view is grid-aligned (projectors/earth_columns.h: an exact projection
+  // per step); false keeps the projector and CG (views files, as validated).
+  bool exact_earth = false;
   Backend backend = Backend::cpu;  // resolved by make_operator (distributed/backend.h)
   // The Earth-view constraint fills empty voxels only inside this ball (world
   // units; EqualityConstraint::support_radius); 0: everywhere.
@@ -55,8 +68,13 @@ struct BrickResult {
   PhaseTimes times;
   double solver_seconds = 0;
   std::vector<std::pair<std::string, std::string>> keys;  // written to the volume's header
-  Volume to_volume() const;  // the whole volume (one process only)
+  Volume to_volume() &&;  // the whole volume (one process only), its data moved
 };
+
+// The grid and views FISTA runs on: the job's, or the solve size's (above).
+bool has_hold_level(const ReconstructJob& job);
+VolumeGeometry solve_geometry(const ReconstructJob& job);
+std::vector<View> solve_views(const ReconstructJob& job);
 
 // Memory the job will need on this process, in bytes, and what is available.
 std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm);
@@ -71,7 +89,7 @@ std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel);
 // Writes the bricks of all ranks as one volume. One process: any format. MPI:
 // NRRD, streamed by rank 0 brick after brick, so no rank holds the whole
 // volume; atomic like every output.
-void write_bricks(const std::string& path, const BrickResult& part, const Comm& comm,
+void write_bricks(const std::string& path, BrickResult&& part, const Comm& comm,
                   const VolumeWriteOptions& options = {});
 
 }  // namespace neb

@@ -231,9 +231,23 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
       work.zero_halo();
       bop.apply(work, out.data());
     };
-    std::fill(z.begin(), z.end(), 0.0f);
-    std::copy(r.begin(), r.end(), p.begin());
-    double rr = dot(r.data(), r.data(), n);
+    // Where B D Bᵀ is diagonal (B's rows disjoint, e.g. the grid-aligned
+    // Earth view, projectors/earth_columns.h) the system is solved exactly:
+    // z = r / diag(B D Bᵀ), the whole projection in one step.
+    {
+      float* w = work.data();
+#pragma omp parallel for schedule(static)
+      for (std::int64_t i = 0; i < m; ++i) w[i] = weight(i);
+      work.zero_halo();
+    }
+    const bool exact = bop.normal_diagonal(work, q.data());
+    if (exact) {
+      for (std::int64_t i = 0; i < n; ++i) z[i] = q[i] > 0 ? r[i] / q[i] : 0.0f;
+    } else {
+      std::fill(z.begin(), z.end(), 0.0f);
+      std::copy(r.begin(), r.end(), p.begin());
+    }
+    double rr = exact ? 0.0 : dot(r.data(), r.data(), n);
     for (int s = 0; s < cg_steps && rr > 0; ++s) {
       apply_bdbt(p, q);
       const double pq = dot(p.data(), q.data(), n);

@@ -35,6 +35,14 @@ class LinearOperator {
   virtual void adjoint(const float* y, Field& x) const = 0;   // x = Aᵀ y
   // Sum of a per-process partial sum over the domain (identity in one process).
   virtual double sum_domain(double local) const { return local; }
+  // d = diag(A W Aᵀ) for the diagonal W = diag(w), where A W Aᵀ is itself
+  // diagonal (rows with disjoint supports, e.g. projectors/earth_columns.h),
+  // returning true; false (d untouched) for every other operator. The
+  // Earth-view constraint then projects exactly instead of by CG steps.
+  virtual bool normal_diagonal(const Field& w, float* d) const {
+    (void)w, (void)d;
+    return false;
+  }
   // Where the time went (operators that keep count; zeros otherwise).
   virtual PhaseTimes times() const { return {}; }
 };

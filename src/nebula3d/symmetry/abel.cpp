@@ -70,8 +70,11 @@ std::vector<double> abel_project(const std::vector<double>& f, double spacing) {
 }
 
 std::vector<double> abel_invert(const std::vector<double>& p, double spacing) {
+  return abel_invert(p, abel_matrix(int(p.size()), spacing));
+}
+
+std::vector<double> abel_invert(const std::vector<double>& p, const std::vector<double>& m) {
   const int n = int(p.size());
-  const std::vector<double> m = abel_matrix(n, spacing);
   std::vector<double> f(n, 0.0);
   for (int i = n - 1; i >= 0; --i) {
     double rest = p[i];
@@ -92,6 +95,9 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x) {
   const int reach = int(std::ceil(0.5 * std::hypot(image.width, image.height))) + 1;
   const int lines = 2 * reach + 1, nodes = reach + 1;
   std::vector<std::vector<double>> profiles(lines);
+  // Every line has the same nodes: one matrix serves them all (building it
+  // per line cost O(N³) logarithms, 40 s of a 512³ colour preview).
+  const std::vector<double> m = abel_matrix(nodes, h);
   parallel_for(lines, [&](std::int64_t l) {
     const double s = double(l - reach);
     std::vector<double> p(nodes);
@@ -105,24 +111,46 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x) {
     }
     // Pixel values are line integrals in world units: the profile in the
     // volume's units follows with Δ = h.
-    profiles[l] = abel_invert(p, h);
+    profiles[l] = abel_invert(p, m);
   }, 1);
-  const Vec3 a{ax, ay, 0};
-  for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t row) {
-    float* out = x.data() + row;
-    for (int i = i0; i < i1; ++i) {
-      const Vec3 p = g.voxel_position(i, j, k);
-      const double s = dot(p, a) / h, rho = norm(p - (dot(p, a)) * a);
-      const double u = s + reach;
+  // The sweep: voxel (i, j, k) lies at s along the axis and at ρ = √(d² + z²)
+  // from it, where s and the in-plane distance d depend on (i, j) alone
+  // (the axis lies in the sky plane): both come from a table per (i, j), so
+  // that each voxel costs one square root and two profile look-ups.
+  const Box3 b = x.box();
+  const Index3 e = b.extent();
+  struct Column {
+    int line;     // profiles[line], profiles[line + 1]; −1: outside
+    float frac;   // weight of profiles[line + 1]
+    double d2;    // squared in-plane distance from the axis, world units
+  };
+  std::vector<Column> columns(std::size_t(e.x) * e.y);
+  for (int j = b.lo.y; j < b.hi.y; ++j)
+    for (int i = b.lo.x; i < b.hi.x; ++i) {
+      const Vec3 p = g.voxel_position(i, j, 0);
+      const double px = p.x, py = p.y;
+      const double along = px * ax + py * ay, across = px * ex + py * ey;
+      const double u = along / h + reach;
       const int l = int(std::floor(u));
-      double v = 0;
-      if (l >= 0 && l + 1 < lines) {
-        const double f = u - l;
-        v = (1 - f) * profile_at(profiles[l], rho, h) + f * profile_at(profiles[l + 1], rho, h);
-      }
-      out[i - i0] = float(v);
+      Column& c = columns[std::size_t(j - b.lo.y) * e.x + (i - b.lo.x)];
+      c = {l >= 0 && l + 1 < lines ? l : -1, float(u - l), across * across};
     }
-  });
+  parallel_for(std::int64_t(e.z) * e.y, [&](std::int64_t r) {
+    const int k = b.lo.z + int(r / e.y), j = b.lo.y + int(r % e.y);
+    const double z = g.voxel_position(0, 0, k).z, z2 = z * z;
+    float* out = x.data() + x.index(b.lo.x, j, k);
+    const Column* col = columns.data() + std::size_t(j - b.lo.y) * e.x;
+    for (int ii = 0; ii < e.x; ++ii) {
+      const Column& c = col[ii];
+      double v = 0;
+      if (c.line >= 0) {
+        const double rho = std::sqrt(c.d2 + z2);
+        v = (1 - c.frac) * profile_at(profiles[std::size_t(c.line)], rho, h) +
+            c.frac * profile_at(profiles[std::size_t(c.line) + 1], rho, h);
+      }
+      out[ii] = float(v);
+    }
+  }, 16);
 }
 
 void spherical_inversion(const Image& image, Field& x) {

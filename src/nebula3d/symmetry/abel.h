@@ -38,6 +38,8 @@ std::vector<double> abel_matrix(int nodes, double spacing);
 std::vector<double> abel_project(const std::vector<double>& f, double spacing);
 // The non-negative f whose projection is p, by back substitution.
 std::vector<double> abel_invert(const std::vector<double>& p, double spacing);
+// The same with M given (abel_matrix(p.size(), spacing)), for many profiles on one set of nodes.
+std::vector<double> abel_invert(const std::vector<double>& p, const std::vector<double>& m);
 
 // Fills `x` (any brick of the volume) with the axisymmetric field whose Earth
 // view is `image` (one channel, n × n, the volume's pixel grid), about the

@@ -1,0 +1,59 @@
+#include "nebula3d/projectors/earth_columns.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "nebula3d/core/parallel.h"
+
+namespace neb {
+
+bool is_grid_earth_view(const VolumeGeometry& g, const View& v) {
+  const double h = g.voxel_size, tol = 1e-9;
+  auto near = [&](Vec3 a, Vec3 b) { return std::abs(a.x - b.x) < tol && std::abs(a.y - b.y) < tol && std::abs(a.z - b.z) < tol; };
+  return near(v.direction, {0, 0, -1}) && near(v.up, {0, 1, 0}) && std::abs(v.pixel_size - h) < tol * h &&
+         near(v.offset, {0, 0, 0}) && v.width == g.size.x && v.height == g.size.y;
+}
+
+EarthColumnOperator::EarthColumnOperator(const VolumeGeometry& g, const Box3& brick) : geometry_(g), brick_(brick) {}
+
+void EarthColumnOperator::column_sums(const Field& x, float scale, float* d) const {
+  const int nx = geometry_.size.x, ny = geometry_.size.y;
+  std::fill(d, d + range_size(), 0.0f);
+  const Index3 e = brick_.extent();
+  // Rows of the image by rows j of the brick; each thread owns whole image
+  // rows, and runs along x (contiguous) for every k.
+  parallel_for(e.y, [&](std::int64_t jj) {
+    const int j = brick_.lo.y + int(jj);
+    float* row = d + std::int64_t(ny - 1 - j) * nx + brick_.lo.x;
+    for (int k = brick_.lo.z; k < brick_.hi.z; ++k) {
+      const float* src = x.data() + x.index(brick_.lo.x, j, k);
+      for (int i = 0; i < e.x; ++i) row[i] += src[i];
+    }
+    for (int i = 0; i < e.x; ++i) row[i] *= scale;
+  });
+}
+
+void EarthColumnOperator::apply(const Field& x, float* y) const { column_sums(x, float(geometry_.voxel_size), y); }
+
+bool EarthColumnOperator::normal_diagonal(const Field& w, float* d) const {
+  const double h = geometry_.voxel_size;
+  column_sums(w, float(h * h), d);
+  return true;
+}
+
+void EarthColumnOperator::adjoint(const float* y, Field& x) const {
+  const int nx = geometry_.size.x, ny = geometry_.size.y;
+  const float h = float(geometry_.voxel_size);
+  const Index3 e = brick_.extent();
+  x.zero_halo();
+  parallel_for(e.z, [&](std::int64_t kk) {
+    const int k = brick_.lo.z + int(kk);
+    for (int j = brick_.lo.y; j < brick_.hi.y; ++j) {
+      const float* row = y + std::int64_t(ny - 1 - j) * nx + brick_.lo.x;
+      float* dst = x.data() + x.index(brick_.lo.x, j, k);
+      for (int i = 0; i < e.x; ++i) dst[i] = h * row[i];
+    }
+  });
+}
+
+}  // namespace neb

@@ -1,0 +1,46 @@
+// The Earth view of a grid-aligned image as what it exactly is: the sum of
+// each voxel column along z.
+//
+// When the view is the Earth view (d = −z, up = +y), its pixel is the voxel
+// edge h, its offset is zero and its image is Nx × Ny, pixel (c, r)'s ray
+// runs through the centres of voxels (c, Ny−1−r, k) for every k (CONTRACT
+// §2). There the trilinear field is Σₖ v_k φ((z − z_k)/h), and each hat
+// integrates to h along z, so
+//     B x = h Σₖ x(c, Ny−1−r, k)        exactly (CONTRACT §1),
+// with no walk at all. Each voxel feeds one pixel with weight h, so the rows
+// of B have disjoint supports and B W Bᵀ = diag(h² Σₖ w) for any diagonal
+// W: the Earth-view constraint's weighted projection (solvers/fista.h) is
+// then exact in one step instead of a few conjugate-gradient steps.
+// Cost per call: one pass over the brick (memory bound), against a walk of
+// every cell for the general projector.
+// Test: tests/projector_test.cpp (EarthColumns.*: equal to the projector,
+// adjoint dot product, bricks, the normal diagonal).
+#pragma once
+#include <cstdint>
+
+#include "nebula3d/geometry/view.h"
+#include "nebula3d/solvers/operator.h"
+
+namespace neb {
+
+// Whether view v of geometry g is the grid-aligned Earth view above.
+bool is_grid_earth_view(const VolumeGeometry& g, const View& v);
+
+class EarthColumnOperator : public LinearOperator {
+ public:
+  // The brick of g that this process holds (a Field's box).
+  EarthColumnOperator(const VolumeGeometry& g, const Box3& brick);
+  std::int64_t range_size() const override { return std::int64_t(geometry_.size.x) * geometry_.size.y; }
+  Field make_domain() const override { return Field(geometry_, brick_); }
+  void apply(const Field& x, float* y) const override;
+  void adjoint(const float* y, Field& x) const override;
+  bool normal_diagonal(const Field& w, float* d) const override;
+
+ private:
+  // d[pixel] = scale · Σₖ x over the brick's columns (0 outside the brick's x, y range).
+  void column_sums(const Field& x, float scale, float* d) const;
+  VolumeGeometry geometry_;
+  Box3 brick_;
+};
+
+}  // namespace neb
