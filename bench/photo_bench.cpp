@@ -4,12 +4,14 @@
 // inversion), the power iterations, the iterations per level, the Earth-view
 // constraint, the write.
 //
-// Usage: photo_bench [SIZE [PHOTO [extra reconstruct arguments...]]]
+// Usage: photo_bench [SIZE[,SIZE...] [PHOTO [extra reconstruct arguments...]]]
+// (default: 128,256,512, one table each; SIZE may be "auto").
 // Without PHOTO it makes one from the bundled data/bipolar.png: resampled to
 // 512², with three channels of different radial tints (a colour image whose
 // channels differ), written as a 16-bit sRGB PNG.
 #include <sys/resource.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -51,27 +53,26 @@ std::string make_bundled_photo(const std::filesystem::path& dir) {
   return path;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  const std::string size = argc > 1 ? argv[1] : "128";
-  const auto dir = std::filesystem::temp_directory_path() / "nebula3d_photo_bench";
-  std::filesystem::create_directories(dir);
-  const std::string photo = argc > 2 ? argv[2] : make_bundled_photo(dir);
-  std::string extra;
-  for (int i = 3; i < argc; ++i) extra += std::string(" '") + argv[i] + "'";
+int run_one(const std::string& size, const std::string& photo, const std::string& extra,
+            const std::filesystem::path& dir) {
   const std::string out = (dir / "volume.nrrd").string(), log = (dir / "log.json").string(),
                     err = (dir / "stderr.txt").string();
   const std::string cmd = std::string("'") + NEB_EXE + "' reconstruct '" + photo + "' -o '" + out + "' --size " + size +
                           " --log-json '" + log + "'" + extra + " 2> '" + err + "'";
-  std::printf("photograph: %s\ncommand: %s\n", photo.c_str(), cmd.c_str());
+  std::printf("\nphotograph: %s\ncommand: %s\n", photo.c_str(), cmd.c_str());
+  // The peak RSS of this child alone: fork, exec through the shell, wait4.
   const auto t0 = std::chrono::steady_clock::now();
-  const int rc = std::system(cmd.c_str());
-  const double whole = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  int status = 0;
   struct rusage ru {};
-  getrusage(RUSAGE_CHILDREN, &ru);
-  if (rc != 0) {
-    std::fprintf(stderr, "reconstruct failed (status %d); its stderr is in %s\n", rc, err.c_str());
+  wait4(pid, &status, 0, &ru);
+  const double whole = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    std::fprintf(stderr, "reconstruct failed (status %d); its stderr is in %s\n", status, err.c_str());
     return 1;
   }
   std::ifstream in(log);
@@ -83,23 +84,45 @@ int main(int argc, char** argv) {
   const std::string s = text.str();
   double write = 0;
   if (std::regex_search(s, m, std::regex(R"(write ([0-9.]+) s\))"))) write = std::stod(m[1]);
-  double power = 0, constraint = 0, levels = 0;
-  std::printf("\n| phase | seconds |\n|---|---|\n");
+  double power = 0, constraint = 0, levels = 0, hold = 0;
+  std::printf("\n| N = %d: phase | seconds |\n|---|---|\n", doc.value("size", 0));
   std::printf("| prepare the photograph | %.2f |\n", doc.value("prepare_s", 0.0));
-  std::printf("| start (symmetric inversion, all channels) | %.2f |\n", doc.value("start_s", 0.0));
+  std::printf("| start (symmetric inversion at the FISTA levels, all channels) | %.2f |\n", doc.value("start_s", 0.0));
   for (const auto& l : doc["levels"]) {
-    const double p = l["power_iteration_s"], c = l["constraint_s"], t = l["seconds_all_channels"];
+    const double p = l.value("power_iteration_s", 0.0), c = l.value("constraint_s", 0.0),
+                 t = l.value("seconds_all_channels", 0.0);
+    if (l.value("hold", false)) {
+      hold += t;
+      std::printf("| hold %d³: inversion at N + prolonged correction + Earth-view steps (steps %.2f s) | %.2f |\n",
+                  l.value("size", 0), c, t);
+      continue;
+    }
     power += p;
     constraint += c;
     levels += t;
     std::printf("| level %d³: %d iterations × channels (power iteration %.2f s, constraint %.2f s) | %.2f |\n",
-                int(l["size"]), int(l["iterations"]), p, c, t);
+                l.value("size", 0), l.value("iterations", 0), p, c, t);
   }
-  std::printf("| of the levels: power iterations | %.2f |\n", power);
-  std::printf("| of the levels: Earth-view constraint | %.2f |\n", constraint);
-  std::printf("| of the levels: FISTA steps (A, Aᵀ, vector work) | %.2f |\n", levels - power - constraint);
+  std::printf("| of the FISTA levels: power iterations | %.2f |\n", power);
+  std::printf("| of the FISTA levels: Earth-view constraint | %.2f |\n", constraint);
+  std::printf("| of the FISTA levels: FISTA steps (A, Aᵀ, vector work) | %.2f |\n", levels - power - constraint);
   std::printf("| write | %.2f |\n", write);
   std::printf("| **whole command** | **%.2f** |\n", whole);
   std::printf("\npeak RSS %.0f MiB\n", ru.ru_maxrss / 1024.0);
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string sizes = argc > 1 ? argv[1] : "128,256,512";
+  const auto dir = std::filesystem::temp_directory_path() / "nebula3d_photo_bench";
+  std::filesystem::create_directories(dir);
+  const std::string photo = argc > 2 ? argv[2] : make_bundled_photo(dir);
+  std::string extra;
+  for (int i = 3; i < argc; ++i) extra += std::string(" '") + argv[i] + "'";
+  std::stringstream list(sizes);
+  int rc = 0;
+  for (std::string size; std::getline(list, size, ',');) rc |= run_one(size, photo, extra, dir);
+  return rc;
 }

@@ -233,6 +233,34 @@ TEST(VolumeIO, EveryFormatRoundTrips) {
     }
 }
 
+TEST(VolumeIO, CompressedOutputsReadBackAndAreSmaller) {
+  // --compress: NRRD as gzip is lossless and, on a mostly empty cube, far
+  // smaller; OpenVDB with half floats reads back within half precision.
+  const std::string dir = test_dir();
+  Volume v;
+  v.geometry = {{40, 40, 40}, 1.0};
+  v.channels = 3;
+  v.data.assign(std::size_t(40 * 40 * 40 * 3), 0.0f);
+  for (int k = 15; k < 25; ++k)
+    for (int j = 12; j < 28; ++j)
+      for (int i = 10; i < 30; ++i)
+        for (int c = 0; c < 3; ++c) v.data[((std::size_t(k) * 40 + j) * 40 + i) * 3 + c] = 0.1f * c + 0.01f * float(i + j + k);
+  VolumeWriteOptions gz;
+  gz.compress = true;
+  write_volume(dir + "/raw.nrrd", v);
+  write_volume(dir + "/gz.nrrd", v, gz);
+  EXPECT_EQ(read_volume(dir + "/gz.nrrd").data, v.data);
+  EXPECT_LT(std::filesystem::file_size(dir + "/gz.nrrd"), std::filesystem::file_size(dir + "/raw.nrrd") / 5);
+  if (openvdb_available()) {
+    write_volume(dir + "/full.vdb", v);
+    write_volume(dir + "/half.vdb", v, gz);
+    const Volume back = read_volume(dir + "/half.vdb");
+    ASSERT_EQ(back.data.size(), v.data.size());
+    for (std::size_t i = 0; i < v.data.size(); ++i) EXPECT_NEAR(back.data[i], v.data[i], 1e-3 * (1 + v.data[i]));
+    EXPECT_LT(std::filesystem::file_size(dir + "/half.vdb"), std::filesystem::file_size(dir + "/full.vdb"));
+  }
+}
+
 TEST(VolumeIO, RawvolumeIsOpenSpacesFormat) {
   // Raw little-endian float32, x fastest, and the Lua table OpenSpace's
   // RawVolumeMetadata reads: Dimensions, the domain of the cells (±N·h/2),

@@ -39,7 +39,7 @@ struct Options {
   int coarse_iterations = 6, final_inner = -1;
   double jitter = -1, tolerance = 0, tau_scale = 0.02;
   std::uint64_t seed = 1;
-  bool keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;
+  bool compress = false, keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;
 };
 
 // The photograph's preparation and virtual cameras from the options (the
@@ -203,6 +203,7 @@ void run(const Options& o) {
   part.keys = keys;
   VolumeWriteOptions wo;
   wo.fits_cards = fits_cards;
+  wo.compress = o.compress;
   const auto t_write = std::chrono::steady_clock::now();
   const int channels = part.channels;
   const double solver_seconds = part.solver_seconds;
@@ -256,6 +257,7 @@ void add_reconstruct(CLI::App& app) {
   sub->add_option("--crop", opt->crop, "auto (frame the nebula), none (the whole image) or X0,Y0,X1,Y1")
       ->capture_default_str();
   sub->add_option("--channels", opt->channels, "rgb (default for colour input) or luma")->capture_default_str();
+  sub->add_flag("--compress", opt->compress, "smaller files: NRRD as gzip (lossless), OpenVDB with half floats");
   sub->add_flag("--keep-stars", opt->keep_stars, "leave point sources (stars) in the image");
   sub->add_flag("--linear", opt->linear, "take 8/16-bit values as linear instead of decoding sRGB");
   sub->add_flag("--no-background", opt->no_background, "keep the sky background");

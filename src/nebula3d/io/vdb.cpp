@@ -14,7 +14,7 @@ namespace neb {
 #ifdef NEB_HAVE_OPENVDB
 bool openvdb_available() { return true; }
 
-void write_vdb(const std::string& path, const Volume& v) {
+void write_vdb(const std::string& path, const Volume& v, bool half) {
   openvdb::initialize();
   const auto& s = v.geometry.size;
   const double h = v.geometry.voxel_size;
@@ -55,6 +55,8 @@ void write_vdb(const std::string& path, const Volume& v) {
   // provenance keys, so that the file reads back as it was.
   grid->insertMeta("nebula3d_size", openvdb::Vec3IMetadata(openvdb::Vec3i(s.x, s.y, s.z)));
   for (const auto& [k, value] : v.keys) grid->insertMeta(k, openvdb::StringMetadata(value));
+  grid->setSaveFloatAsHalf(half);
+  if (color) color->setSaveFloatAsHalf(half);
   openvdb::GridPtrVec grids{grid};
   if (color) grids.push_back(color);
   write_atomically(path, [&](const std::string& tmp) {
@@ -119,7 +121,7 @@ bool openvdb_available() { return false; }
 Volume read_vdb(const std::string& path) {
   fail("cannot read '" + path + "': this build has no OpenVDB (apt-get install libopenvdb-dev, then rebuild)");
 }
-void write_vdb(const std::string& path, const Volume&) {
+void write_vdb(const std::string& path, const Volume&, bool) {
   fail("cannot write '" + path + "': this build has no OpenVDB (apt-get install libopenvdb-dev, then rebuild)");
 }
 #endif

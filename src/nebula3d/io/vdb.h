@@ -5,7 +5,8 @@
 
 namespace neb {
 struct Volume;
-void write_vdb(const std::string& path, const Volume& v);
+// half: the grids are saved as 16-bit floats (OpenVDB's saveFloatAsHalf).
+void write_vdb(const std::string& path, const Volume& v, bool half = false);
 // The grids write_vdb writes: "color" (3 channels, exact) if present, else
 // "density"; the size from the file's nebula3d_size metadata, else the active
 // voxels' bounding box from index 0.

@@ -47,7 +47,7 @@ std::string fmt_double(double v) {
 
 }  // namespace
 
-std::string nrrd_header(const Volume& v) {
+std::string nrrd_header(const Volume& v, bool gzip) {
   const VolumeGeometry& g = v.geometry;
   const Vec3 origin = g.voxel_position(0, 0, 0);
   const std::string h = fmt_double(g.voxel_size);
@@ -63,7 +63,7 @@ std::string nrrd_header(const Volume& v) {
     hdr << "kinds: " << (v.channels == 3 ? "RGB-color" : "vector") << " domain domain domain\n";
   }
   hdr << "space origin: (" << fmt_double(origin.x) << "," << fmt_double(origin.y) << "," << fmt_double(origin.z)
-      << ")\nendian: little\nencoding: raw\n";
+      << ")\nendian: little\nencoding: " << (gzip ? "gzip" : "raw") << "\n";
   for (const auto& [k, value] : v.keys) hdr << k << ":=" << value << "\n";
   hdr << "\n";
   return hdr.str();
@@ -71,14 +71,44 @@ std::string nrrd_header(const Volume& v) {
 
 namespace {
 
-void write_nrrd(const std::string& path, const Volume& v) {
-  const std::string head = nrrd_header(v);
+// The floats as one gzip stream (zlib level 1: a framed nebula is mostly
+// zeros, which the fastest level already packs tightly).
+void write_gzip(std::ofstream& out, const float* data, std::size_t count, const std::string& path) {
+  z_stream z{};
+  require(deflateInit2(&z, 1, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY) == Z_OK, "cannot start gzip for '" + path + "'");
+  std::vector<unsigned char> buf(std::size_t(1) << 20);
+  const auto* in = reinterpret_cast<const unsigned char*>(data);
+  std::size_t left = count * sizeof(float);
+  int rc = Z_OK;
+  do {
+    const std::size_t take = std::min<std::size_t>(left, std::size_t(1) << 30);
+    z.next_in = const_cast<unsigned char*>(in);
+    z.avail_in = unsigned(take);
+    in += take;
+    left -= take;
+    const int flush = left == 0 ? Z_FINISH : Z_NO_FLUSH;
+    do {
+      z.next_out = buf.data();
+      z.avail_out = unsigned(buf.size());
+      rc = deflate(&z, flush);
+      out.write(reinterpret_cast<const char*>(buf.data()), std::streamsize(buf.size() - z.avail_out));
+    } while (z.avail_out == 0);
+  } while (left > 0);
+  deflateEnd(&z);
+  require(rc == Z_STREAM_END, "gzip failed for '" + path + "'");
+}
+
+void write_nrrd(const std::string& path, const Volume& v, bool gzip) {
+  const std::string head = nrrd_header(v, gzip);
   write_atomically(path, [&](const std::string& tmp) {
     std::ofstream out(tmp, std::ios::binary);
     require(bool(out), "cannot write '" + path + "'");
     out.write(head.data(), std::streamsize(head.size()));
     static_assert(std::endian::native == std::endian::little, "big-endian hosts need byte swapping here");
-    out.write(reinterpret_cast<const char*>(v.data.data()), std::streamsize(v.data.size() * sizeof(float)));
+    if (gzip)
+      write_gzip(out, v.data.data(), v.data.size(), path);
+    else
+      out.write(reinterpret_cast<const char*>(v.data.data()), std::streamsize(v.data.size() * sizeof(float)));
     out.close();
     require(bool(out), "cannot write '" + path + "' (disk full?)");
   });
@@ -343,10 +373,10 @@ void require_volume_extension(const std::string& path) {
 void write_volume(const std::string& path, const Volume& v, const VolumeWriteOptions& options) {
   require(v.data.size() == std::size_t(v.geometry.voxel_count()) * v.channels, "volume data has the wrong size");
   const std::string ext = lower_extension(path);
-  if (ext == ".nrrd") return write_nrrd(path, v);
+  if (ext == ".nrrd") return write_nrrd(path, v, options.compress);
   if (is_fits_path(path)) return write_fits_cube(path, v, options);
   if (ext == ".vti") return write_vti(path, v);
-  if (ext == ".vdb") return write_vdb(path, v);
+  if (ext == ".vdb") return write_vdb(path, v, options.compress);
   if (ext == ".rawvolume") return write_rawvolume(path, v);
   fail("unknown volume extension '" + ext + "' of '" + path + "' (use .nrrd, .fits, .vti, .vdb or .rawvolume)");
 }

@@ -25,6 +25,10 @@ struct Volume {
 
 struct VolumeWriteOptions {
   std::vector<std::string> fits_cards;  // extra FITS header cards (WCS of the input)
+  // Smaller files (--compress): NRRD as gzip (lossless; ParaView, Slicer and
+  // teem read it), OpenVDB with half floats (Blender, Houdini); the other
+  // formats as they are.
+  bool compress = false;
 };
 
 // Chooses the format by extension: .nrrd, .fits/.fit, .vti, .vdb, .rawvolume
@@ -41,6 +45,6 @@ void require_volume_extension(const std::string& path);
 
 // The NRRD header (CONTRACT §5) of a volume, blank line included; the raw
 // little-endian floats follow it.
-std::string nrrd_header(const Volume& v);
+std::string nrrd_header(const Volume& v, bool gzip = false);
 
 }  // namespace neb

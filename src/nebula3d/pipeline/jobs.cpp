@@ -115,6 +115,12 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   // the shell: worst clutter M57 1.64 → 0.70 %, Helix 0.73 → 0.51 %, with
   // the Earth-view error as low or lower (docs/gallery.md).
   job.options.emission_radius = !axial && prep.nebula_radius > 0 ? 1.06 * prep.nebula_radius + 3.4 : 0.0;
+  // With the exact Earth-view steps at N (projectors/earth_columns.h) the
+  // whole residual of the photograph's outskirts is placed, so a spherical
+  // nebula's constraint keeps to the emission ball too: Jones–Emberson 1's
+  // clutter 1.57/1.44/1.49 → 1.43/1.20/1.42 %, Abell 39's 0.72/0.80/0.71 →
+  // 0.57/0.62/0.56 %, their Earth-view errors unchanged (0.016, 0.021).
+  if (job.options.emission_radius > 0) job.support_radius = job.options.emission_radius;
   out.axial = axial;
   out.axis = axial_axis(prep.axis_angle);
   if (talk)

@@ -102,8 +102,11 @@ double detail_ratio(const Image& render, const Image& photo, const std::vector<s
   const Image r = luminance(render), p = luminance(photo);
   const std::size_t n = r.data.size();
   require(exclude.empty() || exclude.size() == n, "detail_ratio: the mask differs in size");
+  // The exposure over the same pixels (the stars, absent from the render,
+  // would pull it).
   double rp = 0, rr = 0;
   for (std::size_t i = 0; i < n; ++i) {
+    if (!exclude.empty() && exclude[i]) continue;
     rp += double(r.data[i]) * p.data[i];
     rr += double(r.data[i]) * r.data[i];
   }

@@ -289,6 +289,11 @@ CropBox square_box(double cx, double cy, double half) {
     return std::abs(target - e);
   };
   if (miss(ex, side + 1) + miss(ey, side + 1) < miss(ex, side) + miss(ey, side)) ++side;
+  return square_box_of_side(cx, cy, side);
+}
+
+CropBox square_box_of_side(double cx, double cy, int side) {
+  const double ex = cx + 0.5, ey = cy + 0.5;
   auto start = [&](double e) { return int(std::lround((side % 2 ? std::floor(e) + 0.5 : std::round(e)) - side / 2.0)); };
   CropBox b;
   b.x0 = start(ex);
@@ -441,12 +446,19 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
       out.input_box = square_box(cx, cy, std::max({cx + 0.5, img.width - cx - 0.5, cy + 0.5, img.height - cy - 0.5}));
       break;
     case CropMode::box: {
+      // The side as given (a replayed box is then the very box that was
+      // recorded), centred on the symmetry centre.
       const int side = std::max(o.box.width(), o.box.height());
-      out.input_box = square_box(cx, cy, 0.5 * side);
+      out.input_box = square_box_of_side(cx, cy, side);
       break;
     }
   }
   const int n = o.size > 0 ? o.size : automatic_size(out.input_box.width(), o.max_size);
+  // --size auto with the automatic crop: the box grows to N pixels, so that
+  // a voxel is a pixel of the photograph and its resampling the identity
+  // (no blur; the Earth view is the photograph's own sampling).
+  if (o.size == 0 && o.crop == CropMode::automatic && n >= out.input_box.width())
+    out.input_box = square_box_of_side(cx, cy, n);
   out.image = resample_box(img, out.input_box, n);
   out.nebula_radius = radius * n / out.input_box.width();
   return out;

@@ -63,6 +63,8 @@ CropBox parse_crop_box(const std::string& text, int image_width, int image_heigh
 // centres on a pixel edge, an odd one on a pixel centre, and the parity that
 // misses less is taken.
 CropBox square_box(double cx, double cy, double half);
+// The same centring for a given side.
+CropBox square_box_of_side(double cx, double cy, int side);
 
 // Resamples a square box of the image to n × n by exact area averaging (each
 // output pixel the mean of the piecewise-constant input over its footprint,

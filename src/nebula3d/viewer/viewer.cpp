@@ -1,5 +1,7 @@
 #include "nebula3d/viewer/viewer.h"
 
+#include <zlib.h>
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -143,11 +145,20 @@ std::string standalone_viewer_page(const ViewerPayload& p, const PhotoBytes& pho
   const std::string marker = "/*NEB_EMBED*/";
   const std::size_t at = page.find(marker);
   require(at != std::string::npos, "the viewer page has no embedding point");
+  // The samples deflated (zlib): most of a framed cube is empty, so a 256³
+  // colour page shrinks several times; the page inflates them with the
+  // browser's DecompressionStream("deflate"), offline.
+  uLongf packed_size = compressBound(uLong(p.data.size()));
+  std::vector<unsigned char> packed(packed_size);
+  require(compress2(packed.data(), &packed_size, p.data.data(), uLong(p.data.size()), 6) == Z_OK,
+          "export-html: cannot deflate the volume");
+  packed.resize(packed_size);
   nlohmann::json meta = p.meta;
   meta["photo"] = !photo.bytes.empty();
+  meta["encoding"] = "deflate";
   std::string json = meta.dump();
   for (std::size_t i = json.find("</"); i != std::string::npos; i = json.find("</", i + 3)) json.replace(i, 2, "<\\/");
-  std::string embed = "window.NEB_EMBED = {meta: " + json + ", data: \"" + base64(p.data.data(), p.data.size()) + "\"";
+  std::string embed = "window.NEB_EMBED = {meta: " + json + ", data: \"" + base64(packed.data(), packed.size()) + "\"";
   if (!photo.bytes.empty())
     embed += ", photo: \"data:" + photo.mime + ";base64," + base64(photo.bytes.data(), photo.bytes.size()) + "\"";
   embed += "};";
