@@ -184,31 +184,46 @@ TEST(Multilevel, PossibleLevelsKeepSizesEven) {
 
 using test::axial_job;
 
+// A phantom's axial job: the views, and every view's image the phantom's
+// exact Earth view.
+struct PhantomJob {
+  ReconstructJob job;
+  std::vector<float> truth;
+  std::shared_ptr<std::vector<float>> earth;
+};
+PhantomJob phantom_job(const std::string& name, int n, int views, double jitter) {
+  PhantomJob p;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  p.truth = make_phantom(name, g);
+  Field xt(g, Box3::whole(g));
+  xt.from_dense(p.truth.data());
+  p.job = axial_job(n, views, jitter);
+  Projector earth(g, Box3::whole(g), {p.job.views[0]});
+  p.earth = std::make_shared<std::vector<float>>(std::size_t(n) * n);
+  earth.forward(xt, p.earth->data());
+  p.job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(p.job.views.size(), p.earth)};
+  return p;
+}
+
+double relative_error(const std::vector<float>& r, const std::vector<float>& truth) {
+  double e = 0, t = 0;
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    e += (double(r[i]) - truth[i]) * (double(r[i]) - truth[i]);
+    t += double(truth[i]) * truth[i];
+  }
+  return std::sqrt(e / t);
+}
+
 // A symmetric phantom from jittered axial views with the Earth view enforced:
 // two coarser levels give a smaller error than the fine level alone, for the
 // same fine iterations.
 TEST(Multilevel, CoarseLevelsReachASmallerErrorForTheSameFineIterations) {
-  const int n = 32;
-  const VolumeGeometry g{{n, n, n}, 1.0};
-  const std::vector<float> truth = make_phantom("bipolar", g);
-  Field xt(g, Box3::whole(g));
-  xt.from_dense(truth.data());
-  ReconstructJob job = axial_job(n, 32, 0);
-  Projector earth(g, Box3::whole(g), {job.views[0]});
-  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
-  earth.forward(xt, img->data());
-  job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
+  PhantomJob p = phantom_job("bipolar", 32, 32, 0);
+  ReconstructJob& job = p.job;
   job.options.iterations = 4;
   job.options.inner = 2;
   job.quiet = true;
-  auto error = [&](const BrickResult& r) {
-    double e = 0, t = 0;
-    for (std::size_t i = 0; i < truth.size(); ++i) {
-      e += (double(r.data[i]) - truth[i]) * (double(r.data[i]) - truth[i]);
-      t += double(truth[i]) * truth[i];
-    }
-    return std::sqrt(e / t);
-  };
+  auto error = [&](const BrickResult& r) { return relative_error(r.data, p.truth); };
   job.levels = 1;
   const double single = error(run_reconstruction(job));
   job.levels = 2;
@@ -308,28 +323,17 @@ TEST(Multilevel, AnyRatioKeepsMeansAndLinearFields) {
 TEST(CoarseToFine, HoldLevelMeetsTheEarthViewAtTheFullSize) {
   const int n = 48;
   const VolumeGeometry g{{n, n, n}, 1.0};
-  const std::vector<float> truth = make_phantom("bipolar-clumps", g);
-  Field xt(g, Box3::whole(g));
-  xt.from_dense(truth.data());
-  ReconstructJob job = axial_job(n, 32, 4);
-  job.views[0].constraint = true;
+  PhantomJob p = phantom_job("bipolar-clumps", n, 32, 4);
+  ReconstructJob& job = p.job;
+  const std::vector<float>& truth = p.truth;
+  const std::shared_ptr<std::vector<float>>& img = p.earth;
   Projector earth(g, Box3::whole(g), {job.views[0]});
-  auto img = std::make_shared<std::vector<float>>(std::size_t(n) * n);
-  earth.forward(xt, img->data());
-  job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};
   job.options.iterations = 4;
   job.options.inner = 2;
   job.options.final_inner = 2;
   job.exact_earth = true;
   job.quiet = true;
-  auto error = [&](const std::vector<float>& r) {
-    double e = 0, t = 0;
-    for (std::size_t i = 0; i < truth.size(); ++i) {
-      e += (double(r[i]) - truth[i]) * (double(r[i]) - truth[i]);
-      t += double(truth[i]) * truth[i];
-    }
-    return std::sqrt(e / t);
-  };
+  auto error = [&](const std::vector<float>& r) { return relative_error(r, truth); };
   auto earth_residual = [&](const std::vector<float>& r) {
     Field x(g, Box3::whole(g));
     x.from_dense(r.data());
