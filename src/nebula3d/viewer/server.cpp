@@ -2,6 +2,7 @@
 // routes and nothing else (httplib answers 404 to any other path, so no path
 // reaches the file system), a thread pool for concurrent requests, and a
 // signal thread that stops the server on SIGINT or SIGTERM.
+#include <atomic>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -127,7 +128,7 @@ void serve_viewer(const std::string& path, const ServeOptions& o) {
     sigwait(&signals, &sig);
     server.stop();
   });
-  bool done = false;
+  std::atomic<bool> done{false};  // read by the watcher thread (a plain bool was a data race)
   std::thread watcher;
   if (o.watch) {
     watcher = std::thread([&] {
