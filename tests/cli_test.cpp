@@ -28,9 +28,10 @@ struct Result {
   std::string err;
 };
 
-Result run(const std::string& args) {
+// `env`: variable assignments put before the program (e.g. "NAME=value ").
+Result run(const std::string& args, const std::string& env = "") {
   const std::string errfile = test_dir() + "/stderr.txt";
-  const int rc = std::system((std::string(NEB_EXE) + " " + args + " 2>" + errfile + " >/dev/null").c_str());
+  const int rc = std::system((env + std::string(NEB_EXE) + " " + args + " 2>" + errfile + " >/dev/null").c_str());
   std::ifstream in(errfile);
   return {WEXITSTATUS(rc), std::string((std::istreambuf_iterator<char>(in)), {})};
 }
@@ -173,6 +174,21 @@ TEST(Cli, PhotographFramedAndTheBoxRecorded) {
   EXPECT_GT(detail, 0.05);
   EXPECT_LT(detail, 2.0);
   EXPECT_NE(run("reconstruct " + dir + "/photo.png -o " + dir + "/bad.nrrd --size huge").status, 0);
+  // Short of memory (a stand-in for a small machine): --size auto steps down by 16 with a
+  // message naming the sizes; an explicit --size refuses with the estimate.
+  const std::string lean = "NEB_TEST_AVAILABLE_MIB=6 ";
+  const auto stepped = run("reconstruct " + dir + "/photo.png -o " + dir +
+                               "/lean.nrrd --symmetry spherical --views 4 --iterations 1 --solve-size 16",
+                           lean);
+  ASSERT_EQ(stepped.status, 0) << stepped.err;
+  EXPECT_NE(stepped.err.find("size auto:"), std::string::npos) << stepped.err;
+  EXPECT_LT(read_volume(dir + "/lean.nrrd").geometry.size.x, nv.geometry.size.x);
+  const auto refused = run("reconstruct " + dir + "/photo.png -o " + dir +
+                               "/big.nrrd --symmetry spherical --views 4 --iterations 1 --size 256",
+                           lean);
+  EXPECT_NE(refused.status, 0);
+  EXPECT_NE(refused.err.find("not enough memory"), std::string::npos) << refused.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/big.nrrd"));
 }
 
 TEST(Cli, BadInputOneLineErrorNoOutput) {

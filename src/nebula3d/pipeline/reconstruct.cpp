@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <optional>
 #include <fstream>
@@ -20,6 +21,8 @@
 namespace neb {
 
 std::uint64_t available_memory_bytes() {
+  // A test's stand-in for a small machine (tests/cli_test.cpp: --size auto steps down).
+  if (const char* t = std::getenv("NEB_TEST_AVAILABLE_MIB")) return std::uint64_t(std::atof(t) * 1048576.0);
   std::ifstream in("/proc/meminfo");
   std::string key;
   std::uint64_t kb = 0;
