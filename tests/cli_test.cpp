@@ -174,6 +174,8 @@ TEST(Cli, PhotographFramedAndTheBoxRecorded) {
   EXPECT_GT(detail, 0.05);
   EXPECT_LT(detail, 2.0);
   EXPECT_NE(run("reconstruct " + dir + "/photo.png -o " + dir + "/bad.nrrd --size huge").status, 0);
+  EXPECT_NE(run("reconstruct " + dir + "/photo.png -o " + dir + "/bad.nrrd --solve-size 3").status, 0);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/bad.nrrd"));
   // Short of memory (a stand-in for a small machine): --size auto steps down by 16 with a
   // message naming the sizes; an explicit --size refuses with the estimate.
   const std::string lean = "NEB_TEST_AVAILABLE_MIB=6 ";

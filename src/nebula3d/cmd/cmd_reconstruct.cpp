@@ -163,7 +163,8 @@ void run(const Options& o) {
   } else {
     require(!o.image.empty(), "give an IMAGE or --views-file");
     require(o.max_size >= 16 && o.max_size <= 2048, "--max-size must be between 16 and 2048");
-    require(o.solve_size >= 0, "--solve-size must not be negative");
+    require(o.solve_size == 0 || (o.solve_size >= 16 && o.solve_size <= 2048),
+            "--solve-size must be 0 (FISTA at N) or between 16 and 2048");
     require(o.views >= 1, "--views must be at least 1");
     require(o.crop == "auto" || o.crop == "none" || o.crop.find(',') != std::string::npos,
             "--crop must be auto, none or X0,Y0,X1,Y1, not '" + o.crop + "'");
