@@ -5,6 +5,8 @@
 // framed about its nebula and the box recorded in the volume and the log.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -27,6 +29,8 @@ struct Result {
   int status;
   std::string err;
 };
+
+void write_photograph(const std::string& path);
 
 // `env`: variable assignments put before the program (e.g. "NAME=value ").
 Result run(const std::string& args, const std::string& env = "") {
@@ -90,6 +94,29 @@ TEST(Cli, SavedViewsReproduceTheRun) {
   std::ofstream(dir + "/cfg.toml") << "symmetry = \"spherical\"\nviews = 6\nsize = 12\niterations = 3\nquiet = true\n";
   ASSERT_EQ(run("reconstruct " + dir + "/blob.png -o " + dir + "/c.nrrd --config " + dir + "/cfg.toml --size 10").status, 0);
   EXPECT_EQ(read_volume(dir + "/c.nrrd").geometry.size.x, 10);
+}
+
+// SIGTERM during reconstruct (issue #25, item 3): the current FISTA iteration
+// ends, a checkpoint is written beside the output, one line names --resume,
+// the exit status is 143, nothing is written under the output's name; the
+// same command with --resume then writes exactly the uninterrupted volume.
+TEST(Cli, SigtermCheckpointsAndResumeIsIdentical) {
+  const std::string dir = test_dir();
+  write_photograph(dir + "/photo.png");
+  const std::string args = "reconstruct " + dir + "/photo.png --symmetry spherical --views 8 --iterations 400 --size 32 -q";
+  ASSERT_EQ(run(args + " -o " + dir + "/whole.nrrd").status, 0);
+  std::filesystem::remove(dir + "/part.nrrd");
+  // timeout(1) sends the signal; --preserve-status returns the program's status.
+  const auto stopped = run(args + " -o " + dir + "/part.nrrd", "timeout --preserve-status -s TERM 0.5 ");
+  if (stopped.status == 0) GTEST_SKIP() << "the run ended before the signal (a very fast machine)";
+  EXPECT_EQ(stopped.status, 143) << stopped.err;
+  EXPECT_NE(stopped.err.find("--resume"), std::string::npos) << stopped.err;
+  EXPECT_EQ(std::count(stopped.err.begin(), stopped.err.end(), '\n'), 1) << stopped.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/part.nrrd"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/part.nrrd.checkpoint.c0"));
+  ASSERT_EQ(run(args + " -o " + dir + "/part.nrrd --resume").status, 0);
+  EXPECT_EQ(read_volume(dir + "/part.nrrd").data, read_volume(dir + "/whole.nrrd").data);
+  for (int c = 0; c < 3; ++c) EXPECT_FALSE(std::filesystem::exists(dir + "/part.nrrd.checkpoint.c" + std::to_string(c)));
 }
 
 TEST(Cli, AnimationWritesTheRequestedFrames) {

@@ -9,6 +9,7 @@
 
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/interrupt.h"
 #include "nebula3d/distributed/comm.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/volume_io.h"
@@ -89,6 +90,8 @@ PhotoSetup photo_setup(const Options& o) {
   return s;
 }
 
+std::string checkpoint_base(const Options& o) { return o.checkpoint.empty() ? o.out + ".checkpoint" : o.checkpoint; }
+
 // The run's options on a job (a photograph's or a views file's): FISTA,
 // the constraint, checkpoints, and the schedule of levels.
 void configure(ReconstructJob& job, const Options& o, bool photo) {
@@ -102,8 +105,10 @@ void configure(ReconstructJob& job, const Options& o, bool photo) {
   // about 5e-4 (M27 at 256³: 10 steps 3e-4). A views file's are CG steps.
   job.options.final_inner = o.inner > 0 ? (o.final_inner >= 0 ? o.final_inner : photo || job.exact_earth ? 2 : 8) : 0;
   job.options.tolerance = o.tolerance;
-  job.options.checkpoint = o.checkpoint;
-  job.options.checkpoint_every = o.checkpoint_every;
+  // Without --checkpoint, OUT.checkpoint is written only when a signal stops
+  // the run (core/interrupt.h), and --resume looks there.
+  job.options.checkpoint = checkpoint_base(o);
+  job.options.checkpoint_every = o.checkpoint.empty() ? 0 : o.checkpoint_every;
   job.options.resume = o.resume;
   // A photograph's FISTA runs at the solve size and its N³ is held to the
   // Earth view (pipeline/reconstruct.h, issue #22); 0: at N.
@@ -134,6 +139,7 @@ void configure(ReconstructJob& job, const Options& o, bool photo) {
 
 void run(const Options& o) {
   const Comm& comm = Comm::world();
+  install_interrupt_handlers();
   if (const char* f = std::getenv("NEB_TEST_FAIL_RANK"); f && std::atoi(f) == comm.rank() && comm.distributed())
     fail("failure injected for a test (NEB_TEST_FAIL_RANK)");
   require(!o.out.empty(), "-o OUT is required");
@@ -211,7 +217,7 @@ void run(const Options& o) {
   write_bricks(o.out, std::move(part), comm, wo);
   const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_write).count();
   // The result is safe on disk: the checkpoints are spent.
-  remove_checkpoints(o.checkpoint, channels, comm);
+  remove_checkpoints(checkpoint_base(o), channels, comm);
   if (!o.quiet && comm.rank() == 0)
     std::fprintf(stderr, "wrote %s (prepare %.2f s, solve %.2f s, write %.2f s)\n", o.out.c_str(), prepare_seconds,
                  solver_seconds, write_seconds);
@@ -266,7 +272,7 @@ void add_reconstruct(CLI::App& app) {
   sub->add_option("--log-json", opt->log_json, "write the per-iteration log as JSON");
   sub->add_option("--checkpoint", opt->checkpoint, "checkpoint file (written atomically)");
   sub->add_option("--checkpoint-every", opt->checkpoint_every, "iterations between checkpoints")->capture_default_str();
-  sub->add_flag("--resume", opt->resume, "continue from --checkpoint if it exists");
+  sub->add_flag("--resume", opt->resume, "continue from --checkpoint (default OUT.checkpoint, written when a signal stops the run) if it exists");
   sub->add_option("--backend", opt->backend, "auto (a CUDA device when there is one), cpu or cuda")
       ->capture_default_str();
   sub->add_flag("-q,--quiet", opt->quiet, "no progress output");

@@ -5,6 +5,7 @@
 
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/interrupt.h"
 #include "nebula3d/distributed/comm.h"
 
 int run_main(int argc, char** argv);
@@ -50,6 +51,9 @@ int run_main(int argc, char** argv) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     return report(e.what(), 2);
+  } catch (const neb::Interrupted& e) {
+    const std::string line = std::string(e.what()) + "; run the same command with --resume to continue";
+    return report(line.c_str(), 128 + e.signal());
   } catch (const neb::InputError& e) {
     return report(e.what(), 1);
   } catch (const std::bad_alloc&) {

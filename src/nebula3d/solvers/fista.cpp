@@ -1,12 +1,14 @@
 #include "nebula3d/solvers/fista.h"
 
 #include <chrono>
+#include <csignal>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/interrupt.h"
 #include "nebula3d/io/atomic_file.h"
 
 namespace neb {
@@ -417,12 +419,16 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
                       (opt.tolerance > 0 && rec.relative_change < opt.tolerance) ||
                       (opt.objective_tolerance > 0 && std::abs(f_before - rec.objective) <
                                                           opt.objective_tolerance * std::abs(rec.objective));
-    if (!opt.checkpoint.empty() && opt.checkpoint_every > 0 && (it % opt.checkpoint_every == 0) && !last) {
+    const int sig = opt.checkpoint.empty() ? 0 : pending_interrupt();
+    if (!opt.checkpoint.empty() && ((opt.checkpoint_every > 0 && it % opt.checkpoint_every == 0 && !last) || sig)) {
       state.iteration = it;
       state.t = t;
       state.objective = f_prev;
       save_checkpoint(opt.checkpoint, state, x, xp);
     }
+    if (sig)
+      throw Interrupted(sig, "stopped by " + std::string(sig == SIGINT ? "SIGINT" : "SIGTERM") + " after iteration " +
+                                 std::to_string(it) + "; checkpoint '" + opt.checkpoint + "'");
     if (last) break;
   }
   return result;
