@@ -81,10 +81,10 @@ std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm) {
     if (v.constraint) constraint += v.pixel_count();
   }
   const bool hold = has_hold_level(job);
-  const double shrink = double(fg.voxel_count()) / double(job.geometry.voxel_count());
+  const double pixels = double(fg.size.x) / job.geometry.size.x;  // the solve images' side over the job's
   const std::int64_t fista_domain =
       hold ? std::int64_t(fg.size.x + 2) * (fg.size.y + 2) * (fg.size.z + 2) : domain;
-  const std::int64_t fista_data = hold ? std::int64_t(data * std::cbrt(shrink) * std::cbrt(shrink)) + 1 : data;
+  const std::int64_t fista_data = hold ? std::int64_t(data * pixels * pixels) + 1 : data;
   // + this process's part of the output, all channels, and the compositing
   // buffers of a distributed run (one partial stack and one chunk).
   const std::int64_t out = brick.count() * std::int64_t(job.channel_images.size());
