@@ -233,22 +233,8 @@ TauField automatic_tau(const ReconstructJob& job, bool axial, Vec3 axis, double 
   static const Comm local;  // the operator keeps a reference
   const auto a = make_operator(g, views, job.backend, hold ? local : comm);
   std::vector<float> b;
-  for (std::size_t k = 0; k < views.size(); ++k) {
-    const auto& img = *job.channel_images[0][k];
-    if (!hold) {
-      b.insert(b.end(), img.begin(), img.end());
-    } else {
-      const bool same = k > 0 && job.channel_images[0][k] == job.channel_images[0][k - 1];
-      const std::size_t n = std::size_t(views[k].pixel_count());
-      if (same) {
-        b.resize(b.size() + n);
-        std::copy(b.end() - 2 * std::ptrdiff_t(n), b.end() - std::ptrdiff_t(n), b.end() - std::ptrdiff_t(n));
-      } else {
-        const auto small = scaled_image(img, job.views[k].width, job.views[k].height, views[k].width, views[k].height);
-        b.insert(b.end(), small.begin(), small.end());
-      }
-    }
-  }
+  for (const auto& img : hold ? scaled_images(job.channel_images[0], job.views, views) : job.channel_images[0])
+    b.insert(b.end(), img->begin(), img->end());
   Field atb = a->make_domain();
   a->adjoint(b.data(), atb);
   double mx = 0;

@@ -76,6 +76,26 @@ std::vector<float> scaled_image(const std::vector<float>& image, int width, int 
   return out;
 }
 
+std::vector<std::shared_ptr<const std::vector<float>>> scaled_images(
+    const std::vector<std::shared_ptr<const std::vector<float>>>& images, const std::vector<View>& from,
+    const std::vector<View>& to) {
+  std::vector<std::pair<const void*, std::shared_ptr<const std::vector<float>>>> done;
+  std::vector<std::shared_ptr<const std::vector<float>>> out;
+  for (std::size_t k = 0; k < images.size(); ++k) {
+    auto it = std::find_if(done.begin(), done.end(), [&](const auto& d) { return d.first == images[k].get(); });
+    if (it == done.end()) {
+      const View &f = from[k], &v = to[k];
+      done.emplace_back(images[k].get(), std::make_shared<const std::vector<float>>(
+                                             v.width * 2 == f.width && v.height * 2 == f.height
+                                                 ? coarser_image(*images[k], f.width, f.height)
+                                                 : scaled_image(*images[k], f.width, f.height, v.width, v.height)));
+      it = done.end() - 1;
+    }
+    out.push_back(it->second);
+  }
+  return out;
+}
+
 TauField scaled_tau(const TauField& tau, const VolumeGeometry& fine, const VolumeGeometry& coarse) {
   if (coarse.size.x * 2 == fine.size.x && tau.kind == TauField::Kind::volume) return coarser_tau(tau, fine);
   const double s = coarse.voxel_size / fine.voxel_size;

@@ -18,6 +18,7 @@
 //
 // Tests: tests/multilevel_test.cpp.
 #pragma once
+#include <memory>
 #include <vector>
 
 #include "nebula3d/geometry/grid.h"
@@ -41,6 +42,13 @@ TauField coarser_tau(const TauField& tau, const VolumeGeometry& fine);
 VolumeGeometry scaled(const VolumeGeometry& g, int size);
 View scaled(const View& v, const VolumeGeometry& fine, const VolumeGeometry& coarse);
 std::vector<float> scaled_image(const std::vector<float>& image, int width, int height, int new_width, int new_height);
+// One view set's images resampled for another (the same views at another
+// grid: coarser() or scaled()): 2×2 means where a side halves exactly, area
+// averaging otherwise; images that views share are resampled once and stay
+// shared.
+std::vector<std::shared_ptr<const std::vector<float>>> scaled_images(
+    const std::vector<std::shared_ptr<const std::vector<float>>>& images, const std::vector<View>& from,
+    const std::vector<View>& to);
 // τ at the coarse grid of the same world cube (any ratio s = N/size): a
 // coarse pixel stands for s² fine pixels and a voxel for s³, so τ_c = s·τ_f
 // at the same world point (K·r: K_c = s²·K_f).

@@ -129,18 +129,10 @@ double detail_ratio(const Image& render, const Image& photo, const std::vector<s
 }
 
 std::vector<std::uint8_t> point_source_mask(const Image& photo, int margin) {
-  const std::vector<std::uint8_t> stars = detect_stars(photo).mask();
-  std::vector<std::uint8_t> out(stars.size(), 0);
-  const int w = photo.width, h = photo.height;
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      if (!stars[std::size_t(y) * w + x]) continue;
-      for (int dy = -margin; dy <= margin; ++dy)
-        for (int dx = -margin; dx <= margin; ++dx) {
-          const int xx = x + dx, yy = y + dy;
-          if (xx >= 0 && yy >= 0 && xx < w && yy < h) out[std::size_t(yy) * w + xx] = 1;
-        }
-    }
+  std::vector<std::uint8_t> out = detect_stars(photo).mask();
+  // The footprints grown by a square of 2·margin + 1, as stars.cpp grows its masks.
+  cv::Mat m(photo.height, photo.width, CV_8U, out.data());
+  cv::dilate(m, m, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * margin + 1, 2 * margin + 1)));
   return out;
 }
 

@@ -170,22 +170,7 @@ const Comm& local_comm() {
 
 // The images of `fine` resampled for the views of `c` (shared buffers once).
 void scale_images(const Level& fine, Level& c) {
-  for (const auto& images : fine.channel_images) {
-    std::vector<std::pair<const void*, std::shared_ptr<const std::vector<float>>>> done;
-    auto& out = c.channel_images.emplace_back();
-    for (std::size_t k = 0; k < images.size(); ++k) {
-      auto it = std::find_if(done.begin(), done.end(), [&](const auto& d) { return d.first == images[k].get(); });
-      if (it == done.end()) {
-        const View &f = fine.views[k], &v = c.views[k];
-        done.emplace_back(images[k].get(), std::make_shared<const std::vector<float>>(
-                                               v.width * 2 == f.width && v.height * 2 == f.height
-                                                   ? coarser_image(*images[k], f.width, f.height)
-                                                   : scaled_image(*images[k], f.width, f.height, v.width, v.height)));
-        it = done.end() - 1;
-      }
-      out.push_back(it->second);
-    }
-  }
+  for (const auto& images : fine.channel_images) c.channel_images.push_back(scaled_images(images, fine.views, c.views));
 }
 
 Level coarser_level(const Level& fine) {
