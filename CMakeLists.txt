@@ -10,6 +10,9 @@ set(NEB_OPENVDB AUTO CACHE STRING "OpenVDB volume output: AUTO, ON or OFF")
 set(NEB_MPI     AUTO CACHE STRING "MPI distribution: AUTO, ON or OFF")
 set(NEB_OPENEXR AUTO CACHE STRING "OpenEXR render output: AUTO, ON or OFF")
 set(NEB_PYTHON  AUTO CACHE STRING "Python module (pybind11): AUTO, ON or OFF")
+# Checking builds (scripts/test --sanitize): e.g. "address,undefined" or "thread".
+set(NEB_SANITIZE "" CACHE STRING "Sanitizers to build with (-fsanitize=...), empty for none")
+option(NEB_FUZZ "Build the libFuzzer harnesses of tests/fuzz (clang only)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -30,6 +33,24 @@ if(NEB_NATIVE)
 else()
   # Portable x86-64 build: baseline ISA plus AVX2 paths chosen at run time would go here.
   target_compile_options(neb_flags INTERFACE -mtune=generic)
+endif()
+
+if(NEB_SANITIZE)
+  # -O1 keeps the reports' stacks readable and the runs quick; a report stops the test.
+  target_compile_options(neb_flags INTERFACE -fsanitize=${NEB_SANITIZE} -fno-sanitize-recover=all
+                         -fno-omit-frame-pointer -g -O1)
+  target_link_options(neb_flags INTERFACE -fsanitize=${NEB_SANITIZE})
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    target_compile_options(neb_flags INTERFACE -fsanitize-ignorelist=${CMAKE_SOURCE_DIR}/tests/sanitizers/ignorelist.txt)
+  endif()
+  message(STATUS "nebula3d: sanitizers: ${NEB_SANITIZE}")
+endif()
+if(NEB_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "nebula3d: NEB_FUZZ needs clang (CXX=clang++; apt-get install clang libfuzzer-14-dev)")
+  endif()
+  # Coverage for libFuzzer in every object; the harnesses link the fuzzer itself.
+  target_compile_options(neb_flags INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
 # ---- Required dependencies (Debian packages; scripts/deps installs them) ----
@@ -158,6 +179,9 @@ add_subdirectory(src)
 if(NEB_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(NEB_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 if(NEB_BENCH)
   find_package(benchmark QUIET)

@@ -119,6 +119,44 @@ TEST(Cli, SigtermCheckpointsAndResumeIsIdentical) {
   for (int c = 0; c < 3; ++c) EXPECT_FALSE(std::filesystem::exists(dir + "/part.nrrd.checkpoint.c" + std::to_string(c)));
 }
 
+// SIGTERM during `animate` into a folder: exit 143, one line, and only whole
+// frames (each readable, none under a temporary name); into a video, no file
+// under the output name.
+TEST(Cli, SigtermStopsAnimateAndRenderWithNoPartialFile) {
+  const std::string dir = test_dir();
+  ASSERT_EQ(run("phantom torus --size 48 -o " + dir + "/torus.nrrd").status, 0);
+  std::filesystem::remove_all(dir + "/frames");
+  const auto stopped = run("animate " + dir + "/torus.nrrd -o " + dir + "/frames/ --frames 2000 --size 160x120 -q",
+                           "timeout --preserve-status -s TERM 1.5 ");
+  if (stopped.status == 0) GTEST_SKIP() << "the animation ended before the signal (a very fast machine)";
+  EXPECT_EQ(stopped.status, 143) << stopped.err;
+  EXPECT_NE(stopped.err.find("stopped by SIGTERM"), std::string::npos) << stopped.err;
+  EXPECT_EQ(stopped.err.find("--resume"), std::string::npos) << stopped.err;
+  EXPECT_EQ(std::count(stopped.err.begin(), stopped.err.end(), '\n'), 1) << stopped.err;
+  int frames = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/frames")) {
+    EXPECT_EQ(e.path().extension(), ".png") << e.path();
+    EXPECT_EQ(read_image(e.path().string()).width, 160) << e.path();
+    ++frames;
+  }
+  EXPECT_GT(frames, 0);
+  EXPECT_LT(frames, 2000);
+  for (const std::string out : {"movie.mp4", "still.png"}) std::filesystem::remove(dir + "/" + out);
+  const auto video = run("animate " + dir + "/torus.nrrd -o " + dir + "/movie.mp4 --frames 2000 --size 160x120 -q",
+                         "timeout --preserve-status -s TERM 1.5 ");
+  EXPECT_EQ(video.status, 143) << video.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/movie.mp4"));
+  // A render stops after its image, before writing it.
+  const auto still = run("render " + dir + "/torus.nrrd -o " + dir + "/still.png --size 6000x6000 --absorption 0.5",
+                         "timeout --preserve-status -s TERM 0.5 ");
+  if (still.status != 0) {
+    EXPECT_EQ(still.status, 143) << still.err;
+    EXPECT_FALSE(std::filesystem::exists(dir + "/still.png"));
+  }
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << "left behind: " << e.path();
+}
+
 TEST(Cli, AnimationWritesTheRequestedFrames) {
   const std::string dir = test_dir();
   ASSERT_EQ(run("phantom torus --size 16 -o " + dir + "/torus.nrrd").status, 0);

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <fitsio.h>
+#include <zlib.h>
 #include <jpeglib.h>
 #include <png.h>
 #include <tiffio.h>
@@ -180,6 +181,74 @@ TEST(ImageIO, BadFilesGiveOneLineErrors) {
     EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos);
     EXPECT_NE(std::string(e.what()).find("cut.png"), std::string::npos);
   }
+}
+
+// The message of the InputError that `f` throws ("" when it throws none).
+template <class F>
+std::string refusal(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// Headers that ask for more than they hold or than memory has are refused
+// before anything is allocated (issue #25): a one-line InputError naming
+// the file, whatever the header claims.
+TEST(ImageIO, HeaderSizesAreBoundedBeforeAllocation) {
+  const std::string dir = test_dir();
+  // PNG: IHDR of 1,000,000² RGB (libpng's own limit), then an empty IDAT.
+  {
+    auto be32 = [](std::string& s, std::uint32_t v) {
+      for (int k = 3; k >= 0; --k) s += char((v >> (8 * k)) & 255);
+    };
+    auto chunk = [&](std::string& out, const std::string& type, const std::string& body) {
+      be32(out, std::uint32_t(body.size()));
+      const std::string tb = type + body;
+      out += tb;
+      be32(out, std::uint32_t(crc32(0, reinterpret_cast<const Bytef*>(tb.data()), uInt(tb.size()))));
+    };
+    std::string ihdr, png = "\x89PNG\r\n\x1a\n";
+    be32(ihdr, 1000000);
+    be32(ihdr, 1000000);
+    ihdr += std::string("\x08\x02\x00\x00\x00", 5);
+    chunk(png, "IHDR", ihdr);
+    chunk(png, "IDAT", "");
+    std::ofstream(dir + "/huge.png", std::ios::binary) << png;
+  }
+  // FITS: a header of 100000² floats and no data.
+  {
+    std::string h;
+    for (const char* card : {"SIMPLE  =                    T", "BITPIX  =                  -32", "NAXIS   =                    2",
+                             "NAXIS1  =               100000", "NAXIS2  =               100000", "END"})
+      h += fmt::format("{:<80}", card);
+    h.resize(2880, ' ');
+    std::ofstream(dir + "/huge.fits", std::ios::binary) << h;
+  }
+  for (const char* name : {"huge.png", "huge.fits"}) {
+    const std::string m = refusal([&] { read_image(dir + "/" + name); });
+    EXPECT_NE(m.find(name), std::string::npos) << m;
+    EXPECT_NE(m.find("not enough memory"), std::string::npos) << m;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+  }
+  // NRRD: sizes far beyond the file, out of range, or a gzip stream that
+  // could not hold them (deflate packs at most 1032:1).
+  const std::pair<const char*, const char*> nrrds[] = {
+      {"sizes: 60000 60000 60000\nencoding: raw", "truncated"},
+      {"sizes: 1e300 2 2\nencoding: raw", "1 to 65536"},
+      {"sizes: 4 -1 4\nencoding: raw", "1 to 65536"},
+      {"sizes: 600 600 600\nencoding: gzip", "truncated"},
+  };
+  for (const auto& [sizes, expect] : nrrds) {
+    std::ofstream(dir + "/bad.nrrd", std::ios::binary) << "NRRD0004\ntype: float\ndimension: 3\n" << sizes << "\n\nabcdefgh";
+    const std::string m = refusal([&] { read_volume(dir + "/bad.nrrd"); });
+    EXPECT_NE(m.find(expect), std::string::npos) << sizes << ": " << m;
+  }
+  std::ofstream(dir + "/bad.vti") << "<VTKFile><ImageData WholeExtent=\"0 60000 0 60000 0 60000\" Spacing=\"1 1 1\">"
+                                     "<DataArray type=\"Float32\" NumberOfComponents=\"1\"/><AppendedData encoding=\"raw\">_abcd";
+  EXPECT_NE(refusal([&] { read_volume(dir + "/bad.vti"); }).find("truncated"), std::string::npos);
 }
 
 Volume small_volume(int channels) {

@@ -426,7 +426,9 @@ TEST(Reconstruct, PreviewIsHeldToTheEarthView) {
   // residuals. Measured at 32³: 17 % → 0.11 %, error 11.8 % → 9.3 %.
   const int n = 32;
   const VolumeGeometry g{{n, n, n}, 1.0};
-  const auto [truth, img] = phantom_earth_view("bipolar-clumps", g);
+  const PhantomView pv = phantom_earth_view("bipolar-clumps", g);
+  const std::vector<float>& truth = pv.truth;
+  const std::shared_ptr<std::vector<float>> img = pv.image;
   const Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
   ReconstructJob job = test::axial_job(n, 16, 0);
   job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), img)};

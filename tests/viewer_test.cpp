@@ -123,9 +123,9 @@ Server start_server(const std::string& volume, const std::string& err) {
   return s;
 }
 
-// One HTTP/1.0 GET over a plain socket to `address`:`port`: the status code
-// (0: no connection) and the body.
-int http_get(const std::string& address, int port, const std::string& path, std::string* body = nullptr) {
+// One raw HTTP request over a plain socket to `address`:`port`: the status
+// code (0: no connection) and the body.
+int http_request(const std::string& address, int port, const std::string& req, std::string* body = nullptr) {
   const int fd = socket(AF_INET, SOCK_STREAM, 0);
   sockaddr_in a{};
   a.sin_family = AF_INET;
@@ -135,7 +135,6 @@ int http_get(const std::string& address, int port, const std::string& path, std:
     close(fd);
     return 0;
   }
-  const std::string req = "GET " + path + " HTTP/1.0\r\nHost: x\r\n\r\n";
   if (write(fd, req.data(), req.size()) != ssize_t(req.size())) {
     close(fd);
     return 0;
@@ -151,6 +150,10 @@ int http_get(const std::string& address, int port, const std::string& path, std:
     *body = e == std::string::npos ? "" : resp.substr(e + 4);
   }
   return std::atoi(resp.c_str() + sp + 1);
+}
+
+int http_get(const std::string& address, int port, const std::string& path, std::string* body = nullptr) {
+  return http_request(address, port, "GET " + path + " HTTP/1.0\r\nHost: x\r\n\r\n", body);
 }
 
 TEST(Viewer, PayloadQuantisesWithinHalfAStep) {
@@ -273,6 +276,31 @@ TEST(ViewerServer, LoopbackOnlyNotFoundOutsideAndConcurrent) {
   }
   if (others == 0) std::printf("note: no non-loopback IPv4 address here to check the binding against\n");
   EXPECT_EQ(s.stop(), 0);  // SIGTERM stops it cleanly
+}
+
+// The server's bounds (server_routes.h): oversized requests get a 4xx, and
+// more clients than the pool and its queue hold are all served in turn.
+TEST(ViewerServer, OversizedRequestsGet4xxAndManyClientsAreServed) {
+  if (!viewer_server_available()) GTEST_SKIP() << "built without cpp-httplib";
+  const std::string dir = test_dir("viewer_limits");
+  const std::string vol = dir + "/blobs.nrrd";
+  write_volume(vol, test_volume());
+  Server s = start_server(vol, dir + "/err.txt");
+  const int port = s.port();
+  EXPECT_EQ(http_get("127.0.0.1", port, "/" + std::string(10000, 'a')), 414);
+  const std::string body(100000, 'x');
+  EXPECT_EQ(http_request("127.0.0.1", port,
+                         "POST /meta.json HTTP/1.0\r\nHost: x\r\nContent-Length: 100000\r\n\r\n" + body),
+            413);
+  EXPECT_EQ(http_request("127.0.0.1", port, "GET / HTTP/1.0\r\nX-Big: " + std::string(10000, 'h') + "\r\n\r\n") / 100,
+            4);
+  std::vector<std::thread> clients;
+  std::vector<int> status(60);
+  for (int i = 0; i < 60; ++i)
+    clients.emplace_back([&, i] { status[i] = http_get("127.0.0.1", port, "/meta.json"); });
+  for (auto& t : clients) t.join();
+  for (int i = 0; i < 60; ++i) EXPECT_EQ(status[i], 200) << "client " << i;
+  EXPECT_EQ(s.stop(), 0);
 }
 
 TEST(ViewerServer, BadVolumeGivesOneLineAndNoServer) {

@@ -11,6 +11,7 @@
 
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/interrupt.h"
 #include "nebula3d/core/progress.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
@@ -79,6 +80,7 @@ void add_animate(CLI::App& app) {
                      dir.c_str());
       }
     }
+    install_interrupt_handlers();
     std::filesystem::create_directories(dir);
     require(std::filesystem::is_directory(dir), "cannot create folder '" + dir + "'");
     // One exposure for the whole animation: that of the first frame.
@@ -92,6 +94,13 @@ void add_animate(CLI::App& app) {
       if (i == 0) white = auto_white(raw, opt->tone.percentile);
       ToneMap t = opt->tone;
       t.white = white;
+      if (pending_interrupt()) {
+        // A video's frames are scratch; a folder keeps the whole frames written so far.
+        std::error_code ec;
+        if (video && have_ffmpeg()) std::filesystem::remove_all(dir, ec);
+        stop_if_interrupted(video && have_ffmpeg() ? "nothing written"
+                                                   : fmt::format("{} whole frames are in '{}'", i, dir));
+      }
       write_png(fmt::format("{}/frame_{:05d}.png", dir, i), tone_map(raw, t), 8, t.gamma == 0 && !t.log);
       progress.update(i + 1, "");
     }
@@ -104,6 +113,11 @@ void add_animate(CLI::App& app) {
                                             opt->fps, dir, filter, tmp_ext);
         const int rc = std::system(cmd.c_str());
         std::error_code ec;
+        if (rc != 0 && pending_interrupt()) {
+          std::filesystem::remove(tmp_ext, ec);
+          std::filesystem::remove_all(dir, ec);
+          stop_if_interrupted("nothing written");
+        }
         if (rc == 0) std::filesystem::rename(tmp_ext, tmp, ec);
         std::filesystem::remove(tmp_ext, ec);
         require(rc == 0 && !ec, "ffmpeg could not write '" + opt->out + "'");

@@ -5,6 +5,7 @@
 
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/interrupt.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/exr.h"
 #include "nebula3d/io/image.h"
@@ -50,9 +51,11 @@ void add_render(CLI::App& app) {
     require(opt->tone.gamma >= 0 && std::isfinite(opt->tone.gamma), "--gamma must be positive (0: the sRGB curve)");
     const Backend backend = resolve_backend(parse_backend(opt->backend));
     check_writable(opt->out);
+    install_interrupt_handlers();
     if (!opt->size.empty()) parse_image_size(opt->size, opt->render.camera.width, opt->render.camera.height);
     const Volume v = read_volume(opt->volume);
     const Image raw = render(v, opt->render, backend);
+    stop_if_interrupted("nothing written");
     if (is_fits_path(opt->out))
       write_fits_image(opt->out, raw);
     else if (ext == ".exr")

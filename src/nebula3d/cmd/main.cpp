@@ -52,7 +52,7 @@ int run_main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return report(e.what(), 2);
   } catch (const neb::Interrupted& e) {
-    const std::string line = std::string(e.what()) + "; run the same command with --resume to continue";
+    const std::string line = std::string(e.what()) + (e.resumable() ? "; run the same command with --resume to continue" : "");
     return report(line.c_str(), 128 + e.signal());
   } catch (const neb::InputError& e) {
     return report(e.what(), 1);

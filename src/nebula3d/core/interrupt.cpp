@@ -1,6 +1,7 @@
 #include "nebula3d/core/interrupt.h"
 
 #include <csignal>
+#include <string>
 
 namespace neb {
 
@@ -28,5 +29,11 @@ void install_interrupt_handlers() {
 }
 
 int pending_interrupt() { return int(received); }
+
+const char* signal_name(int sig) { return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "a signal"; }
+
+void stop_if_interrupted(const std::string& what) {
+  if (const int sig = pending_interrupt()) throw Interrupted(sig, std::string("stopped by ") + signal_name(sig) + "; " + what, false);
+}
 
 }  // namespace neb

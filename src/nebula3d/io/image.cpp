@@ -14,6 +14,7 @@
 #include <tiffio.h>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/memory.h"
 #include "nebula3d/io/atomic_file.h"
 
 namespace neb {
@@ -84,6 +85,17 @@ FilePtr open_for_reading(const std::string& path) {
   return f;
 }
 
+// Bounds the sizes of a file's header before anything is allocated for them
+// (issue #25): sides up to 2^20 and the pixels' floats (with the decoder's
+// copy) within available memory.
+void check_image_size(const std::string& path, long long w, long long h, long long channels) {
+  require(w > 0 && h > 0 && channels > 0, "'" + path + "' has no image data");
+  require(w <= (1 << 20) && h <= (1 << 20) && channels <= 4096,
+          "'" + path + "': image size " + std::to_string(w) + "x" + std::to_string(h) + " is beyond nebula3d's limit (2^20 per side)");
+  checked_bytes(std::uint64_t(w) * std::uint64_t(h) * std::uint64_t(channels), 2 * sizeof(float),
+                "reading '" + path + "'");
+}
+
 // ---- PNG (libpng, classic API so that 16-bit values stay as stored) ----
 Image read_png(const std::string& path) {
   FilePtr f = open_for_reading(path);
@@ -108,6 +120,12 @@ Image read_png(const std::string& path) {
   const int w = int(png_get_image_width(png, info)), h = int(png_get_image_height(png, info));
   const int ch = png_get_channels(png, info), depth = png_get_bit_depth(png, info);
   const std::size_t rowbytes = png_get_rowbytes(png, info);
+  try {
+    check_image_size(path, w, h, ch);
+  } catch (const InputError&) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    throw;
+  }
   pixels.resize(rowbytes * h);
   rows.resize(h);
   for (int r = 0; r < h; ++r) rows[r] = pixels.data() + rowbytes * r;
@@ -148,6 +166,12 @@ Image read_jpeg(const std::string& path) {
   jpeg_create_decompress(&cinfo);
   jpeg_stdio_src(&cinfo, f.get());
   jpeg_read_header(&cinfo, TRUE);
+  try {
+    check_image_size(path, cinfo.image_width, cinfo.image_height, cinfo.num_components);
+  } catch (const InputError&) {
+    jpeg_destroy_decompress(&cinfo);
+    throw;
+  }
   jpeg_start_decompress(&cinfo);
   const int w = int(cinfo.output_width), h = int(cinfo.output_height), ch = cinfo.output_components;
   pixels.resize(std::size_t(w) * h * ch);
@@ -188,9 +212,12 @@ Image read_tiff(const std::string& path, bool& is_float) {
                          (format == SAMPLEFORMAT_IEEEFP && bits == 32);
   require(ok_format, "'" + path + "': only 8/16-bit integer and 32-bit float TIFF images are supported");
   is_float = format == SAMPLEFORMAT_IEEEFP;
+  require(spp >= 1, "'" + path + "' has no samples per pixel");
+  check_image_size(path, w, h, spp);
   const int keep = kept_channels(spp);
   Image img(int(w), int(h), keep);
-  std::vector<unsigned char> line(TIFFScanlineSize(tif.get()));
+  std::vector<unsigned char> line(std::size_t(std::max<tmsize_t>(0, TIFFScanlineSize(tif.get()))));
+  require(line.size() >= std::size_t(w) * spp * (bits / 8), "'" + path + "' is a corrupt TIFF file (short scanlines)");
   for (uint32_t r = 0; r < h; ++r) {
     require(TIFFReadScanline(tif.get(), line.data(), r) >= 0, "'" + path + "' is a corrupt or truncated TIFF file");
     for (uint32_t c = 0; c < w; ++c)
@@ -234,6 +261,12 @@ Image read_fits(const std::string& path) {
     fail("'" + path + "' holds no 2D image");
   }
   const long w = naxes[0], h = naxes[1];
+  try {
+    check_image_size(path, w, h, 1);
+  } catch (const InputError&) {
+    fits_close_file(f, &status);
+    throw;
+  }
   // A cube is read as its first plane, except nebula3d's own colour images
   // (NAXIS3 = 3 with NEBRGB = T), which are read as RGB.
   int rgb = 0, ks = 0;

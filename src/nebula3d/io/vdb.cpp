@@ -1,6 +1,9 @@
 #include "nebula3d/io/vdb.h"
 
+#include <cmath>
+
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/memory.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/volume_io.h"
 
@@ -94,10 +97,15 @@ Volume read_vdb(const std::string& path) {
   } else {
     const openvdb::CoordBBox b = density->evalActiveVoxelBoundingBox();
     require(b.min().x() >= 0 && b.min().y() >= 0 && b.min().z() >= 0, "'" + path + "': negative voxel indices");
+    require(b.max().x() < 65536 && b.max().y() < 65536 && b.max().z() < 65536,
+            "'" + path + "': volume sizes must be at most 65536");
     n = {b.max().x() + 1, b.max().y() + 1, b.max().z() + 1};
   }
   require(n.x > 0 && n.y > 0 && n.z > 0, "'" + path + "' holds no voxels");
+  require(n.x <= 65536 && n.y <= 65536 && n.z <= 65536, "'" + path + "': volume sizes must be at most 65536");
+  require(std::isfinite(h[0]), "'" + path + "': the voxel size must be finite");
   v.geometry = {n, h[0]};
+  checked_bytes(std::uint64_t(v.geometry.voxel_count()) * v.channels, sizeof(float), "reading '" + path + "'");
   for (auto it = density->beginMeta(); it != density->endMeta(); ++it)
     if (it->second->typeName() == openvdb::StringMetadata::staticTypeName()) v.keys.emplace_back(it->first, it->second->str());
   v.data.assign(std::size_t(v.geometry.voxel_count()) * v.channels, 0.0f);

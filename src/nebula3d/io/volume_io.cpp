@@ -12,6 +12,7 @@
 #include <zlib.h>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/memory.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/rawvolume.h"
@@ -114,6 +115,20 @@ void write_nrrd(const std::string& path, const Volume& v, bool gzip) {
   });
 }
 
+// A volume's side from a header: a whole number in [1, 2^16] (so that sides
+// multiply without overflow), else a one-line refusal.
+int checked_side(double value, const std::string& path) {
+  require(std::isfinite(value) && value >= 1 && value <= 65536 && value == std::floor(value),
+          "'" + path + "': volume sizes must be whole numbers from 1 to 65536");
+  return int(value);
+}
+
+// The voxel edge from a header: finite and positive.
+double checked_spacing(double value, const std::string& path) {
+  require(std::isfinite(value) && value > 0, "'" + path + "': the voxel spacing must be a positive number");
+  return value;
+}
+
 std::vector<double> parse_vector(const std::string& s) {
   std::vector<double> out;
   std::string t = s;
@@ -150,17 +165,17 @@ Volume read_nrrd(const std::string& path) {
       continue;
     }
     if (key == "type") type = value;
-    else if (key == "dimension") dimension = std::stoi(value);
-    else if (key == "sizes") for (double d : parse_vector(value)) sizes.push_back(int(d));
+    else if (key == "dimension") dimension = std::atoi(value.c_str());
+    else if (key == "sizes") for (double d : parse_vector(value)) sizes.push_back(checked_side(d, path));
     else if (key == "encoding") encoding = value;
     else if (key == "endian") endian = value;
     else if (key == "space directions") dirs = value;
     else if (key == "space origin") origin = parse_vector(value);
     else if (key == "data file" || key == "datafile") fail("'" + path + "': detached NRRD data files are not supported");
   }
+  require(bool(in), "'" + path + "': the NRRD header does not end (no blank line before the data)");
   require(dimension == 3 || dimension == 4, "'" + path + "': NRRD dimension must be 3 or 4");
   require(int(sizes.size()) == dimension, "'" + path + "': 'sizes' does not match 'dimension'");
-  for (int s : sizes) require(s > 0, "'" + path + "': sizes must be positive");
   Volume v;
   v.keys = keys;
   v.channels = dimension == 4 ? sizes[0] : 1;
@@ -171,7 +186,7 @@ Volume read_nrrd(const std::string& path) {
     std::string d = dirs;
     if (auto p = d.find("none"); p != std::string::npos) d.erase(p, 4);
     auto nums = parse_vector(d);
-    if (nums.size() >= 1) v.geometry.voxel_size = std::abs(nums[0]);
+    if (nums.size() >= 1) v.geometry.voxel_size = checked_spacing(std::abs(nums[0]), path);
   }
   std::size_t elem = 0;
   if (type == "float") elem = 4;
@@ -180,12 +195,21 @@ Volume read_nrrd(const std::string& path) {
   else if (type == "ushort" || type == "unsigned short" || type == "uint16" || type == "uint16_t") elem = 2;
   else if (type == "short" || type == "int16" || type == "int16_t") elem = 2;
   else fail("'" + path + "': unsupported NRRD type '" + type + "'");
+  require(double(v.geometry.voxel_count()) * v.channels * elem < 0x1p62, "'" + path + "': the volume is impossibly large");
   const std::size_t count = std::size_t(v.geometry.voxel_count()) * v.channels;
-  std::vector<unsigned char> raw(count * elem);
+  // The data's size is bounded by what the file holds before it is allocated:
+  // raw bytes one to one, gzip by deflate's largest ratio (1032:1).
+  const auto here = in.tellg();
+  in.seekg(0, std::ios::end);
+  const std::uint64_t stored = std::uint64_t(in.tellg() - here);
+  in.seekg(here);
+  const bool packed = encoding == "gzip" || encoding == "gz";
+  require(std::uint64_t(count) * elem <= (packed ? 1032 * stored + 64 : stored), "'" + path + "' is truncated");
+  std::vector<unsigned char> raw(checked_bytes(count, elem, "reading '" + path + "'"));
   if (encoding == "raw") {
     in.read(reinterpret_cast<char*>(raw.data()), std::streamsize(raw.size()));
     require(std::size_t(in.gcount()) == raw.size(), "'" + path + "' is truncated");
-  } else if (encoding == "gzip" || encoding == "gz") {
+  } else if (packed) {
     std::vector<char> rest((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     z_stream z{};
     inflateInit2(&z, 15 + 32);
@@ -268,14 +292,23 @@ Volume read_fits_cube(const std::string& path) {
     fits_close_file(f, &status);
     fail("'" + path + "' holds no 3D cube");
   }
-  v.geometry.size = {int(naxes[0]), int(naxes[1]), int(naxes[2])};
-  v.channels = naxis >= 4 ? int(naxes[3]) : 1;
   double h = 1.0;
   int ks = 0;
   fits_read_key(f, TDOUBLE, "VOXSIZE", &h, nullptr, &ks);
-  v.geometry.voxel_size = ks ? 1.0 : h;
+  std::vector<float> planes;
+  try {
+    v.geometry.size = {checked_side(naxes[0], path), checked_side(naxes[1], path), checked_side(naxes[2], path)};
+    v.channels = naxis >= 4 ? checked_side(naxes[3], path) : 1;
+    v.geometry.voxel_size = ks ? 1.0 : checked_spacing(h, path);
+    require(double(v.geometry.voxel_count()) * v.channels < 0x1p60, "'" + path + "': the cube is impossibly large");
+    planes.resize(checked_bytes(std::uint64_t(v.geometry.voxel_count()) * v.channels, 2 * sizeof(float),
+                                "reading '" + path + "'") / (2 * sizeof(float)));
+  } catch (const InputError&) {
+    status = 0;
+    fits_close_file(f, &status);
+    throw;
+  }
   const std::size_t n = std::size_t(v.geometry.voxel_count());
-  std::vector<float> planes(n * v.channels);
   long first[4] = {1, 1, 1, 1};
   float nullval = 0;
   int anynull = 0;
@@ -345,17 +378,19 @@ Volume read_vti(const std::string& path) {
   double h[3];
   for (int& x : e) require(bool(ext >> x), "'" + path + "': malformed WholeExtent");
   for (double& x : h) require(bool(sp >> x), "'" + path + "': malformed Spacing");
-  require(e[0] == 0 && e[2] == 0 && e[4] == 0 && e[1] >= 0 && e[3] >= 0 && e[5] >= 0,
-          "'" + path + "': WholeExtent must start at 0");
-  require(h[0] > 0 && h[0] == h[1] && h[1] == h[2], "'" + path + "': nebula3d reads cubic voxels only");
+  require(e[0] == 0 && e[2] == 0 && e[4] == 0, "'" + path + "': WholeExtent must start at 0");
+  require(h[0] == h[1] && h[1] == h[2], "'" + path + "': nebula3d reads cubic voxels only");
   Volume v;
-  v.geometry = {{e[1] + 1, e[3] + 1, e[5] + 1}, h[0]};
+  v.geometry = {{checked_side(e[1] + 1.0, path), checked_side(e[3] + 1.0, path), checked_side(e[5] + 1.0, path)},
+                checked_spacing(h[0], path)};
   v.channels = std::atoi(attribute("NumberOfComponents").c_str());
   require(v.channels == 1 || v.channels == 3, "'" + path + "': 1 or 3 components are read");
   const bool wide = text.find("header_type=\"UInt64\"") != std::string::npos;
-  const std::size_t start = text.find('_', mark) + 1 + (wide ? 8 : 4);
+  const std::size_t underscore = text.find('_', mark);
+  require(underscore != std::string::npos, "'" + path + "' has no appended data");
+  const std::size_t start = underscore + 1 + (wide ? 8 : 4);
   const std::size_t bytes = std::size_t(v.geometry.voxel_count()) * v.channels * sizeof(float);
-  require(start + bytes <= text.size(), "'" + path + "' is truncated");
+  require(start <= text.size() && bytes <= text.size() - start, "'" + path + "' is truncated");
   v.data.resize(bytes / sizeof(float));
   std::memcpy(v.data.data(), text.data() + start, bytes);
   return v;
@@ -373,6 +408,11 @@ void require_volume_extension(const std::string& path) {
 void write_volume(const std::string& path, const Volume& v, const VolumeWriteOptions& options) {
   require(v.data.size() == std::size_t(v.geometry.voxel_count()) * v.channels, "volume data has the wrong size");
   const std::string ext = lower_extension(path);
+  // The writers' working copies: FITS planes (the whole volume), OpenVDB's
+  // density and sparse trees (up to twice the volume where it is dense),
+  // .rawvolume's luminance; NRRD and VTK stream from the volume.
+  const double copies = is_fits_path(path) ? 1.0 : ext == ".vdb" ? 2.0 : ext == ".rawvolume" ? 1.0 / v.channels : 0.0;
+  require_memory(std::uint64_t(copies * double(v.data.size()) * sizeof(float)), "writing '" + path + "'");
   if (ext == ".nrrd") return write_nrrd(path, v, options.compress);
   if (is_fits_path(path)) return write_fits_cube(path, v, options);
   if (ext == ".vti") return write_vti(path, v);

@@ -8,6 +8,7 @@
 #include <fmt/core.h>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/memory.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/pipeline/multilevel.h"
 #include "nebula3d/symmetry/abel.h"

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/memory.h"
 #include "nebula3d/core/progress.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
@@ -19,18 +20,6 @@
 #include "nebula3d/pipeline/multilevel.h"
 
 namespace neb {
-
-std::uint64_t available_memory_bytes() {
-  // A test's stand-in for a small machine (tests/cli_test.cpp: --size auto steps down).
-  if (const char* t = std::getenv("NEB_TEST_AVAILABLE_MIB")) return std::uint64_t(std::atof(t) * 1048576.0);
-  std::ifstream in("/proc/meminfo");
-  std::string key;
-  std::uint64_t kb = 0;
-  std::string unit;
-  while (in >> key >> kb >> unit)
-    if (key == "MemAvailable:") return kb * 1024;
-  return ~0ull;
-}
 
 Volume BrickResult::to_volume() && {
   require(box.count() == geometry.voxel_count(), "the volume is distributed over several processes");
@@ -433,9 +422,7 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
   const std::uint64_t need = job_memory_bytes(job, comm), have = available_memory_bytes();
   const bool talk = !job.quiet && comm.rank() == 0;
   const Box3 brick = brick_of(job.geometry, comm.rank(), comm.size());
-  require(need < have, fmt::format("not enough memory: the reconstruction needs about {:.0f} MiB but only {:.0f} MiB "
-                                   "are available (use a smaller --size or fewer --views)",
-                                   need / 1048576.0, have / 1048576.0));
+  require_memory(need, "the reconstruction", "use a smaller --size or fewer --views");
   Schedule s = make_schedule(job, comm);
   const int n_levels = int(s.levels.size());
   Progress progress("reconstruct", std::max(1, s.fista_iterations() + (s.hold ? 1 : 0)), !talk);

@@ -76,9 +76,8 @@ bool has_hold_level(const ReconstructJob& job);
 VolumeGeometry solve_geometry(const ReconstructJob& job);
 std::vector<View> solve_views(const ReconstructJob& job);
 
-// Memory the job will need on this process, in bytes, and what is available.
+// Memory the job will need on this process, in bytes (core/memory.h checks it).
 std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm);
-std::uint64_t available_memory_bytes();
 
 BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm = Comm::world());
 

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/memory.h"
 #include "nebula3d/core/parallel.h"
 #include "nebula3d/gpu/cuda.h"
 #include "nebula3d/projectors/projector.h"
@@ -75,6 +76,10 @@ RenderRays render_rays(const VolumeGeometry& g, const View& view, const RenderOp
 }  // namespace
 
 Renderer::Renderer(const Volume& v, Backend backend) : geometry_(v.geometry), backend_(resolve_backend(backend)) {
+  // The fields (with their borders) and one channel's copy on the way in.
+  const auto& e = geometry_.size;
+  const double n = double(e.x + 2) * (e.y + 2) * (e.z + 2);
+  require_memory(std::uint64_t(4 * n * (v.channels + 1)), "rendering", "downsample the volume with a smaller --size first");
   for (int ch = 0; ch < v.channels; ++ch) {
     fields_.emplace_back(geometry_, Box3::whole(geometry_));
     fields_.back().from_dense(v.channel(ch).data());
@@ -84,6 +89,9 @@ Renderer::Renderer(const Volume& v, Backend backend) : geometry_(v.geometry), ba
 Image Renderer::render(const View& view, const RenderOptions& o) const {
   const VolumeGeometry& g = geometry_;
   const int channels = int(fields_.size());
+  // The image, a channel's buffer and the rays' per-pixel set-up (about 64 bytes).
+  require_memory(std::uint64_t(view.pixel_count()) * (4 * (channels + 1) + 64), "an image of " +
+                 std::to_string(view.width) + "x" + std::to_string(view.height), "use a smaller --size");
   Image out(view.width, view.height, channels);
   const RenderRays rays = render_rays(g, view, o);
   std::vector<float> img(std::size_t(view.pixel_count()));

@@ -427,7 +427,7 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
       save_checkpoint(opt.checkpoint, state, x, xp);
     }
     if (sig)
-      throw Interrupted(sig, "stopped by " + std::string(sig == SIGINT ? "SIGINT" : "SIGTERM") + " after iteration " +
+      throw Interrupted(sig, "stopped by " + std::string(signal_name(sig)) + " after iteration " +
                                  std::to_string(it) + "; checkpoint '" + opt.checkpoint + "'");
     if (last) break;
   }

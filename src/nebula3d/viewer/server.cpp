@@ -3,6 +3,8 @@
 // reaches the file system), a thread pool for concurrent requests, and a
 // signal thread that stops the server on SIGINT or SIGTERM.
 #include <atomic>
+#include <condition_variable>
+#include <deque>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -17,11 +19,9 @@
 #include <unistd.h>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/viewer/server_routes.h"
 #include "nebula3d/viewer/viewer.h"
 
-#ifdef NEB_HAVE_HTTPLIB
-#include <httplib.h>
-#endif
 
 extern char** environ;
 
@@ -38,15 +38,9 @@ bool viewer_server_available() {
 #ifdef NEB_HAVE_HTTPLIB
 namespace {
 
-struct Served {
-  ViewerPayload payload;
-  PhotoBytes photo;
-  std::string meta;  // JSON text
-};
-
-std::shared_ptr<const Served> load_served(const std::string& path, const ServeOptions& o, int version) {
+std::shared_ptr<const ServedVolume> load_served(const std::string& path, const ServeOptions& o, int version) {
   const Volume v = read_volume(path);
-  auto s = std::make_shared<Served>();
+  auto s = std::make_shared<ServedVolume>();
   s->payload = viewer_payload(v, std::filesystem::path(path).filename().string(), 16, o.max_size);
   s->photo = source_photo(v);
   nlohmann::json m = s->payload.meta;
@@ -56,6 +50,95 @@ std::shared_ptr<const Served> load_served(const std::string& path, const ServeOp
   s->meta = m.dump();
   return s;
 }
+
+// A thread pool with a bounded queue: enqueue waits while it is full, so the
+// accept loop stops taking connections (httplib's own pool queues without bound).
+class BoundedPool : public httplib::TaskQueue {
+ public:
+  BoundedPool(std::size_t threads, std::size_t queue) : max_queue_(queue) {
+    for (std::size_t i = 0; i < threads; ++i) threads_.emplace_back([this] { work(); });
+  }
+  ~BoundedPool() override { shutdown(); }
+  void enqueue(std::function<void()> fn) override {
+    std::unique_lock<std::mutex> lock(mutex_);
+    room_.wait(lock, [&] { return jobs_.size() < max_queue_ || stop_; });
+    if (stop_) return;
+    jobs_.push_back(std::move(fn));
+    ready_.notify_one();
+  }
+  void shutdown() override {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (stop_ && threads_.empty()) return;
+      stop_ = true;
+    }
+    ready_.notify_all();
+    room_.notify_all();
+    for (auto& t : threads_) t.join();
+    threads_.clear();
+  }
+
+ private:
+  void work() {
+    for (;;) {
+      std::function<void()> fn;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        ready_.wait(lock, [&] { return !jobs_.empty() || stop_; });
+        if (jobs_.empty()) return;
+        fn = std::move(jobs_.front());
+        jobs_.pop_front();
+      }
+      room_.notify_one();
+      fn();
+    }
+  }
+  std::size_t max_queue_;
+  std::vector<std::thread> threads_;
+  std::deque<std::function<void()>> jobs_;
+  std::mutex mutex_;
+  std::condition_variable ready_, room_;
+  bool stop_ = false;
+};
+
+}  // namespace
+
+void install_viewer_routes(httplib::Server& server, std::function<std::shared_ptr<const ServedVolume>()> current,
+                           const std::string& page) {
+  server.Get("/", [page](const httplib::Request&, httplib::Response& res) {
+    res.set_content(page, "text/html; charset=utf-8");
+  });
+  server.Get("/meta.json", [current](const httplib::Request&, httplib::Response& res) {
+    res.set_header("Cache-Control", "no-store");
+    res.set_content(current()->meta, "application/json");
+  });
+  server.Get("/volume.bin", [current](const httplib::Request&, httplib::Response& res) {
+    const auto s = current();
+    res.set_header("Cache-Control", "no-store");
+    res.set_content(reinterpret_cast<const char*>(s->payload.data.data()), s->payload.data.size(),
+                    "application/octet-stream");
+  });
+  server.Get("/photo", [current](const httplib::Request&, httplib::Response& res) {
+    const auto s = current();
+    if (s->photo.bytes.empty()) {
+      res.status = 404;
+      return;
+    }
+    res.set_content(s->photo.bytes, s->photo.mime.c_str());
+  });
+  server.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+    if (res.body.empty()) res.set_content(std::to_string(res.status) + "\n", "text/plain");
+  });
+}
+
+void limit_viewer_server(httplib::Server& server) {
+  server.new_task_queue = [] { return new BoundedPool(8, 32); };
+  server.set_payload_max_length(64 * 1024);
+  server.set_read_timeout(2, 0);
+  server.set_keep_alive_timeout(5);
+}
+
+namespace {
 
 void open_browser(const std::string& url) {
   pid_t pid = 0;
@@ -74,7 +157,7 @@ void open_browser(const std::string& url) {
 void serve_viewer(const std::string& path, const ServeOptions& o) {
   require(o.port >= 0 && o.port <= 65535, "--port must be between 0 and 65535");
   std::mutex mutex;
-  std::shared_ptr<const Served> served = load_served(path, o, 0);  // throws on a bad volume: no server
+  std::shared_ptr<const ServedVolume> served = load_served(path, o, 0);  // throws on a bad volume: no server
   auto current = [&] {
     std::lock_guard<std::mutex> lock(mutex);
     return served;
@@ -90,30 +173,8 @@ void serve_viewer(const std::string& path, const ServeOptions& o) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   httplib::Server server;
-  server.Get("/", [&](const httplib::Request&, httplib::Response& res) {
-    res.set_content(page, "text/html; charset=utf-8");
-  });
-  server.Get("/meta.json", [&](const httplib::Request&, httplib::Response& res) {
-    res.set_header("Cache-Control", "no-store");
-    res.set_content(current()->meta, "application/json");
-  });
-  server.Get("/volume.bin", [&](const httplib::Request&, httplib::Response& res) {
-    const auto s = current();
-    res.set_header("Cache-Control", "no-store");
-    res.set_content(reinterpret_cast<const char*>(s->payload.data.data()), s->payload.data.size(),
-                    "application/octet-stream");
-  });
-  server.Get("/photo", [&](const httplib::Request&, httplib::Response& res) {
-    const auto s = current();
-    if (s->photo.bytes.empty()) {
-      res.status = 404;
-      return;
-    }
-    res.set_content(s->photo.bytes, s->photo.mime.c_str());
-  });
-  server.set_error_handler([](const httplib::Request&, httplib::Response& res) {
-    if (res.body.empty()) res.set_content(std::to_string(res.status) + "\n", "text/plain");
-  });
+  install_viewer_routes(server, current, page);
+  limit_viewer_server(server);
 
   const int port = o.port == 0 ? server.bind_to_any_port("127.0.0.1") : (server.bind_to_port("127.0.0.1", o.port) ? o.port : -1);
   require(port > 0, "cannot listen on 127.0.0.1:" + std::to_string(o.port) + " (is the port in use?)");
