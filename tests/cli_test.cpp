@@ -18,6 +18,7 @@
 #include "nebula3d/geometry/view.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
+#include "nebula3d/projectors/projector.h"
 #include "test_dir.h"
 
 namespace neb {
@@ -155,6 +156,70 @@ TEST(Cli, SigtermStopsAnimateAndRenderWithNoPartialFile) {
   }
   for (const auto& e : std::filesystem::directory_iterator(dir))
     EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << "left behind: " << e.path();
+}
+
+// Masked pixels (issue #25): a symmetric phantom's Earth view with a hole of
+// NaN on one side of the axis comes back filled from its symmetry. The
+// volume's error along the hole's lines of sight is at most twice its error
+// along the others; the same hole read as zeros (no mask) leaves them dark,
+// many times worse (so the test can fail).
+TEST(Cli, MaskedHoleIsFilledFromTheSymmetry) {
+  const std::string dir = test_dir();
+  const int n = 48;
+  ASSERT_EQ(run("phantom bipolar --size 48 -o " + dir + "/truth.nrrd").status, 0);
+  const Volume truth = read_volume(dir + "/truth.nrrd");
+  const VolumeGeometry g = truth.geometry;
+  const Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
+  auto earth_of = [&](const Volume& v) {
+    Field x(g, Box3::whole(g));
+    x.from_dense(v.data.data());
+    Image img(n, n, 1);
+    earth.forward(x, img.data.data());
+    return img;
+  };
+  const Image clean = earth_of(truth);
+  const float peak = *std::max_element(clean.data.begin(), clean.data.end());
+  // A disc of radius 5 px, 9 px right of the axis and 7 px below the centre.
+  std::vector<std::uint8_t> hole(std::size_t(n) * n, 0);
+  Image nan_hole = clean, zero_hole = clean;
+  int holes = 0;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      if ((c - 32.5) * (c - 32.5) + (r - 30.5) * (r - 30.5) <= 25 && clean.at(c, r) > 0.05f * peak) {
+        hole[std::size_t(r) * n + c] = 1;
+        nan_hole.at(c, r) = std::nanf("");
+        zero_hole.at(c, r) = 0;
+        ++holes;
+      }
+  ASSERT_GT(holes, 40);
+  write_fits_image(dir + "/nan.fits", nan_hole);
+  write_fits_image(dir + "/zero.fits", zero_hole);
+  auto errors = [&](const std::string& name, std::string* err) {
+    const Result r = run("reconstruct " + dir + "/" + name + ".fits -o " + dir + "/" + name +
+                         ".nrrd --symmetry axial --axis-angle 0 --centre 23.5,23.5 --crop none --size 48 "
+                         "--no-background --keep-stars --views 32");
+    EXPECT_EQ(r.status, 0) << r.err;
+    if (err) *err = r.err;
+    const Volume got = read_volume(dir + "/" + name + ".nrrd");
+    double e[2] = {0, 0}, t[2] = {0, 0};
+    for (int k = 0; k < n; ++k)
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) {
+          // Voxel (i, j, k) lies on the Earth view's pixel (i, n − 1 − j) (row 0 the top).
+          const std::size_t p = std::size_t(n - 1 - j) * n + i, q = (std::size_t(k) * n + j) * n + i;
+          if (clean.data[p] <= 0.05f * peak) continue;
+          e[hole[p]] += std::abs(got.data[q] - truth.data[q]);
+          t[hole[p]] += truth.data[q];
+        }
+    return std::pair{e[1] / t[1], e[0] / t[0]};  // relative error on the hole's rays, elsewhere
+  };
+  std::string said;
+  const auto [in_hole, elsewhere] = errors("nan", &said);
+  const auto [dark, rest] = errors("zero", nullptr);
+  std::printf("hole error %.4f, elsewhere %.4f; unmasked zeros: %.4f, %.4f\n", in_hole, elsewhere, dark, rest);
+  EXPECT_NE(said.find("masked: " + std::to_string(holes) + " pixels"), std::string::npos) << said;
+  EXPECT_LE(in_hole, 2 * elsewhere);
+  EXPECT_GT(dark, 4 * rest);
 }
 
 TEST(Cli, AnimationWritesTheRequestedFrames) {
@@ -328,7 +393,10 @@ TEST(Cli, CudaBackendWithoutADeviceFailsAndWritesNothing) {
         "reconstruct " + dir + "/blob.png -o " + dir + "/cb.png.nrrd --size 12 --views 4 --backend cuda -q"}) {
     const Result r = run(cmd);
     EXPECT_EQ(r.status, 1) << cmd;
-    EXPECT_NE(r.err.find("--backend cuda: no CUDA"), std::string::npos) << r.err;
+    // A CUDA build without a device, or a build without CUDA (the sanitizer builds).
+    EXPECT_TRUE(r.err.find("--backend cuda: no CUDA") != std::string::npos ||
+                r.err.find("--backend cuda: this build has no CUDA backend") != std::string::npos)
+        << r.err;
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   }
   EXPECT_FALSE(std::filesystem::exists(dir + "/cb.png"));

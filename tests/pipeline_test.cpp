@@ -8,6 +8,8 @@
 // bipolar phantom; spherical: a shell) to measured errors.
 #include <gtest/gtest.h>
 
+#include <thread>
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -470,6 +472,31 @@ TEST(Reconstruct, PreviewIsHeldToTheEarthView) {
   const nlohmann::json log = nlohmann::json::parse(in)["iterations"].at(0);
   EXPECT_NEAR(log["inversion_residual"].get<double>(), alone.residual, 1e-4);
   EXPECT_NEAR(log["constraint_residual"].get<double>(), held.residual, 1e-4);
+}
+
+// Two reconstructions at once on two threads (what the Python module does
+// with the GIL released) each give what they give alone. The ThreadSanitizer
+// build runs it (scripts/test --sanitize).
+TEST(Reconstruct, TwoThreadsAtOnceEqualAlone) {
+  const int n = 16;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  std::vector<ReconstructJob> jobs;
+  for (const char* phantom : {"bipolar", "bipolar-clumps"}) {
+    const PhantomView pv = phantom_earth_view(phantom, g);
+    ReconstructJob job = test::axial_job(n, 6, 0);
+    job.channel_images = {std::vector<std::shared_ptr<const std::vector<float>>>(job.views.size(), pv.image)};
+    job.options.iterations = 3;
+    job.quiet = true;
+    jobs.push_back(job);
+  }
+  const std::vector<float> alone[2] = {run_reconstruction(jobs[0]).data, run_reconstruction(jobs[1]).data};
+  std::vector<float> together[2];
+  std::thread a([&] { together[0] = run_reconstruction(jobs[0]).data; });
+  std::thread b([&] { together[1] = run_reconstruction(jobs[1]).data; });
+  a.join();
+  b.join();
+  EXPECT_EQ(together[0], alone[0]);
+  EXPECT_EQ(together[1], alone[1]);
 }
 
 TEST(Jobs, CompareReplaysTheRecordedPreparation) {

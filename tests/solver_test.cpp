@@ -384,5 +384,43 @@ TEST(Constraint, ExactEarthColumnsProjectInOneStep) {
   EXPECT_TRUE(nonnegative(a));
 }
 
+// MaskedOperator (solvers/operator.h) is W A with its exact adjoint, and
+// passes W·diag(B D Bᵀ) on for the Earth view's columns.
+TEST(Solver, MaskedOperatorIsWAAndItsAdjoint) {
+  const VolumeGeometry g{{12, 12, 12}, 1.0};
+  std::vector<View> views = {earth_view(12, 12, 1.0), earth_view(12, 12, 1.0)};
+  views[1].direction = rotate(views[1].direction, {0, 1, 0}, 0.7);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  auto mask = std::make_shared<std::vector<float>>(144);
+  for (float& w : *mask) w = u(rng) < 0.3f ? 0.0f : 1.0f;
+  const auto whole = Box3::whole(g);
+  const MaskedOperator a(std::make_unique<ProjectionOperator>(Projector(g, whole, views)), {mask, mask}, {0, 144, 288});
+  const ProjectionOperator bare{Projector(g, whole, views)};
+  std::vector<float> dense(std::size_t(g.voxel_count()));
+  for (float& v : dense) v = u(rng);
+  Field x(g, whole);
+  x.from_dense(dense.data());
+  std::vector<float> ax(288), bx(288), y(288);
+  a.apply(x, ax.data());
+  bare.apply(x, bx.data());
+  for (int i = 0; i < 288; ++i) EXPECT_FLOAT_EQ(ax[i], (*mask)[i % 144] * bx[i]);
+  for (float& v : y) v = u(rng);
+  Field aty(g, whole);
+  a.adjoint(y.data(), aty);
+  double lhs = 0, rhs = 0;
+  for (int i = 0; i < 288; ++i) lhs += double(ax[i]) * y[i];
+  const std::vector<float> xd = x.to_dense(), ad = aty.to_dense();
+  for (std::size_t i = 0; i < xd.size(); ++i) rhs += double(xd[i]) * ad[i];
+  EXPECT_NEAR(lhs, rhs, 1e-5 * std::abs(lhs));
+  // The Earth view's exact normal diagonal, masked.
+  const MaskedOperator b(std::make_unique<EarthColumnOperator>(g, whole), {mask}, {0, 144});
+  const EarthColumnOperator bb(g, whole);
+  std::vector<float> d(144), dd(144);
+  ASSERT_TRUE(b.normal_diagonal(x, d.data()));
+  ASSERT_TRUE(bb.normal_diagonal(x, dd.data()));
+  for (int i = 0; i < 144; ++i) EXPECT_FLOAT_EQ(d[i], (*mask)[i] * dd[i]);
+}
+
 }  // namespace
 }  // namespace neb

@@ -38,7 +38,7 @@ struct Options {
   std::string centre, crop = "auto", init = "abel", levels = "auto", backend = "auto", size = "auto";
   int views = 128, max_size = 512, solve_size = 64, iterations = -1, inner = 2, checkpoint_every = 5, cg_steps = 4;
   int coarse_iterations = 6, final_inner = -1;
-  double jitter = -1, tolerance = 0, tau_scale = 0.02;
+  double jitter = -1, tolerance = 0, tau_scale = 0.02, saturation = 0;
   std::uint64_t seed = 1;
   bool compress = false, keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;
 };
@@ -50,6 +50,8 @@ PhotoSetup photo_setup(const Options& o) {
   PhotoSetup s;
   s.image = o.image;
   s.linear = o.linear;
+  require(o.saturation >= 0 && std::isfinite(o.saturation), "--saturation must be a non-negative level");
+  s.saturation = o.saturation;
   s.luma = o.channels == "luma";
   s.abel_start = o.init == "abel";
   s.save_views = o.save_views;
@@ -266,6 +268,8 @@ void add_reconstruct(CLI::App& app) {
   sub->add_option("--channels", opt->channels, "rgb (default for colour input) or luma")->capture_default_str();
   sub->add_flag("--compress", opt->compress, "smaller files: NRRD as gzip (lossless), OpenVDB with half floats");
   sub->add_flag("--keep-stars", opt->keep_stars, "leave point sources (stars) in the image");
+  sub->add_option("--saturation", opt->saturation,
+                  "mask pixels at or above this level in any channel (linear values as read; 0: none)");
   sub->add_flag("--linear", opt->linear, "take 8/16-bit values as linear instead of decoding sRGB");
   sub->add_flag("--no-background", opt->no_background, "keep the sky background");
   sub->add_option("--tolerance", opt->tolerance, "stop when the relative change of x falls below")->capture_default_str();

@@ -273,21 +273,29 @@ Image read_fits(const std::string& path) {
   fits_read_key(f, TLOGICAL, "NEBRGB", &rgb, nullptr, &ks);
   const int channels = (ks == 0 && rgb && naxis == 3 && naxes[2] == 3) ? 3 : 1;
   std::vector<float> plane(std::size_t(w) * h * channels);
+  // Undefined pixels (BLANK of an integer image, NaN of a float one) come
+  // back flagged, as do ±inf: all are masked, not read as data.
+  std::vector<char> undefined(plane.size(), 0);
   long first[3] = {1, 1, 1};
   int anynull = 0;
-  float nullval = 0.0f;
-  fits_read_pix(f, TFLOAT, first, LONGLONG(plane.size()), &nullval, plane.data(), &anynull, &status);
+  fits_read_pixnull(f, TFLOAT, first, LONGLONG(plane.size()), plane.data(), undefined.data(), &anynull, &status);
   const int read_status = status;
   status = 0;
   fits_close_file(f, &status);
   require(read_status == 0, "'" + path + "' is a corrupt or truncated FITS file: " + fits_message(read_status));
   Image img(int(w), int(h), channels);
+  std::vector<std::uint8_t> invalid(std::size_t(w) * h, 0);
+  bool any = false;
   for (int ch = 0; ch < channels; ++ch)
     for (long r = 0; r < h; ++r)  // FITS stores the bottom row first
       for (long c = 0; c < w; ++c) {
-        const float v = plane[(std::size_t(ch) * h + (h - 1 - r)) * w + c];
-        img.at(int(c), int(r), ch) = std::isfinite(v) ? v : 0.0f;
+        const std::size_t q = (std::size_t(ch) * h + (h - 1 - r)) * w + c;
+        const float v = plane[q];
+        const bool bad = undefined[q] || !std::isfinite(v);
+        img.at(int(c), int(r), ch) = bad ? 0.0f : v;
+        if (bad) invalid[std::size_t(r) * w + c] = 1, any = true;
       }
+  if (any) img.invalid = std::move(invalid);
   return img;
 }
 

@@ -2,6 +2,7 @@
 // come out. Row 0 is the top row in memory, whatever the file stores
 // (CONTRACT §2); channels are interleaved.
 #pragma once
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -10,6 +11,9 @@ namespace neb {
 struct Image {
   int width = 0, height = 0, channels = 1;
   std::vector<float> data;  // (row·width + column)·channels + channel
+  // Per pixel, 1 where the file holds no value (FITS NaN, ±inf or BLANK in
+  // any channel; the value reads as 0); empty when every pixel has one.
+  std::vector<std::uint8_t> invalid;
 
   Image() = default;
   Image(int w, int h, int c = 1) : width(w), height(h), channels(c), data(std::size_t(w) * h * c, 0.0f) {}

@@ -1,6 +1,8 @@
 #include "nebula3d/pipeline/jobs.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <map>
 #include <sstream>
@@ -11,6 +13,7 @@
 #include "nebula3d/core/memory.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/pipeline/multilevel.h"
+#include "nebula3d/pipeline/stars.h"
 #include "nebula3d/symmetry/abel.h"
 
 namespace neb {
@@ -27,6 +30,39 @@ void broadcast_image(Image& img, const Comm& comm) {
 
 const char* flag(bool b) { return b ? "1" : "0"; }
 
+// The photograph's masked pixels: the file's (NaN, ±inf, BLANK) and, with a
+// saturation level, those at or above it in any channel. 1 = masked.
+std::vector<std::uint8_t> masked_pixels(const Image& photo, double saturation, std::int64_t& count) {
+  std::vector<std::uint8_t> m = photo.invalid;
+  m.resize(std::size_t(photo.width) * photo.height, 0);
+  if (saturation > 0)
+    for (std::size_t i = 0; i < m.size(); ++i)
+      for (int c = 0; c < photo.channels; ++c) m[i] |= photo.data[i * photo.channels + c] >= saturation;
+  count = std::count(m.begin(), m.end(), std::uint8_t(1));
+  return m;
+}
+
+// Refills the masked pixels of `img` (input coordinates) from the symmetry:
+// each takes the value at its mirror image across the axis through the
+// centre (axial) or through the centre (spherical), when that pixel is
+// valid; the others keep their fill from the surroundings. The symmetric
+// inversion then starts from what the symmetry says is there.
+void fill_from_symmetry(Image& img, const std::vector<std::uint8_t>& mask, const PreparedImage& pr, bool axial) {
+  const double t = pr.axis_angle * M_PI / 180.0;
+  const double ax = -std::sin(t), ay = -std::cos(t);  // the axis in (column, row), rows downward
+  for (int r = 0; r < img.height; ++r)
+    for (int c = 0; c < img.width; ++c) {
+      if (!mask[std::size_t(r) * img.width + c]) continue;
+      const double dx = c - pr.centre_x, dy = r - pr.centre_y;
+      const double along = dx * ax + dy * ay;
+      const double mx = axial ? pr.centre_x + 2 * along * ax - dx : pr.centre_x - dx;
+      const double my = axial ? pr.centre_y + 2 * along * ay - dy : pr.centre_y - dy;
+      const int mc = int(std::lround(mx)), mr = int(std::lround(my));
+      if (mc < 0 || mr < 0 || mc >= img.width || mr >= img.height || mask[std::size_t(mr) * img.width + mc]) continue;
+      for (int ch = 0; ch < img.channels; ++ch) img.at(c, r, ch) = img.at(mc, mr, ch);
+    }
+}
+
 }  // namespace
 
 PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
@@ -37,8 +73,19 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   if (comm.rank() == 0) {
     PrepareOptions p = s.prepare;
     p.axial = axial;
-    const Image photo = read_image(s.image, {s.linear});
+    Image photo = read_image(s.image, {s.linear});
     if (p.crop == CropMode::box && !s.crop_box.empty()) p.box = parse_crop_box(s.crop_box, photo.width, photo.height);
+    // Masked pixels are filled from their surroundings for the preparation
+    // (background, stars, region, axis), from the symmetry for the start,
+    // and get zero weight in the data term and the constraint.
+    const std::vector<std::uint8_t> mask = masked_pixels(photo, s.saturation, out.masked_pixels);
+    require(out.masked_pixels < std::int64_t(mask.size()), "'" + s.image + "' has no valid pixel");
+    if (out.masked_pixels) {
+      if (talk)
+        std::fprintf(stderr, "masked: %lld pixels (NaN, inf, BLANK%s) get no weight\n",
+                     static_cast<long long>(out.masked_pixels), s.saturation > 0 ? " or saturated" : "");
+      inpaint(photo, mask);
+    }
     out.prepared = prepare_photograph(photo, p);
     PreparedImage& pr = out.prepared;
     if (p.size == 0 && s.memory_at) {
@@ -54,6 +101,13 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
         pr.nebula_radius *= double(n) / wanted;
         pr.image = resample_box(pr.cleaned, pr.input_box, n);
       }
+    }
+    if (out.masked_pixels) {
+      fill_from_symmetry(pr.cleaned, mask, pr, axial);
+      pr.image = resample_box(pr.cleaned, pr.input_box, pr.image.width);
+      Image valid(photo.width, photo.height, 1);
+      for (std::size_t i = 0; i < mask.size(); ++i) valid.data[i] = mask[i] ? 0.0f : 1.0f;
+      pr.valid = resample_box(valid, pr.input_box, pr.image.width);
     }
     if (s.luma) pr.image = luminance(pr.image);
   }
@@ -128,9 +182,24 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
     std::fprintf(stderr, "%s symmetry, axis angle %.2f deg, %zu views (%s), jitter %g\n",
                  axial ? "axial" : "spherical", prep.axis_angle, job.views.size(),
                  cs.distribution == Distribution::uniform ? "uniform" : "random", cs.jitter);
+  // The prepared image's weights: a pixel counts when at least half of it
+  // was valid in the input (rank 0 knows; every rank gets them).
+  std::int64_t weighted = comm.rank() == 0 && !prep.valid.data.empty() ? 1 : 0;
+  comm.broadcast(&weighted, sizeof weighted);
+  std::shared_ptr<std::vector<float>> weights;
+  if (weighted) {
+    weights = std::make_shared<std::vector<float>>(std::size_t(n) * n, 0.0f);
+    if (comm.rank() == 0)
+      for (std::size_t i = 0; i < weights->size(); ++i) (*weights)[i] = prep.valid.data[i] >= 0.5f ? 1.0f : 0.0f;
+    comm.broadcast(weights->data(), weights->size() * sizeof(float));
+    job.pixel_weights.assign(job.views.size(), weights);
+  }
   job.channel_images.resize(img.channels);
   for (int c = 0; c < img.channels; ++c) {
-    auto data = std::make_shared<const std::vector<float>>(img.channel(c).data);
+    std::vector<float> plane = img.channel(c).data;
+    if (weights)
+      for (std::size_t i = 0; i < plane.size(); ++i) plane[i] *= (*weights)[i];
+    auto data = std::make_shared<const std::vector<float>>(std::move(plane));
     job.channel_images[c].assign(job.views.size(), data);  // the photograph, stored once
   }
   if (s.abel_start) {

@@ -22,6 +22,10 @@ struct PhotoSetup {
   std::string image;           // path
   bool linear = false;         // 8/16-bit values are linear (no sRGB decoding)
   bool luma = false;           // reconstruct the luminance alone
+  // Pixels at or above this value in any channel (as read: linear, [0, 1]
+  // for 8/16-bit files, verbatim for FITS) are masked as saturated, like
+  // the file's NaN, ±inf and BLANK pixels; 0: none.
+  double saturation = 0;
   PrepareOptions prepare;      // size, crop, centre, axis (auto or given), stars, background
   std::string crop_box;        // crop box: "X0,Y0,X1,Y1", checked against the image (parse_crop_box)
   CameraSetup cameras;         // symmetry, distribution, views, jitter (< 0: the default), seed
@@ -40,6 +44,7 @@ struct PhotoJob {
   std::vector<std::string> fits_cards;                     // WCS of the input, resampled
   std::vector<std::pair<std::string, std::string>> keys;   // the volume's header: the recipe
   double prepare_seconds = 0;
+  std::int64_t masked_pixels = 0;                         // of the input (NaN, ±inf, BLANK, saturated)
 };
 PhotoJob photo_job(const PhotoSetup& setup, bool talk, const Comm& comm);
 

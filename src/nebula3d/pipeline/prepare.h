@@ -99,6 +99,7 @@ struct PrepareOptions {
 struct PreparedImage {
   Image image;          // n × n, what every virtual camera sees
   Image cleaned;        // the full input, sky subtracted and stars removed (unless kept)
+  Image valid;          // n × n: the fraction of each pixel the input had values for (empty: all)
   CropBox input_box;    // the region of the input that `image` covers
   double axis_angle = 0;
   double centre_x = 0, centre_y = 0;  // symmetry centre, input pixels

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <optional>
 #include <fstream>
+#include <numeric>
 #include <sstream>
 
 #include <fmt/core.h>
@@ -141,6 +142,7 @@ struct Level {
   VolumeGeometry geometry;
   std::vector<View> views;
   std::vector<std::vector<std::shared_ptr<const std::vector<float>>>> channel_images;
+  std::vector<std::shared_ptr<const std::vector<float>>> weights;  // per view; empty: none
   TauField tau;
   std::unique_ptr<LinearOperator> a, bop;
   std::vector<int> constrained;  // indices of the constrained views
@@ -158,8 +160,39 @@ const Comm& local_comm() {
 }
 
 // The images of `fine` resampled for the views of `c` (shared buffers once).
+// With pixel weights, by normalised averaging (Knutsson & Westin 1993): a
+// coarse pixel is the mean of its valid fine pixels, W b scaled over W
+// scaled, and counts when at least half of it is valid.
 void scale_images(const Level& fine, Level& c) {
-  for (const auto& images : fine.channel_images) c.channel_images.push_back(scaled_images(images, fine.views, c.views));
+  if (fine.weights.empty()) {
+    for (const auto& images : fine.channel_images) c.channel_images.push_back(scaled_images(images, fine.views, c.views));
+    return;
+  }
+  const auto cover = scaled_images(fine.weights, fine.views, c.views);
+  std::vector<std::pair<const void*, std::shared_ptr<const std::vector<float>>>> made;
+  auto once = [&](const void* key, auto make) {
+    for (const auto& [k, v] : made)
+      if (k == key) return v;
+    made.emplace_back(key, std::make_shared<const std::vector<float>>(make()));
+    return made.back().second;
+  };
+  for (const auto& w : cover)
+    c.weights.push_back(once(w.get(), [&] {
+      std::vector<float> t(w->size());
+      for (std::size_t i = 0; i < t.size(); ++i) t[i] = (*w)[i] >= 0.5f ? 1.0f : 0.0f;
+      return t;
+    }));
+  for (const auto& images : fine.channel_images) {
+    const auto scaled = scaled_images(images, fine.views, c.views);
+    std::vector<std::shared_ptr<const std::vector<float>>> out;
+    for (std::size_t k = 0; k < scaled.size(); ++k)
+      out.push_back(once(scaled[k].get(), [&] {
+        std::vector<float> b(*scaled[k]);
+        for (std::size_t i = 0; i < b.size(); ++i) b[i] = (*cover[k])[i] >= 0.5f ? b[i] / (*cover[k])[i] : 0.0f;
+        return b;
+      }));
+    c.channel_images.push_back(std::move(out));
+  }
 }
 
 Level coarser_level(const Level& fine) {
@@ -185,8 +218,22 @@ EqualityConstraint level_constraint(const Level& l, int ch, double support_radiu
   return con;
 }
 
+// W A for the views `ks` of a level with pixel weights; A itself without.
+std::unique_ptr<LinearOperator> masked(std::unique_ptr<LinearOperator> a, const Level& l, const std::vector<int>& ks) {
+  if (l.weights.empty()) return a;
+  std::vector<std::shared_ptr<const std::vector<float>>> w;
+  std::vector<std::int64_t> offsets{0};
+  for (int k : ks) {
+    w.push_back(l.weights[k]);
+    offsets.push_back(offsets.back() + l.views[k].pixel_count());
+  }
+  return std::make_unique<MaskedOperator>(std::move(a), std::move(w), std::move(offsets));
+}
+
 void make_operators(Level& l, const Comm& comm, const ReconstructJob& job, bool projector = true) {
-  if (projector) l.a = make_operator(l.geometry, l.views, job.backend, comm);
+  std::vector<int> all(l.views.size());
+  std::iota(all.begin(), all.end(), 0);
+  if (projector) l.a = masked(make_operator(l.geometry, l.views, job.backend, comm), l, all);
   std::vector<View> constrained;
   for (std::size_t k = 0; k < l.views.size(); ++k)
     if (l.views[k].constraint) {
@@ -194,8 +241,9 @@ void make_operators(Level& l, const Comm& comm, const ReconstructJob& job, bool 
       l.constrained.push_back(int(k));
     }
   if (!constrained.empty() && job.options.inner > 0)
-    l.bop = job.exact_earth ? make_constraint_operator(l.geometry, constrained, job.backend, comm)
-                            : make_operator(l.geometry, constrained, job.backend, comm);
+    l.bop = masked(job.exact_earth ? make_constraint_operator(l.geometry, constrained, job.backend, comm)
+                                   : make_operator(l.geometry, constrained, job.backend, comm),
+                   l, l.constrained);
 }
 
 // The levels of a job: FISTA's, finest first (the job's grid over this
@@ -218,6 +266,7 @@ Schedule make_schedule(const ReconstructJob& job, const Comm& comm) {
   fine.geometry = job.geometry;
   fine.views = job.views;
   fine.channel_images = job.channel_images;
+  fine.weights = job.pixel_weights;
   fine.tau = job.tau;
   fine.lipschitz = job.options.lipschitz;
   fine.iterations = job.options.iterations;

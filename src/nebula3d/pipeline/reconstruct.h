@@ -20,6 +20,11 @@ struct ReconstructJob {
   std::vector<View> views;
   // Per channel, per view: the image data (views may share a buffer).
   std::vector<std::vector<std::shared_ptr<const std::vector<float>>>> channel_images;
+  // Per view, 0/1 pixel weights (issue #25: a photograph's masked pixels);
+  // empty: every pixel counts. The images are zero where a weight is. The
+  // data term and the Earth-view constraint then see W A and W B
+  // (solvers/operator.h: MaskedOperator), at every level.
+  std::vector<std::shared_ptr<const std::vector<float>>> pixel_weights;
   TauField tau;
   FistaOptions options;  // options.iterations: at the finest level
   // Coarse to fine (pipeline/multilevel.h): `levels` levels in all (1: the

@@ -61,6 +61,49 @@ class ProjectionOperator : public LinearOperator {
   Projector p_;
 };
 
+// W A for a diagonal 0/1 pixel weight W (masked pixels, issue #25): the data
+// term ‖W(Ax − b)‖² and the constraint W Bx = W c then ignore the pixels
+// that a photograph does not have. `weights[k]` holds view k's pixels
+// (views may share a buffer); `offsets` are ImageStack's. Because W² = W,
+// the normal diagonal is W·diag(B D Bᵀ). Test: solver_test
+// Solver.MaskedOperatorIsWAAndItsAdjoint.
+class MaskedOperator : public LinearOperator {
+ public:
+  MaskedOperator(std::unique_ptr<LinearOperator> inner, std::vector<std::shared_ptr<const std::vector<float>>> weights,
+                 std::vector<std::int64_t> offsets)
+      : inner_(std::move(inner)), weights_(std::move(weights)), offsets_(std::move(offsets)) {}
+  std::int64_t range_size() const override { return inner_->range_size(); }
+  Field make_domain() const override { return inner_->make_domain(); }
+  void apply(const Field& x, float* y) const override {
+    inner_->apply(x, y);
+    weigh(y);
+  }
+  void adjoint(const float* y, Field& x) const override {
+    std::vector<float> wy(y, y + range_size());
+    weigh(wy.data());
+    inner_->adjoint(wy.data(), x);
+  }
+  double sum_domain(double local) const override { return inner_->sum_domain(local); }
+  bool normal_diagonal(const Field& w, float* d) const override {
+    if (!inner_->normal_diagonal(w, d)) return false;
+    weigh(d);
+    return true;
+  }
+  PhaseTimes times() const override { return inner_->times(); }
+
+ private:
+  void weigh(float* y) const {
+    for (std::size_t k = 0; k < weights_.size(); ++k) {
+      const std::vector<float>& w = *weights_[k];
+      float* yk = y + offsets_[k];
+      for (std::size_t i = 0; i < w.size(); ++i) yk[i] *= w[i];
+    }
+  }
+  std::unique_ptr<LinearOperator> inner_;
+  std::vector<std::shared_ptr<const std::vector<float>>> weights_;
+  std::vector<std::int64_t> offsets_;
+};
+
 // The data b: one image per view, where many views may share one image
 // buffer (the symmetric case stores the photograph once).
 struct ImageStack {
