@@ -112,9 +112,10 @@ struct Server {
   }
 };
 
-Server start_server(const std::string& volume, const std::string& err) {
+Server start_server(const std::string& volume, const std::string& err, const std::string& extra = "") {
   Server s;
-  const std::string cmd = "echo $$; exec '" + kExe + "' view '" + volume + "' --no-browser --port 0 2>'" + err + "'";
+  const std::string cmd =
+      "echo $$; exec '" + kExe + "' view '" + volume + "' --no-browser --port 0" + extra + " 2>'" + err + "'";
   s.out = popen(cmd.c_str(), "r");
   char line[256] = {0};
   if (fgets(line, sizeof line, s.out)) s.pid = std::atoi(line);
@@ -285,7 +286,8 @@ TEST(ViewerServer, OversizedRequestsGet4xxAndManyClientsAreServed) {
   const std::string dir = test_dir("viewer_limits");
   const std::string vol = dir + "/blobs.nrrd";
   write_volume(vol, test_volume());
-  Server s = start_server(vol, dir + "/err.txt");
+  // --watch: the watcher thread runs beside the pool (ThreadSanitizer sees both).
+  Server s = start_server(vol, dir + "/err.txt", " --watch");
   const int port = s.port();
   EXPECT_EQ(http_get("127.0.0.1", port, "/" + std::string(10000, 'a')), 414);
   const std::string body(100000, 'x');
