@@ -222,6 +222,27 @@ TEST(Cli, MaskedHoleIsFilledFromTheSymmetry) {
   EXPECT_GT(dark, 4 * rest);
 }
 
+// render, animate and convert refuse what cannot fit with one line naming
+// the estimate, and write nothing (issue #25 item 5).
+TEST(Cli, RenderAnimateConvertRefuseWhatCannotFit) {
+  const std::string dir = test_dir();
+  ASSERT_EQ(run("phantom ball --size 64 -o " + dir + "/ball.nrrd").status, 0);
+  const std::string small = "NEB_TEST_AVAILABLE_MIB=3 ";  // the 64³ volume is 1 MiB, its fields 1.1 MiB each
+  for (const std::string& cmd : {"render " + dir + "/ball.nrrd -o " + dir + "/big.png --size 2000x2000",
+                                 "animate " + dir + "/ball.nrrd -o " + dir + "/frames_big/ --frames 2 --size 2000x2000",
+                                 "convert " + dir + "/ball.nrrd -o " + dir + "/big.vdb"}) {
+    std::filesystem::remove_all(dir + "/frames_big");
+    const Result r = run(cmd, cmd.rfind("convert", 0) == 0 ? "NEB_TEST_AVAILABLE_MIB=1.5 " : small);
+    EXPECT_EQ(r.status, 1) << cmd << ": " << r.err;
+    EXPECT_NE(r.err.find("not enough memory"), std::string::npos) << cmd << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir + "/big.png"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/big.vdb"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/frames_big/frame_00000.png"));
+  EXPECT_EQ(run("render " + dir + "/ball.nrrd -o " + dir + "/fits.png", small).status, 0);
+}
+
 TEST(Cli, AnimationWritesTheRequestedFrames) {
   const std::string dir = test_dir();
   ASSERT_EQ(run("phantom torus --size 16 -o " + dir + "/torus.nrrd").status, 0);
