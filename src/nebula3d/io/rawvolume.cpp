@@ -55,10 +55,13 @@ void write_rawvolume(const std::string& path, const Volume& v, const std::string
 }
 
 namespace {
-// The numbers of `Key = { a, b, c }` or `Key = a` in the dictionary's text.
-std::vector<double> lua_numbers(const std::string& text, const std::string& key, std::size_t count,
-                                const std::string& file) {
-  const std::regex re(key + R"(\s*=\s*(\{[^}]*\}|[-+0-9.eE]+))");
+// The pattern of `Key = { a, b, c }` or `Key = a` (compiled once per key:
+// std::regex construction dominates a small dictionary's reading).
+std::regex lua_pattern(const std::string& key) { return std::regex(key + R"(\s*=\s*(\{[^}]*\}|[-+0-9.eE]+))"); }
+
+// The numbers of `key`'s value in the dictionary's text.
+std::vector<double> lua_numbers(const std::string& text, const std::regex& re, const std::string& key,
+                                std::size_t count, const std::string& file) {
   std::smatch m;
   require(std::regex_search(text, m, re), "'" + file + "' has no " + key);
   std::string body = m[1].str();
@@ -78,8 +81,11 @@ Volume read_rawvolume(const std::string& path) {
   std::stringstream text;
   text << d.rdbuf();
   const std::string t = text.str();
-  const auto dims = lua_numbers(t, "Dimensions", 3, dict_path);
-  const auto lo = lua_numbers(t, "LowerDomainBound", 3, dict_path), hi = lua_numbers(t, "UpperDomainBound", 3, dict_path);
+  static const std::regex dims_re = lua_pattern("Dimensions"), lo_re = lua_pattern("LowerDomainBound"),
+                          hi_re = lua_pattern("UpperDomainBound");
+  const auto dims = lua_numbers(t, dims_re, "Dimensions", 3, dict_path);
+  const auto lo = lua_numbers(t, lo_re, "LowerDomainBound", 3, dict_path);
+  const auto hi = lua_numbers(t, hi_re, "UpperDomainBound", 3, dict_path);
   Volume v;
   for (int a = 0; a < 3; ++a)
     require(dims[a] >= 1 && dims[a] <= 65536 && dims[a] == std::floor(dims[a]),
