@@ -216,7 +216,8 @@ TEST(Cli, MaskedHoleIsFilledFromTheSymmetry) {
   std::string said;
   const auto [in_hole, elsewhere] = errors("nan", &said);
   const auto [dark, rest] = errors("zero", nullptr);
-  std::printf("hole error %.4f, elsewhere %.4f; unmasked zeros: %.4f, %.4f\n", in_hole, elsewhere, dark, rest);
+  std::printf("%d masked pixels: hole error %.4f, elsewhere %.4f; unmasked zeros: %.4f, %.4f\n", holes, in_hole,
+              elsewhere, dark, rest);
   EXPECT_NE(said.find("masked: " + std::to_string(holes) + " pixels"), std::string::npos) << said;
   EXPECT_LE(in_hole, 2 * elsewhere);
   EXPECT_GT(dark, 4 * rest);
