@@ -458,6 +458,15 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
             std::string::npos);
   EXPECT_NE(bad("{" + vol + R"(, "views": [{"image": "a.fits", "direction": [0,1,0], "up": [0,2,0]}]})").find("parallel"),
             std::string::npos);
+  // Sizes that are no int (found by fuzzing: nlohmann's get<int>() of 8.9e38 is undefined).
+  const std::string view = R"("image": "a.fits", "direction": [0,0,-1], "up": [0,1,0])";
+  EXPECT_NE(bad("{" + vol + R"(, "views": [{)" + view + R"(, "height": 888888888888888888888888888888888888816}]})")
+                .find("'height' must be a whole number"),
+            std::string::npos);
+  EXPECT_NE(bad("{" + vol + R"(, "views": [{)" + view + R"(, "width": 2.5}]})").find("'width' must be a whole number"),
+            std::string::npos);
+  EXPECT_NE(bad(R"({"volume": {"size": [4, 1e12, 4]}, "views": [{)" + view + "}]}").find("whole numbers"),
+            std::string::npos);
   EXPECT_NE(bad(R"({"views": []})").find("volume"), std::string::npos);
   EXPECT_NE(bad("{" + vol + R"(, "views": []})").find("empty"), std::string::npos);
   EXPECT_NE(bad("{ not json").find("JSON"), std::string::npos);

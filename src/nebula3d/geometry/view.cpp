@@ -49,6 +49,18 @@ json vec3_json(Vec3 v) { return json::array({v.x, v.y, v.z}); }
 
 }  // namespace
 
+namespace {
+// A whole number field in [1, limit] (JSON numbers may be fractional or
+// beyond int; nlohmann's get<int>() of those is undefined or wraps).
+int whole_field(const json& j, const char* key, int fallback, int limit, const std::string& where) {
+  if (!j.contains(key)) return fallback;
+  const json& v = j[key];
+  require(v.is_number_integer() && v.get<std::int64_t>() >= 1 && v.get<std::int64_t>() <= limit,
+          where + ": '" + key + "' must be a whole number from 1 to " + std::to_string(limit));
+  return int(v.get<std::int64_t>());
+}
+}  // namespace
+
 ViewSet read_views_file(const std::string& path) {
   std::ifstream in(path);
   require(bool(in), "cannot open views file '" + path + "'");
@@ -83,9 +95,10 @@ ViewSet read_views_file(const std::string& path) {
     require(vol.contains("size") && vol["size"].is_array() && vol["size"].size() == 3,
             path + ": volume.size must be an array of 3 integers");
     for (int a = 0; a < 3; ++a) {
-      require(vol["size"][a].is_number_integer(), path + ": volume.size must be integers");
-      set.volume.size[a] = vol["size"][a].get<int>();
-      require(set.volume.size[a] > 0, path + ": volume.size must be positive");
+      const json& e = vol["size"][a];
+      require(e.is_number_integer() && e.get<std::int64_t>() >= 1 && e.get<std::int64_t>() <= 65536,
+              path + ": volume.size must be whole numbers from 1 to 65536");
+      set.volume.size[a] = int(e.get<std::int64_t>());
     }
     set.volume.voxel_size = vol.value("voxel_size", 1.0);
     require(set.volume.voxel_size > 0, path + ": volume.voxel_size must be positive");
@@ -103,8 +116,8 @@ ViewSet read_views_file(const std::string& path) {
       if (jv.contains("offset")) v.offset = read_vec3(jv, "offset", where);
       v.constraint = jv.value("constraint", false);
       // Image size comes from the image; views files may carry it for `project`.
-      v.width = jv.value("width", set.volume.size.x);
-      v.height = jv.value("height", set.volume.size.y);
+      v.width = whole_field(jv, "width", set.volume.size.x, 1 << 20, where);
+      v.height = whole_field(jv, "height", set.volume.size.y, 1 << 20, where);
       validate_view(v, where);
       set.views.push_back(v);
     }
