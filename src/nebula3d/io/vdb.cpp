@@ -73,7 +73,10 @@ Volume read_vdb(const std::string& path) {
   openvdb::GridPtrVecPtr grids;
   try {
     openvdb::io::File file(path);
-    file.open();
+    // No delayed loading: the whole file is read now, and OpenVDB 10's
+    // delayed-load path asserts (aborts) on a corrupt leaf mask that the
+    // plain path reports as an exception (found by fuzzing).
+    file.open(/*delayLoad=*/false);
     grids = file.getGrids();
     file.close();
   } catch (const std::exception& e) {
