@@ -116,7 +116,12 @@ TEST(Cli, SigtermCheckpointsAndResumeIsIdentical) {
   EXPECT_FALSE(std::filesystem::exists(dir + "/part.nrrd"));
   EXPECT_TRUE(std::filesystem::exists(dir + "/part.nrrd.checkpoint.c0"));
   ASSERT_EQ(run(args + " -o " + dir + "/part.nrrd --resume").status, 0);
-  EXPECT_EQ(read_volume(dir + "/part.nrrd").data, read_volume(dir + "/whole.nrrd").data);
+  // Byte for byte, header included (what cmp(1) checks).
+  auto bytes = [](const std::string& f) {
+    std::ifstream in(f, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), {});
+  };
+  EXPECT_EQ(bytes(dir + "/part.nrrd"), bytes(dir + "/whole.nrrd"));
   for (int c = 0; c < 3; ++c) EXPECT_FALSE(std::filesystem::exists(dir + "/part.nrrd.checkpoint.c" + std::to_string(c)));
 }
 
