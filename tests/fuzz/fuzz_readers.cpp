@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <new>
 #include <string>
 #include <string_view>
 
@@ -131,6 +132,24 @@ void run(const std::uint8_t* data, std::size_t size) {
 }
 
 }  // namespace
+
+#ifdef NEB_FUZZ_VDB
+// OpenVDB 10 takes the lengths of its header strings from the file, and on
+// some truncated files from memory it never wrote, so it may ask for
+// terabytes. A Release build's operator new then throws std::bad_alloc,
+// which read_vdb turns into one line; ASan's reports the request and stops.
+// This harness's operator new refuses over 256 MiB as the Release one would.
+void* operator new(std::size_t n) {
+  if (n > (std::size_t(256) << 20)) throw std::bad_alloc();
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+#endif
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   try {
