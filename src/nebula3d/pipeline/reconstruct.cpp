@@ -168,16 +168,19 @@ void scale_images(const Level& fine, Level& c) {
     for (const auto& images : fine.channel_images) c.channel_images.push_back(scaled_images(images, fine.views, c.views));
     return;
   }
-  const auto cover = scaled_images(fine.weights, fine.views, c.views);
-  std::vector<std::pair<const void*, std::shared_ptr<const std::vector<float>>>> made;
-  auto once = [&](const void* key, auto make) {
+  // Views that share a buffer share its result; a cache per buffer set (the
+  // keys are addresses, valid while that set lives).
+  using Cache = std::vector<std::pair<const void*, std::shared_ptr<const std::vector<float>>>>;
+  auto once = [](Cache& made, const void* key, auto make) {
     for (const auto& [k, v] : made)
       if (k == key) return v;
     made.emplace_back(key, std::make_shared<const std::vector<float>>(make()));
     return made.back().second;
   };
+  const auto cover = scaled_images(fine.weights, fine.views, c.views);
+  Cache made_weights;
   for (const auto& w : cover)
-    c.weights.push_back(once(w.get(), [&] {
+    c.weights.push_back(once(made_weights, w.get(), [&] {
       std::vector<float> t(w->size());
       for (std::size_t i = 0; i < t.size(); ++i) t[i] = (*w)[i] >= 0.5f ? 1.0f : 0.0f;
       return t;
@@ -185,8 +188,9 @@ void scale_images(const Level& fine, Level& c) {
   for (const auto& images : fine.channel_images) {
     const auto scaled = scaled_images(images, fine.views, c.views);
     std::vector<std::shared_ptr<const std::vector<float>>> out;
+    Cache made;
     for (std::size_t k = 0; k < scaled.size(); ++k)
-      out.push_back(once(scaled[k].get(), [&] {
+      out.push_back(once(made, scaled[k].get(), [&] {
         std::vector<float> b(*scaled[k]);
         for (std::size_t i = 0; i < b.size(); ++i) b[i] = (*cover[k])[i] >= 0.5f ? b[i] / (*cover[k])[i] : 0.0f;
         return b;
