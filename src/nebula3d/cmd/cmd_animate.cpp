@@ -55,6 +55,7 @@ void add_animate(CLI::App& app) {
   sub->add_flag("-q,--quiet", opt->quiet, "no progress output");
   sub->add_option("--backend", opt->backend, "auto (a CUDA device when there is one), cpu or cuda")->capture_default_str();
   sub->callback([opt] {
+    install_interrupt_handlers();  // before any work: a signal while reading stops cleanly too
     require(opt->tone.gamma >= 0 && std::isfinite(opt->tone.gamma), "--gamma must be positive (0: the sRGB curve)");
     const std::string ext = lower_extension(opt->out);
     const bool video = ext == ".mp4" || ext == ".gif";
@@ -80,7 +81,6 @@ void add_animate(CLI::App& app) {
                      dir.c_str());
       }
     }
-    install_interrupt_handlers();
     std::filesystem::create_directories(dir);
     require(std::filesystem::is_directory(dir), "cannot create folder '" + dir + "'");
     // One exposure for the whole animation: that of the first frame.

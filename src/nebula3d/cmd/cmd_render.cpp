@@ -44,6 +44,7 @@ void add_render(CLI::App& app) {
   sub->add_option("--bits", opt->bits, "PNG depth: 8 or 16");
   sub->add_option("--backend", opt->backend, "auto (a CUDA device when there is one), cpu or cuda")->capture_default_str();
   sub->callback([opt] {
+    install_interrupt_handlers();  // before any work: a signal while reading stops cleanly too
     const std::string ext = lower_extension(opt->out);
     require(ext == ".png" || ext == ".exr" || is_fits_path(opt->out),
             "unknown image extension '" + ext + "' (use .png, .fits or .exr)");
@@ -51,7 +52,6 @@ void add_render(CLI::App& app) {
     require(opt->tone.gamma >= 0 && std::isfinite(opt->tone.gamma), "--gamma must be positive (0: the sRGB curve)");
     const Backend backend = resolve_backend(parse_backend(opt->backend));
     check_writable(opt->out);
-    install_interrupt_handlers();
     if (!opt->size.empty()) parse_image_size(opt->size, opt->render.camera.width, opt->render.camera.height);
     const Volume v = read_volume(opt->volume);
     const Image raw = render(v, opt->render, backend);
