@@ -206,12 +206,7 @@ PhantomJob phantom_job(const std::string& name, int n, int views, double jitter)
 }
 
 double relative_error(const std::vector<float>& r, const std::vector<float>& truth) {
-  double e = 0, t = 0;
-  for (std::size_t i = 0; i < truth.size(); ++i) {
-    e += (double(r[i]) - truth[i]) * (double(r[i]) - truth[i]);
-    t += double(truth[i]) * truth[i];
-  }
-  return std::sqrt(e / t);
+  return relative_difference(r, truth);
 }
 
 // A symmetric phantom from jittered axial views with the Earth view enforced:
