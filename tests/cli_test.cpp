@@ -41,6 +41,21 @@ Result run(const std::string& args, const std::string& env = "") {
   return {WEXITSTATUS(rc), std::string((std::istreambuf_iterator<char>(in)), {})};
 }
 
+// Runs the program and sends it SIGTERM once the shell test `ready` holds
+// (a file it writes once under way), or after 60 s: a fixed delay raced the
+// program's start on a loaded CI machine, where the default action killed it
+// before its handler was installed. Returns the program's status.
+Result run_until(const std::string& args, const std::string& ready) {
+  const std::string errfile = test_dir() + "/stderr.txt";
+  const std::string script = "( " + std::string(NEB_EXE) + " " + args + " 2>" + errfile +
+                             " >/dev/null & pid=$!; i=0; while ! [ " + ready +
+                             " ] && kill -0 $pid 2>/dev/null && [ $i -lt 3000 ]; do sleep 0.02; i=$((i+1)); done; "
+                             "kill -TERM $pid 2>/dev/null; wait $pid )";
+  const int rc = std::system(script.c_str());
+  std::ifstream in(errfile);
+  return {WEXITSTATUS(rc), std::string((std::istreambuf_iterator<char>(in)), {})};
+}
+
 std::string text_of_info() {
   const std::string out = test_dir() + "/info_skip.txt";
   if (std::system((std::string(NEB_EXE) + " info >" + out).c_str()) != 0) return "";
@@ -107,15 +122,19 @@ TEST(Cli, SigtermCheckpointsAndResumeIsIdentical) {
   const std::string args = "reconstruct " + dir + "/photo.png --symmetry spherical --views 8 --iterations 400 --size 32 -q";
   ASSERT_EQ(run(args + " -o " + dir + "/whole.nrrd").status, 0);
   std::filesystem::remove(dir + "/part.nrrd");
-  // timeout(1) sends the signal; --preserve-status returns the program's status.
-  const auto stopped = run(args + " -o " + dir + "/part.nrrd", "timeout --preserve-status -s TERM 0.5 ");
+  // The signal goes once FISTA is iterating: a periodic checkpoint (every
+  // iteration, same volume) shows it.
+  const std::string ckpt = dir + "/part.nrrd.checkpoint";
+  std::filesystem::remove(ckpt + ".c0");
+  const auto stopped = run_until(args + " -o " + dir + "/part.nrrd --checkpoint " + ckpt + " --checkpoint-every 1",
+                                 "-e " + ckpt + ".c0");
   if (stopped.status == 0) GTEST_SKIP() << "the run ended before the signal (a very fast machine)";
   EXPECT_EQ(stopped.status, 143) << stopped.err;
   EXPECT_NE(stopped.err.find("--resume"), std::string::npos) << stopped.err;
   EXPECT_EQ(std::count(stopped.err.begin(), stopped.err.end(), '\n'), 1) << stopped.err;
   EXPECT_FALSE(std::filesystem::exists(dir + "/part.nrrd"));
   EXPECT_TRUE(std::filesystem::exists(dir + "/part.nrrd.checkpoint.c0"));
-  ASSERT_EQ(run(args + " -o " + dir + "/part.nrrd --resume").status, 0);
+  ASSERT_EQ(run(args + " -o " + dir + "/part.nrrd --checkpoint " + ckpt + " --resume").status, 0);
   // Byte for byte, header included (what cmp(1) checks).
   auto bytes = [](const std::string& f) {
     std::ifstream in(f, std::ios::binary);
@@ -132,8 +151,8 @@ TEST(Cli, SigtermStopsAnimateAndRenderWithNoPartialFile) {
   const std::string dir = test_dir();
   ASSERT_EQ(run("phantom torus --size 48 -o " + dir + "/torus.nrrd").status, 0);
   std::filesystem::remove_all(dir + "/frames");
-  const auto stopped = run("animate " + dir + "/torus.nrrd -o " + dir + "/frames/ --frames 2000 --size 160x120 -q",
-                           "timeout --preserve-status -s TERM 1.5 ");
+  const auto stopped = run_until("animate " + dir + "/torus.nrrd -o " + dir + "/frames/ --frames 2000 --size 160x120 -q",
+                                 "-n \"$(ls " + dir + "/frames/ 2>/dev/null | grep '\\.png$')\"");
   if (stopped.status == 0) GTEST_SKIP() << "the animation ended before the signal (a very fast machine)";
   EXPECT_EQ(stopped.status, 143) << stopped.err;
   EXPECT_NE(stopped.err.find("stopped by SIGTERM"), std::string::npos) << stopped.err;
