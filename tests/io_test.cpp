@@ -22,6 +22,7 @@
 #include "nebula3d/io/exr.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
+#include "nebula3d/io/vdb.h"
 #include "test_dir.h"
 
 namespace neb {
@@ -415,6 +416,39 @@ TEST(VolumeIO, VtiHeaderAndAtomicWrites) {
     write_volume(dir + "/v.vdb", small_volume(3));
     EXPECT_GT(std::filesystem::file_size(dir + "/v.vdb"), 100u);
   }
+}
+
+// A .vdb that makes OpenVDB 10 overflow a heap buffer (an upstream fault,
+// tests/fuzz/upstream/README.md) is read in a child process (vdb.h): this
+// process gets one InputError line and goes on (in one process the heap is
+// corrupt and the Release build aborts, exit 134). The file the child
+// streams back equals the one read here.
+TEST(VolumeIO, VdbThatCrashesOpenVdbIsOneLine) {
+  if (!openvdb_available()) GTEST_SKIP() << "built without OpenVDB";
+  const std::string bad = std::string(NEB_SOURCE_DIR) + "/tests/fuzz/upstream/vdb/vdb-crash-d1e8a9f726ea844a4d6bb1626b70c5f5aca19133";
+  const std::string dir = test_dir();
+  std::filesystem::copy_file(bad, dir + "/crash.vdb", std::filesystem::copy_options::overwrite_existing);
+  try {
+    read_volume(dir + "/crash.vdb");
+    ADD_FAILURE() << "a corrupt file was read";
+  } catch (const InputError& e) {
+    const std::string line = e.what();
+    EXPECT_NE(line.find("OpenVDB"), std::string::npos) << line;
+    EXPECT_EQ(line.find('\n'), std::string::npos) << line;
+  }
+  for (int ch : {1, 3}) {
+    Volume v = small_volume(ch);
+    for (float& x : v.data) x = std::abs(x) + 0.25f;
+    v.keys.emplace_back("nebula3d_note", std::string(5000, 'k'));
+    write_volume(dir + "/child.vdb", v);
+    const Volume child = read_volume(dir + "/child.vdb"), here = read_vdb_in_process(dir + "/child.vdb");
+    EXPECT_EQ(child.data, here.data);
+    EXPECT_EQ(child.data.size(), v.data.size());
+    EXPECT_EQ(child.keys, here.keys);
+    EXPECT_EQ(child.geometry.size, v.geometry.size);
+    EXPECT_EQ(child.geometry.voxel_size, here.geometry.voxel_size);
+  }
+  EXPECT_THROW(read_volume(dir + "/none.vdb"), InputError);
 }
 
 TEST(ViewsFile, RoundTripAndRejectsBadViews) {

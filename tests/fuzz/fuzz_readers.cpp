@@ -18,6 +18,7 @@
 #include "nebula3d/geometry/view.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/rawvolume.h"
+#include "nebula3d/io/vdb.h"
 #include "nebula3d/io/volume_io.h"
 
 #ifdef NEB_FUZZ_CONFIG
@@ -125,6 +126,10 @@ void run(const std::uint8_t* data, std::size_t size) {
     if (image) {
       neb::read_image(path);
       if (kTarget == "fits") neb::read_fits_wcs_cards(path);
+    } else if (kTarget == "vdb") {
+      // In this process, so that the sanitizers see OpenVDB's own faults
+      // (read_vdb reads in a child, vdb.h).
+      neb::read_vdb_in_process(path);
     } else {
       neb::read_volume(path);
     }
@@ -138,9 +143,13 @@ void run(const std::uint8_t* data, std::size_t size) {
 // some truncated files from memory it never wrote, so it may ask for
 // terabytes. A Release build's operator new then throws std::bad_alloc,
 // which read_vdb turns into one line; ASan's reports the request and stops.
-// This harness's operator new refuses over 256 MiB as the Release one would.
+// This harness's operator new refuses over 16 MiB (a request ASan would zero
+// and poison, 0.2 s an input at 256 MiB), as the Release one would refuse
+// what memory cannot hold.
+// Only inside an input: libFuzzer's own fork mode (-fork) allocates more.
+static thread_local bool in_input = false;
 void* operator new(std::size_t n) {
-  if (n > (std::size_t(256) << 20)) throw std::bad_alloc();
+  if (in_input && n > (std::size_t(16) << 20)) throw std::bad_alloc();
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }
@@ -152,10 +161,16 @@ void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 #endif
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+#ifdef NEB_FUZZ_VDB
+  in_input = true;
+#endif
   try {
     run(data, size);
   } catch (const neb::InputError&) {
     // the refusal users see
   }
+#ifdef NEB_FUZZ_VDB
+  in_input = false;
+#endif
   return 0;
 }

@@ -10,6 +10,14 @@
 #ifdef NEB_HAVE_OPENVDB
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Dense.h>
+#include <signal.h>
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <functional>
 #endif
 
 namespace neb {
@@ -68,7 +76,16 @@ void write_vdb(const std::string& path, const Volume& v, bool half) {
     file.close();
   });
 }
-Volume read_vdb(const std::string& path) {
+namespace {
+
+// An opened file: the grids, and the header of the Volume they fill.
+struct OpenedVdb {
+  openvdb::FloatGrid::Ptr density;
+  openvdb::Vec3SGrid::Ptr color;
+  Volume header;  // geometry, channels and keys; no data
+};
+
+OpenedVdb open_vdb(const std::string& path) {
   openvdb::initialize();
   openvdb::GridPtrVecPtr grids;
   try {
@@ -82,23 +99,22 @@ Volume read_vdb(const std::string& path) {
   } catch (const std::exception& e) {
     fail("cannot read '" + path + "' as OpenVDB: " + e.what());
   }
-  openvdb::FloatGrid::Ptr density;
-  openvdb::Vec3SGrid::Ptr color;
+  OpenedVdb f;
   for (const auto& g : *grids) {
-    if (g->getName() == "density") density = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
-    if (g->getName() == "color") color = openvdb::gridPtrCast<openvdb::Vec3SGrid>(g);
+    if (g->getName() == "density") f.density = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
+    if (g->getName() == "color") f.color = openvdb::gridPtrCast<openvdb::Vec3SGrid>(g);
   }
-  require(density != nullptr, "'" + path + "' has no float grid named 'density'");
-  Volume v;
-  v.channels = color ? 3 : 1;
-  const openvdb::Vec3d h = density->transform().voxelSize();
+  require(f.density != nullptr, "'" + path + "' has no float grid named 'density'");
+  Volume& v = f.header;
+  v.channels = f.color ? 3 : 1;
+  const openvdb::Vec3d h = f.density->transform().voxelSize();
   require(h[0] > 0 && std::abs(h[0] - h[1]) < 1e-9 * h[0] && std::abs(h[1] - h[2]) < 1e-9 * h[0],
           "'" + path + "': nebula3d reads cubic voxels only");
   Index3 n;
-  if (const auto m = density->getMetadata<openvdb::Vec3IMetadata>("nebula3d_size")) {
+  if (const auto m = f.density->getMetadata<openvdb::Vec3IMetadata>("nebula3d_size")) {
     n = {m->value()[0], m->value()[1], m->value()[2]};
   } else {
-    const openvdb::CoordBBox b = density->evalActiveVoxelBoundingBox();
+    const openvdb::CoordBBox b = f.density->evalActiveVoxelBoundingBox();
     require(b.min().x() >= 0 && b.min().y() >= 0 && b.min().z() >= 0, "'" + path + "': negative voxel indices");
     require(b.max().x() < 65536 && b.max().y() < 65536 && b.max().z() < 65536,
             "'" + path + "': volume sizes must be at most 65536");
@@ -109,22 +125,167 @@ Volume read_vdb(const std::string& path) {
   require(std::isfinite(h[0]), "'" + path + "': the voxel size must be finite");
   v.geometry = {n, h[0]};
   checked_bytes(std::uint64_t(v.geometry.voxel_count()) * v.channels, sizeof(float), "reading '" + path + "'");
-  for (auto it = density->beginMeta(); it != density->endMeta(); ++it)
+  for (auto it = f.density->beginMeta(); it != f.density->endMeta(); ++it)
     if (it->second->typeName() == openvdb::StringMetadata::staticTypeName()) v.keys.emplace_back(it->first, it->second->str());
-  v.data.assign(std::size_t(v.geometry.voxel_count()) * v.channels, 0.0f);
-  auto dacc = density->getConstAccessor();
-  for (int k = 0; k < n.z; ++k)
+  return f;
+}
+
+// Slice k of the dense volume (x fastest, channels interleaved) into out.
+void fill_slice(const OpenedVdb& f, int k, float* out) {
+  const Index3 n = f.header.geometry.size;
+  if (f.color) {
+    auto acc = f.color->getConstAccessor();
     for (int j = 0; j < n.y; ++j)
       for (int i = 0; i < n.x; ++i) {
-        const std::size_t q = (std::size_t(k) * n.y + j) * n.x + i;
-        const openvdb::Coord c(i, j, k);
-        if (color) {
-          const openvdb::Vec3s rgb = color->tree().getValue(c);
-          for (int ch = 0; ch < 3; ++ch) v.data[3 * q + ch] = rgb[ch];
-        } else {
-          v.data[q] = dacc.getValue(c);
-        }
+        const openvdb::Vec3s rgb = acc.getValue(openvdb::Coord(i, j, k));
+        for (int ch = 0; ch < 3; ++ch) out[3 * (std::size_t(j) * n.x + i) + ch] = rgb[ch];
       }
+  } else {
+    auto acc = f.density->getConstAccessor();
+    for (int j = 0; j < n.y; ++j)
+      for (int i = 0; i < n.x; ++i) out[std::size_t(j) * n.x + i] = acc.getValue(openvdb::Coord(i, j, k));
+  }
+}
+
+std::size_t slice_floats(const Volume& v) { return std::size_t(v.geometry.size.x) * v.geometry.size.y * v.channels; }
+
+// The child's side of the pipe: a status byte (0 a volume follows, 1 an
+// InputError's line, 2 another error's), then the header and the slices.
+bool put(int fd, const void* p, std::size_t n) {
+  const char* c = static_cast<const char*>(p);
+  while (n > 0) {
+    const ssize_t w = ::write(fd, c, n);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) return false;
+    c += w;
+    n -= std::size_t(w);
+  }
+  return true;
+}
+bool put_string(int fd, const std::string& s) {
+  const std::uint32_t len = std::uint32_t(s.size());
+  return put(fd, &len, 4) && put(fd, s.data(), s.size());
+}
+bool get(int fd, void* p, std::size_t n) {
+  char* c = static_cast<char*>(p);
+  while (n > 0) {
+    const ssize_t r = ::read(fd, c, n);
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) return false;
+    c += r;
+    n -= std::size_t(r);
+  }
+  return true;
+}
+bool get_string(int fd, std::string& s, std::uint32_t limit) {
+  std::uint32_t len = 0;
+  if (!get(fd, &len, 4) || len > limit) return false;
+  s.resize(len);
+  return get(fd, s.data(), len);
+}
+
+[[noreturn]] void child_read(const std::string& path, int fd) {
+  std::uint8_t status = 0;
+  std::string message;
+  try {
+    const OpenedVdb f = open_vdb(path);
+    const Volume& v = f.header;
+    const std::int32_t dims[4] = {v.geometry.size.x, v.geometry.size.y, v.geometry.size.z, v.channels};
+    const std::uint32_t keys = std::uint32_t(v.keys.size());
+    bool ok = put(fd, &status, 1) && put(fd, dims, sizeof dims) && put(fd, &v.geometry.voxel_size, 8) &&
+              put(fd, &keys, 4);
+    for (const auto& [key, value] : v.keys) ok = ok && put_string(fd, key) && put_string(fd, value);
+    std::vector<float> slice(slice_floats(v));
+    for (int k = 0; ok && k < v.geometry.size.z; ++k) {
+      fill_slice(f, k, slice.data());
+      ok = put(fd, slice.data(), slice.size() * sizeof(float));
+    }
+    _exit(ok ? 0 : 3);
+  } catch (const InputError& e) {
+    status = 1;
+    message = e.what();
+  } catch (const std::exception& e) {
+    status = 2;
+    message = e.what();
+  }
+  put(fd, &status, 1);
+  put_string(fd, message);
+  _exit(1);
+}
+
+}  // namespace
+
+Volume read_vdb_in_process(const std::string& path) {
+  const OpenedVdb f = open_vdb(path);
+  Volume v = f.header;
+  const std::size_t per = slice_floats(v);
+  v.data.assign(per * v.geometry.size.z, 0.0f);
+  for (int k = 0; k < v.geometry.size.z; ++k) fill_slice(f, k, v.data.data() + per * k);
+  return v;
+}
+
+Volume read_vdb(const std::string& path) {
+  openvdb::initialize();  // here, not in the child: its registry takes a lock
+  int fds[2];
+  if (::pipe(fds) != 0) return read_vdb_in_process(path);
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    ::close(fds[0]);
+    ::close(fds[1]);
+    return read_vdb_in_process(path);
+  }
+  if (pid == 0) {
+    ::close(fds[0]);
+    // Its stderr is glibc's report of the heap it corrupted: the caller
+    // says one line instead.
+    if (const int null = ::open("/dev/null", O_WRONLY); null >= 0) ::dup2(null, 2);
+    child_read(path, fds[1]);
+  }
+  ::close(fds[1]);
+  // Read all that the child sends, then its exit status; the pipe is closed
+  // and the child reaped on every path.
+  std::uint8_t status = 255;
+  std::string message;
+  Volume v;
+  bool whole = get(fds[0], &status, 1);
+  if (whole && status == 0) {
+    std::int32_t dims[4];
+    std::uint32_t keys = 0;
+    whole = get(fds[0], dims, sizeof dims) && get(fds[0], &v.geometry.voxel_size, 8) && get(fds[0], &keys, 4) &&
+            keys <= 100000;
+    if (whole) {
+      v.geometry.size = {dims[0], dims[1], dims[2]};
+      v.channels = dims[3];
+      for (std::uint32_t i = 0; whole && i < keys; ++i) {
+        std::string key, value;
+        whole = get_string(fds[0], key, 1u << 20) && get_string(fds[0], value, 1u << 26);
+        v.keys.emplace_back(std::move(key), std::move(value));
+      }
+    }
+    if (whole) {
+      // The child checked these; the sizes are read from a pipe all the same.
+      whole = v.geometry.size.x > 0 && v.geometry.size.y > 0 && v.geometry.size.z > 0 && v.geometry.size.x <= 65536 &&
+              v.geometry.size.y <= 65536 && v.geometry.size.z <= 65536 && (v.channels == 1 || v.channels == 3);
+    }
+    if (whole) {
+      checked_bytes(std::uint64_t(v.geometry.voxel_count()) * v.channels, sizeof(float), "reading '" + path + "'");
+      v.data.assign(slice_floats(v) * v.geometry.size.z, 0.0f);
+      whole = get(fds[0], v.data.data(), v.data.size() * sizeof(float));
+    }
+  } else if (whole) {
+    whole = get_string(fds[0], message, 1u << 20);
+  }
+  ::close(fds[0]);
+  int wstatus = 0;
+  while (::waitpid(pid, &wstatus, 0) < 0 && errno == EINTR) {
+  }
+  if (WIFSIGNALED(wstatus))
+    fail("cannot read '" + path + "' as OpenVDB: OpenVDB's reader crashed on it (" + strsignal(WTERMSIG(wstatus)) +
+         "); the file is corrupt");
+  if (whole && status == 1) fail(message);
+  if (whole && status == 2) throw std::runtime_error(message);
+  if (!whole || status != 0 || !WIFEXITED(wstatus) || WEXITSTATUS(wstatus) != 0)
+    fail("cannot read '" + path + "' as OpenVDB: its reader stopped without an answer");
   return v;
 }
 #else
@@ -132,6 +293,7 @@ bool openvdb_available() { return false; }
 Volume read_vdb(const std::string& path) {
   fail("cannot read '" + path + "': this build has no OpenVDB (apt-get install libopenvdb-dev, then rebuild)");
 }
+Volume read_vdb_in_process(const std::string& path) { return read_vdb(path); }
 void write_vdb(const std::string& path, const Volume&, bool) {
   fail("cannot write '" + path + "': this build has no OpenVDB (apt-get install libopenvdb-dev, then rebuild)");
 }
