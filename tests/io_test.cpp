@@ -427,15 +427,24 @@ TEST(VolumeIO, VdbThatCrashesOpenVdbIsOneLine) {
   if (!openvdb_available()) GTEST_SKIP() << "built without OpenVDB";
   const std::string bad = std::string(NEB_SOURCE_DIR) + "/tests/fuzz/upstream/vdb/vdb-crash-d1e8a9f726ea844a4d6bb1626b70c5f5aca19133";
   const std::string dir = test_dir();
-  std::filesystem::copy_file(bad, dir + "/crash.vdb", std::filesystem::copy_options::overwrite_existing);
-  try {
-    read_volume(dir + "/crash.vdb");
-    ADD_FAILURE() << "a corrupt file was read";
-  } catch (const InputError& e) {
-    const std::string line = e.what();
-    EXPECT_NE(line.find("OpenVDB"), std::string::npos) << line;
-    EXPECT_EQ(line.find('\n'), std::string::npos) << line;
+  // (Under ASan the child's report ends it with exit 1, not a signal: "OpenVDB's
+  // reader stopped without an answer".) A file that keeps OpenVDB looping (over tile counts read past its end)
+  // is given up after the wait (30 s; here 1 s).
+  const std::string hang = std::string(NEB_SOURCE_DIR) + "/tests/fuzz/upstream/vdb/vdb-hang-e406b8c3fc7d";
+  setenv("NEB_TEST_VDB_SECONDS", "1", 1);
+  for (const auto& [file, says] : {std::pair{bad, "OpenVDB's reader"}, std::pair{hang, "did not finish in 1 s"}}) {
+    std::filesystem::copy_file(file, dir + "/bad.vdb", std::filesystem::copy_options::overwrite_existing);
+    try {
+      read_volume(dir + "/bad.vdb");
+      ADD_FAILURE() << "a corrupt file was read: " << file;
+    } catch (const InputError& e) {
+      const std::string line = e.what();
+      EXPECT_NE(line.find("OpenVDB"), std::string::npos) << line;
+      EXPECT_NE(line.find(says), std::string::npos) << line;
+      EXPECT_EQ(line.find('\n'), std::string::npos) << line;
+    }
   }
+  unsetenv("NEB_TEST_VDB_SECONDS");
   for (int ch : {1, 3}) {
     Volume v = small_volume(ch);
     for (float& x : v.data) x = std::abs(x) + 0.25f;

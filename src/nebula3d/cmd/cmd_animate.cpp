@@ -53,7 +53,7 @@ void add_animate(CLI::App& app) {
   sub->add_option("--exposure", opt->tone.exposure, "stops over the automatic exposure");
   sub->add_option("--gamma", opt->tone.gamma, "display gamma instead of the sRGB curve (e.g. 2.2; 1: linear)");
   sub->add_flag("-q,--quiet", opt->quiet, "no progress output");
-  sub->add_option("--backend", opt->backend, "auto (a CUDA device when there is one), cpu or cuda")->capture_default_str();
+  add_backend_option(sub, opt->backend);
   sub->callback([opt] {
     install_interrupt_handlers();  // before any work: a signal while reading stops cleanly too
     require(opt->tone.gamma >= 0 && std::isfinite(opt->tone.gamma), "--gamma must be positive (0: the sRGB curve)");
@@ -86,7 +86,7 @@ void add_animate(CLI::App& app) {
     // One exposure for the whole animation: that of the first frame.
     Progress progress("animate", opt->frames, opt->quiet);
     double white = 0;
-    const Renderer renderer(v, resolve_backend(parse_backend(opt->backend)));
+    const Renderer renderer(v, choose_backend(opt->backend));
     for (int i = 0; i < opt->frames; ++i) {
       RenderOptions ro = opt->render;
       ro.camera.distance = distances[i];

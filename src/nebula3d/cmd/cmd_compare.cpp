@@ -43,7 +43,7 @@ void add_compare(CLI::App& app) {
                 "the reconstruction kept the sky background (volumes that record their preparation say so themselves)");
   sub->add_flag("--linear", opt->linear,
                 "the reconstruction took 8/16-bit values as linear (volumes that record their preparation say so themselves)");
-  sub->add_option("--backend", opt->backend, "renders on auto, cpu or cuda")->capture_default_str();
+  add_backend_option(sub, opt->backend, "renders");
   sub->callback([opt] {
     require(lower_extension(opt->out) == ".png", "compare writes a .png sheet");
     check_writable(opt->out);
@@ -67,7 +67,7 @@ void add_compare(CLI::App& app) {
       as_is = channel_mean(as_is);
       input = channel_mean(input);
     }
-    const Renderer renderer(v, resolve_backend(parse_backend(opt->backend)));
+    const Renderer renderer(v, choose_backend(opt->backend));
     RenderOptions ro;
     const Image earth = renderer.render(ro);
     // And the input exactly as the reconstruction saw it.

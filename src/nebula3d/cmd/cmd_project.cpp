@@ -21,9 +21,9 @@ void add_project(CLI::App& app) {
   sub->add_option("volume", opt->volume, "input volume (.nrrd or .fits)")->required();
   sub->add_option("--views-file", opt->views_file, "views file (JSON, CONTRACT §4)")->required();
   sub->add_option("--out-dir", opt->out_dir, "folder for the FITS images named by each view's 'image'")->required();
-  sub->add_option("--backend", opt->backend, "auto (a CUDA device when there is one), cpu or cuda")->capture_default_str();
+  add_backend_option(sub, opt->backend);
   sub->callback([opt] {
-    const Backend backend = resolve_backend(parse_backend(opt->backend));
+    const Backend backend = choose_backend(opt->backend);
     const ViewSet set = read_views_file(opt->views_file);
     const Volume vol = read_volume(opt->volume);
     require(vol.geometry.size == set.volume.size,

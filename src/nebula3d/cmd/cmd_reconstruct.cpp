@@ -156,7 +156,7 @@ void run(const Options& o) {
   require(o.final_inner >= -1, "--final-inner must not be negative");
   require(o.coarse_iterations >= 0, "--coarse-iterations must not be negative");
   require(o.channels == "auto" || o.channels == "rgb" || o.channels == "luma", "--channels must be rgb or luma");
-  const Backend backend = resolve_backend(parse_backend(o.backend));  // before any work: a missing GPU stops here
+  const Backend backend = choose_backend(o.backend);  // before any work: a missing GPU stops here
   ReconstructJob job;
   bool axial = false;
   Vec3 axis{0, 1, 0};
@@ -277,8 +277,7 @@ void add_reconstruct(CLI::App& app) {
   sub->add_option("--checkpoint", opt->checkpoint, "checkpoint file (written atomically)");
   sub->add_option("--checkpoint-every", opt->checkpoint_every, "iterations between checkpoints")->capture_default_str();
   sub->add_flag("--resume", opt->resume, "continue from --checkpoint (default OUT.checkpoint, written when a signal stops the run) if it exists");
-  sub->add_option("--backend", opt->backend, "auto (a CUDA device when there is one), cpu or cuda")
-      ->capture_default_str();
+  add_backend_option(sub, opt->backend);
   sub->add_flag("-q,--quiet", opt->quiet, "no progress output");
   sub->callback([opt] { run(*opt); });
 }

@@ -42,7 +42,7 @@ void add_render(CLI::App& app) {
   sub->add_option("--gamma", opt->tone.gamma, "display gamma instead of the sRGB curve (e.g. 2.2; 1: linear)");
   sub->add_flag("--log", opt->tone.log, "logarithmic stretch");
   sub->add_option("--bits", opt->bits, "PNG depth: 8 or 16");
-  sub->add_option("--backend", opt->backend, "auto (a CUDA device when there is one), cpu or cuda")->capture_default_str();
+  add_backend_option(sub, opt->backend);
   sub->callback([opt] {
     install_interrupt_handlers();  // before any work: a signal while reading stops cleanly too
     const std::string ext = lower_extension(opt->out);
@@ -50,7 +50,7 @@ void add_render(CLI::App& app) {
             "unknown image extension '" + ext + "' (use .png, .fits or .exr)");
     require(ext != ".exr" || openexr_available(), "cannot write '" + opt->out + "': this build has no OpenEXR");
     require(opt->tone.gamma >= 0 && std::isfinite(opt->tone.gamma), "--gamma must be positive (0: the sRGB curve)");
-    const Backend backend = resolve_backend(parse_backend(opt->backend));
+    const Backend backend = choose_backend(opt->backend);
     check_writable(opt->out);
     if (!opt->size.empty()) parse_image_size(opt->size, opt->render.camera.width, opt->render.camera.height);
     const Volume v = read_volume(opt->volume);

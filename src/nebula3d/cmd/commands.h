@@ -30,6 +30,10 @@ void run_command(const std::vector<std::string>& args);
 // subcommand, before the user's flags, so that flags override the file.
 std::vector<std::string> expand_config(int argc, char** argv);
 
+// --backend on a subcommand: auto (a CUDA device when there is one), cpu or
+// cuda; resolve it with choose_backend (distributed/backend.h).
+void add_backend_option(CLI::App* sub, std::string& backend, const std::string& what = "");
+
 // Parses --size WxH (positive integers); throws InputError naming the flag.
 void parse_image_size(const std::string& text, int& width, int& height);
 

@@ -43,6 +43,11 @@ std::vector<std::string> expand_config(int argc, char** argv) {
   return args;
 }
 
+void add_backend_option(CLI::App* sub, std::string& backend, const std::string& what) {
+  sub->add_option("--backend", backend, (what.empty() ? "" : what + " on ") + "auto (a CUDA device when there is one), cpu or cuda")
+      ->capture_default_str();
+}
+
 void parse_image_size(const std::string& text, int& width, int& height) {
   int w = 0, h = 0;
   char x = 0, extra = 0;

@@ -66,6 +66,8 @@ Backend resolve_backend(Backend b) {
   return b;
 }
 
+Backend choose_backend(const std::string& text) { return resolve_backend(parse_backend(text)); }
+
 std::unique_ptr<LinearOperator> make_brick_operator(const VolumeGeometry& g, const Box3& brick, std::vector<View> views,
                                                     Backend b, int device) {
   Projector p(g, brick, std::move(views));

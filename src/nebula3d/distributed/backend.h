@@ -23,6 +23,9 @@ const char* backend_name(Backend b);
 // else the CPU; `cuda` without a device (or without CUDA in the build) is an
 // InputError saying so, raised before anything is written.
 Backend resolve_backend(Backend b);
+// parse_backend then resolve_backend: what every command and the Python
+// module call with the user's --backend / backend=.
+Backend choose_backend(const std::string& text);
 
 // A of the views restricted to one brick, on one device (CUDA: device index).
 std::unique_ptr<LinearOperator> make_brick_operator(const VolumeGeometry& g, const Box3& brick, std::vector<View> views,

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/interrupt.h"
 #include "nebula3d/core/memory.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/volume_io.h"
@@ -12,11 +13,17 @@
 #include <openvdb/tools/Dense.h>
 #include <signal.h>
 #include <fcntl.h>
+#include <poll.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
+#include <csignal>
+#include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <functional>
 #endif
 
@@ -166,23 +173,41 @@ bool put_string(int fd, const std::string& s) {
   const std::uint32_t len = std::uint32_t(s.size());
   return put(fd, &len, 4) && put(fd, s.data(), s.size());
 }
-bool get(int fd, void* p, std::size_t n) {
-  char* c = static_cast<char*>(p);
-  while (n > 0) {
-    const ssize_t r = ::read(fd, c, n);
-    if (r < 0 && errno == EINTR) continue;
-    if (r <= 0) return false;
-    c += r;
-    n -= std::size_t(r);
+// The parent's side: reads that give up at a deadline (OpenVDB 10 loops for
+// minutes over tile counts a corrupt file gives, reading past its end).
+struct Incoming {
+  int fd;
+  std::chrono::steady_clock::time_point deadline;
+  bool late = false;
+  int signal = 0;  // SIGINT or SIGTERM came to this process (core/interrupt.h)
+
+  bool get(void* p, std::size_t n) {
+    char* c = static_cast<char*>(p);
+    while (n > 0) {
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+      pollfd pfd{fd, POLLIN, 0};
+      const int ready = left.count() > 0 ? ::poll(&pfd, 1, int(std::min<long long>(left.count(), 1 << 30))) : 0;
+      if (ready < 0 && errno == EINTR) {
+        if ((signal = pending_interrupt())) return false;
+        continue;
+      }
+      if (ready == 0) late = true;
+      if (ready <= 0) return false;
+      const ssize_t r = ::read(fd, c, n);
+      if (r < 0 && errno == EINTR) continue;
+      if (r <= 0) return false;
+      c += r;
+      n -= std::size_t(r);
+    }
+    return true;
   }
-  return true;
-}
-bool get_string(int fd, std::string& s, std::uint32_t limit) {
-  std::uint32_t len = 0;
-  if (!get(fd, &len, 4) || len > limit) return false;
-  s.resize(len);
-  return get(fd, s.data(), len);
-}
+  bool get_string(std::string& s, std::uint32_t limit) {
+    std::uint32_t len = 0;
+    if (!get(&len, 4) || len > limit) return false;
+    s.resize(len);
+    return get(s.data(), len);
+  }
+};
 
 [[noreturn]] void child_read(const std::string& path, int fd) {
   std::uint8_t status = 0;
@@ -236,29 +261,39 @@ Volume read_vdb(const std::string& path) {
   }
   if (pid == 0) {
     ::close(fds[0]);
-    // Its stderr is glibc's report of the heap it corrupted: the caller
-    // says one line instead.
+    // Ctrl-C or SIGTERM (sent to the process group) stops the child at once,
+    // and so does its parent's death; its stderr is glibc's report of the
+    // heap it corrupted, for which the caller says one line.
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
+    ::prctl(PR_SET_PDEATHSIG, SIGKILL);
     if (const int null = ::open("/dev/null", O_WRONLY); null >= 0) ::dup2(null, 2);
     child_read(path, fds[1]);
   }
   ::close(fds[1]);
   // Read all that the child sends, then its exit status; the pipe is closed
-  // and the child reaped on every path.
+  // and the child reaped on every path. A legitimate file streams at well
+  // over 5 MB/s; a corrupt one may keep OpenVDB looping, so the wait is
+  // bounded: 30 s, and 1 s per 5 MB of file.
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(path, ec);
+  const char* test_limit = std::getenv("NEB_TEST_VDB_SECONDS");  // tests: a shorter wait
+  const int limit_s = (test_limit ? std::max(1, std::atoi(test_limit)) : 30) + int((ec ? 0 : bytes) / 5000000);
+  Incoming in{fds[0], std::chrono::steady_clock::now() + std::chrono::seconds(limit_s)};
   std::uint8_t status = 255;
   std::string message;
   Volume v;
-  bool whole = get(fds[0], &status, 1);
+  bool whole = in.get(&status, 1);
   if (whole && status == 0) {
     std::int32_t dims[4];
     std::uint32_t keys = 0;
-    whole = get(fds[0], dims, sizeof dims) && get(fds[0], &v.geometry.voxel_size, 8) && get(fds[0], &keys, 4) &&
-            keys <= 100000;
+    whole = in.get(dims, sizeof dims) && in.get(&v.geometry.voxel_size, 8) && in.get(&keys, 4) && keys <= 100000;
     if (whole) {
       v.geometry.size = {dims[0], dims[1], dims[2]};
       v.channels = dims[3];
       for (std::uint32_t i = 0; whole && i < keys; ++i) {
         std::string key, value;
-        whole = get_string(fds[0], key, 1u << 20) && get_string(fds[0], value, 1u << 26);
+        whole = in.get_string(key, 1u << 20) && in.get_string(value, 1u << 26);
         v.keys.emplace_back(std::move(key), std::move(value));
       }
     }
@@ -270,22 +305,30 @@ Volume read_vdb(const std::string& path) {
     if (whole) {
       checked_bytes(std::uint64_t(v.geometry.voxel_count()) * v.channels, sizeof(float), "reading '" + path + "'");
       v.data.assign(slice_floats(v) * v.geometry.size.z, 0.0f);
-      whole = get(fds[0], v.data.data(), v.data.size() * sizeof(float));
+      whole = in.get(v.data.data(), v.data.size() * sizeof(float));
     }
   } else if (whole) {
-    whole = get_string(fds[0], message, 1u << 20);
+    whole = in.get_string(message, 1u << 20);
   }
   ::close(fds[0]);
+  if (in.late || in.signal) ::kill(pid, SIGKILL);
   int wstatus = 0;
   while (::waitpid(pid, &wstatus, 0) < 0 && errno == EINTR) {
   }
+  if (in.late)
+    fail("cannot read '" + path + "' as OpenVDB: OpenVDB's reader did not finish in " + std::to_string(limit_s) +
+         " s; the file is corrupt");
+  const int sig = in.signal ? in.signal
+                  : WIFSIGNALED(wstatus) && (WTERMSIG(wstatus) == SIGINT || WTERMSIG(wstatus) == SIGTERM) ? WTERMSIG(wstatus)
+                                                                                                    : 0;
+  if (sig) throw Interrupted(sig, std::string("stopped by ") + signal_name(sig) + " while reading '" + path + "'; nothing written", false);
   if (WIFSIGNALED(wstatus))
     fail("cannot read '" + path + "' as OpenVDB: OpenVDB's reader crashed on it (" + strsignal(WTERMSIG(wstatus)) +
          "); the file is corrupt");
   if (whole && status == 1) fail(message);
   if (whole && status == 2) throw std::runtime_error(message);
   if (!whole || status != 0 || !WIFEXITED(wstatus) || WEXITSTATUS(wstatus) != 0)
-    fail("cannot read '" + path + "' as OpenVDB: its reader stopped without an answer");
+    fail("cannot read '" + path + "' as OpenVDB: OpenVDB's reader stopped without an answer");
   return v;
 }
 #else

@@ -310,7 +310,7 @@ PYBIND11_MODULE(nebula3d, m) {
       [](const py::object& volume, const py::list& views, double voxel_size, const std::string& backend) {
         const Volume v = to_volume(volume, voxel_size);
         const std::vector<View> vs = views_from(views);
-        const Backend b = resolve_backend(parse_backend(backend));
+        const Backend b = choose_backend(backend);
         std::vector<Image> images;
         {
           py::gil_scoped_release release;
@@ -353,7 +353,7 @@ PYBIND11_MODULE(nebula3d, m) {
                                   std::to_string(vs[k].width) + " single-channel image, as its view says");
           std::copy(img.data.begin(), img.data.end(), flat.begin() + layout.image_offset(int(k)));
         }
-        const Backend b = resolve_backend(parse_backend(backend));
+        const Backend b = choose_backend(backend);
         Volume out;
         out.geometry = g;
         {
@@ -390,7 +390,7 @@ PYBIND11_MODULE(nebula3d, m) {
         if (!(zoom > 0)) throw py::value_error("zoom must be positive");
         o.camera.zoom = zoom;
         o.absorption = absorption;
-        const Backend b = resolve_backend(parse_backend(backend));
+        const Backend b = choose_backend(backend);
         Image raw;
         {
           py::gil_scoped_release release;
