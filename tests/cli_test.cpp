@@ -3,6 +3,7 @@
 // reproduced exactly by reconstruct --views-file, and bad input answered by a
 // one-line message, a non-zero exit and no output file. A photograph is
 // framed about its nebula and the box recorded in the volume and the log.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -72,7 +73,7 @@ TEST(Cli, PhantomProjectReconstructRoundTrip) {
     View v = earth_view(16, 16, 1.0);
     const double phi = M_PI * (k - 6) / 12;
     v.direction = rotate(v.direction, {0, 1, 0}, phi);
-    v.image = "p" + std::to_string(k) + ".fits";
+    v.image = fmt::format("p{}.fits", k);
     v.constraint = k == 6;
     s.views.push_back(v);
   }
