@@ -11,6 +11,7 @@
 #include <string>
 
 #include "bench_setup.h"
+#include "nebula3d/projectors/projection_operator.h"
 #include "nebula3d/distributed/backend.h"
 #include "nebula3d/render/render.h"
 #include "nebula3d/solvers/fista.h"
@@ -97,7 +98,7 @@ int run(int argc, char** argv) {
     brick_of_truth(xt);
     std::vector<float> flat(std::size_t(a->range_size()));
     a->apply(xt, flat.data());
-    const ImageStack b = ImageStack::split(Projector(g, Box3::whole(g), views), flat);
+    const ImageStack b = split_by_views(Projector(g, Box3::whole(g), views), flat);
     FistaOptions o;
     o.iterations = iterations;
     o.evaluate_last = false;

@@ -7,6 +7,7 @@
 #include <benchmark/benchmark.h>
 
 #include "bench_setup.h"
+#include "nebula3d/projectors/projection_operator.h"
 #include "nebula3d/solvers/fista.h"
 
 namespace {
@@ -21,7 +22,7 @@ void BM_FistaIteration(benchmark::State& state) {
   xt.from_dense(make_phantom("marschner-lobb", g).data());
   std::vector<float> flat(std::size_t(a.range_size()));
   a.apply(xt, flat.data());
-  const ImageStack b = ImageStack::split(a.projector(), flat);
+  const ImageStack b = split_by_views(a.projector(), flat);
   for (auto _ : state) {
     FistaOptions o;
     o.iterations = 2;

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "nebula3d/projectors/projection_operator.h"
 #include "nebula3d/pipeline/experiments.h"
 #include "nebula3d/solvers/fista.h"
 #include "nebula3d/symmetry/abel.h"

@@ -6,6 +6,7 @@
 #include <cstdlib>
 
 #include "bench_setup.h"
+#include "nebula3d/projectors/projection_operator.h"
 #include "nebula3d/solvers/fista.h"
 
 int main(int argc, char** argv) {
@@ -20,7 +21,7 @@ int main(int argc, char** argv) {
   xt.from_dense(truth.data());
   std::vector<float> flat(std::size_t(a.range_size()));
   a.apply(xt, flat.data());
-  const ImageStack b = ImageStack::split(a.projector(), flat);
+  const ImageStack b = split_by_views(a.projector(), flat);
   double tn = 0;
   for (float v : truth) tn += double(v) * v;
   FistaOptions o;

@@ -14,6 +14,7 @@
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/distributed/backend.h"
+#include "nebula3d/projectors/projector.h"
 #include "nebula3d/distributed/distributed_operator.h"
 #include "nebula3d/gpu/cuda.h"
 #include "nebula3d/phantoms/phantom.h"

@@ -10,6 +10,7 @@
 
 #include <cmath>
 
+#include "nebula3d/projectors/projection_operator.h"
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/pipeline/multilevel.h"
 #include "test_dir.h"

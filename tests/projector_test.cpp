@@ -9,6 +9,7 @@
 #include <cmath>
 #include <random>
 
+#include "nebula3d/projectors/projection_operator.h"
 #include "nebula3d/projectors/earth_columns.h"
 #include "nebula3d/projectors/occupancy.h"
 #include "nebula3d/projectors/projector.h"

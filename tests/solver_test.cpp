@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <random>
 
+#include "nebula3d/projectors/projection_operator.h"
 #include "nebula3d/core/error.h"
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/projectors/earth_columns.h"
@@ -49,7 +50,7 @@ Problem make_problem(const std::string& phantom, int n, int n_views) {
   x.from_dense(p.truth.data());
   std::vector<float> flat(std::size_t(p.a->range_size()));
   p.a->apply(x, flat.data());
-  p.b = ImageStack::split(p.a->projector(), flat);
+  p.b = split_by_views(p.a->projector(), flat);
   return p;
 }
 
@@ -120,7 +121,7 @@ TEST(Solver, ZeroTauGivesNonNegativeLeastSquares) {
   std::uniform_real_distribution<float> u(-0.5f, 2.0f);
   std::vector<float> flat(std::size_t(a.range_size()));
   for (float& v : flat) v = u(rng);
-  const ImageStack b = ImageStack::split(a.projector(), flat);
+  const ImageStack b = split_by_views(a.projector(), flat);
   Field x;
   FistaOptions o;
   o.iterations = 3000;
@@ -185,7 +186,7 @@ TEST(Solver, ConstraintResidualFalls) {
   ProjectionOperator a(Projector(g, Box3::whole(g), views));
   std::vector<float> flat(std::size_t(a.range_size()));
   a.apply(ball, flat.data());
-  const ImageStack b = ImageStack::split(a.projector(), flat);
+  const ImageStack b = split_by_views(a.projector(), flat);
   ProjectionOperator bop(Projector(g, Box3::whole(g), {earth}));
   EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()))};
   bop.apply(box, con.data.data());

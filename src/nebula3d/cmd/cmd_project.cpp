@@ -31,24 +31,14 @@ void add_project(CLI::App& app) {
     std::error_code ec;
     std::filesystem::create_directories(opt->out_dir, ec);
     require(std::filesystem::is_directory(opt->out_dir), "cannot create output folder '" + opt->out_dir + "'");
-    VolumeGeometry g = set.volume;
-    Field x(g, Box3::whole(g));
-    const Projector a(g, Box3::whole(g), set.views);  // the images' layout
-    const auto op = make_brick_operator(g, Box3::whole(g), set.views, backend);
-    for (int c = 0; c < vol.channels; ++c) {
-      x.from_dense(vol.channel(c).data());
-      std::vector<float> images(std::size_t(a.range_size()));
-      op->apply(x, images.data());
+    const std::vector<Image> images = project_volume(vol, set.views, backend);
+    for (int c = 0; c < vol.channels; ++c)
       for (std::size_t k = 0; k < set.views.size(); ++k) {
-        const View& v = set.views[k];
-        Image img(v.width, v.height, 1);
-        std::copy_n(images.data() + a.image_offset(int(k)), v.pixel_count(), img.data.data());
-        std::string name = v.image;
+        std::string name = set.views[k].image;
         if (vol.channels > 1) name = std::filesystem::path(name).stem().string() + "_c" + std::to_string(c) +
                                      std::filesystem::path(name).extension().string();
-        write_fits_image((std::filesystem::path(opt->out_dir) / name).string(), img);
+        write_fits_image((std::filesystem::path(opt->out_dir) / name).string(), images[k].channel(c));
       }
-    }
   });
 }
 

@@ -7,7 +7,10 @@
 #include "nebula3d/core/parallel.h"
 #include "nebula3d/distributed/distributed_operator.h"
 #include "nebula3d/gpu/cuda.h"
+#include "nebula3d/io/image.h"
+#include "nebula3d/io/volume_io.h"
 #include "nebula3d/projectors/earth_columns.h"
+#include "nebula3d/projectors/projection_operator.h"
 
 namespace neb {
 
@@ -108,6 +111,24 @@ std::vector<std::string> backend_report() {
                                   d.name, d.memory_bytes / 1073741824.0, d.major, d.minor, d.multiprocessors));
   }
   return lines;
+}
+
+std::vector<Image> project_volume(const Volume& v, const std::vector<View>& views, Backend backend) {
+  const VolumeGeometry& g = v.geometry;
+  const Projector layout(g, Box3::whole(g), views);
+  const auto a = make_brick_operator(g, Box3::whole(g), views, backend);
+  std::vector<Image> images;
+  for (const View& view : views) images.emplace_back(view.width, view.height, v.channels);
+  Field x(g, Box3::whole(g));
+  std::vector<float> flat(std::size_t(layout.range_size()));
+  for (int c = 0; c < v.channels; ++c) {
+    x.from_dense(v.channel(c).data());
+    a->apply(x, flat.data());
+    for (std::size_t k = 0; k < views.size(); ++k)
+      for (std::int64_t i = 0; i < views[k].pixel_count(); ++i)
+        images[k].data[i * v.channels + c] = flat[layout.image_offset(int(k)) + i];
+  }
+  return images;
 }
 
 }  // namespace neb

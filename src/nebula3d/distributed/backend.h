@@ -13,6 +13,11 @@
 #include "nebula3d/solvers/operator.h"
 
 namespace neb {
+struct Image;
+struct Volume;
+}  // namespace neb
+
+namespace neb {
 
 enum class Backend { automatic, cpu, cuda };
 
@@ -45,5 +50,9 @@ std::unique_ptr<LinearOperator> make_constraint_operator(const VolumeGeometry& g
 // One line per backend for `nebula3d info`: "cpu: 16 lanes, 2 threads",
 // "cuda: compiled, no device (…)" or the device list.
 std::vector<std::string> backend_report();
+
+// Exact line integrals of every channel of v into each view: one image per
+// view, with v's channels (`nebula3d project` and Python's project).
+std::vector<Image> project_volume(const Volume& v, const std::vector<View>& views, Backend backend);
 
 }  // namespace neb

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <sstream>
@@ -12,6 +13,7 @@
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/memory.h"
 #include "nebula3d/io/image.h"
+#include "nebula3d/io/volume_io.h"
 #include "nebula3d/pipeline/multilevel.h"
 #include "nebula3d/pipeline/stars.h"
 #include "nebula3d/symmetry/abel.h"
@@ -292,6 +294,47 @@ ReconstructJob views_file_job(const std::string& path, bool use_start, const Com
   for (auto& pv : per_view)
     for (int c = 0; c < channels; ++c) job.channel_images[c].push_back(pv[c]);
   return job;
+}
+
+TauField parse_tau(const std::string& text, const VolumeGeometry& g, bool axial, Vec3 centre, Vec3 axis) {
+  TauField t;
+  t.centre = centre;
+  t.axis = normalized(axis);
+  auto number = [&](const std::string& s, double& out) {
+    char* end = nullptr;
+    out = std::strtod(s.c_str(), &end);
+    return !s.empty() && end && *end == '\0' && std::isfinite(out);
+  };
+  double v;
+  if (number(text, v)) {
+    require(v >= 0, "--tau must not be negative");
+    t.kind = TauField::Kind::constant;
+    t.value = v;
+    return t;
+  }
+  std::string s = text;
+  for (const char* prefix : {"r*", "R*"})
+    if (s.rfind(prefix, 0) == 0 && number(s.substr(2), v)) {
+      require(v >= 0, "--tau: K must not be negative");
+      t.kind = axial ? TauField::Kind::axial : TauField::Kind::radial;
+      t.value = v;
+      return t;
+    }
+  if (s.size() > 2 && (s.substr(s.size() - 2) == "*r" || s.substr(s.size() - 2) == "*R") &&
+      number(s.substr(0, s.size() - 2), v)) {
+    require(v >= 0, "--tau: K must not be negative");
+    t.kind = axial ? TauField::Kind::axial : TauField::Kind::radial;
+    t.value = v;
+    return t;
+  }
+  std::error_code ec;
+  require(std::filesystem::exists(text, ec),
+          "--tau '" + text + "' is neither a number, nor r*K, nor an existing volume file");
+  Volume vol = read_volume(text);
+  require(vol.geometry.size == g.size && vol.channels == 1, "--tau volume '" + text + "' does not match the volume size");
+  t.kind = TauField::Kind::volume;
+  t.samples = std::make_shared<const std::vector<float>>(std::move(vol.data));
+  return t;
 }
 
 TauField automatic_tau(const ReconstructJob& job, bool axial, Vec3 axis, double tau_scale, const Comm& comm) {

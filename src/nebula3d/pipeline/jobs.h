@@ -53,6 +53,11 @@ PhotoJob photo_job(const PhotoSetup& setup, bool talk, const Comm& comm);
 // use_start.
 ReconstructJob views_file_job(const std::string& path, bool use_start, const Comm& comm);
 
+// Parses --tau: a number, "r*K" / "K*r" (distance to `centre`, or to the axis
+// through `centre` along `axis` when axial is true), or the path of a volume
+// file of the volume's size. Throws InputError on anything else.
+TauField parse_tau(const std::string& text, const VolumeGeometry& g, bool axial, Vec3 centre, Vec3 axis);
+
 // τ "auto": r·K (radial, or distance from the axis) with K chosen so that τ
 // at the volume's edge (r = N/2) is tau_scale · max(2Aᵀb) of the first
 // channel: large enough to clear the streaks far from the centre, small

@@ -20,6 +20,7 @@
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/progress.h"
 #include "nebula3d/distributed/backend.h"
+#include "nebula3d/projectors/projector.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/render/render.h"
@@ -314,19 +315,7 @@ PYBIND11_MODULE(nebula3d, m) {
         std::vector<Image> images;
         {
           py::gil_scoped_release release;
-          const VolumeGeometry& g = v.geometry;
-          const Projector layout(g, Box3::whole(g), vs);
-          const auto a = make_brick_operator(g, Box3::whole(g), vs, b);
-          for (const View& view : vs) images.emplace_back(view.width, view.height, v.channels);
-          Field x(g, Box3::whole(g));
-          std::vector<float> flat(std::size_t(layout.range_size()));
-          for (int c = 0; c < v.channels; ++c) {
-            x.from_dense(v.channel(c).data());
-            a->apply(x, flat.data());
-            for (std::size_t k = 0; k < vs.size(); ++k)
-              for (std::int64_t i = 0; i < vs[k].pixel_count(); ++i)
-                images[k].data[i * v.channels + c] = flat[layout.image_offset(int(k)) + i];
-          }
+          images = project_volume(v, vs, b);
         }
         py::list out;
         for (const Image& img : images) out.append(from_image(img));

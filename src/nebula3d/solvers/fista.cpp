@@ -20,13 +20,12 @@ std::vector<float> ImageStack::flatten() const {
   return out;
 }
 
-ImageStack ImageStack::split(const Projector& p, const std::vector<float>& flat) {
+ImageStack ImageStack::split(const std::vector<std::int64_t>& offsets, const std::vector<float>& flat) {
   ImageStack s;
   s.offsets.push_back(0);
-  for (std::size_t k = 0; k < p.views().size(); ++k) {
-    const auto o = p.image_offset(int(k)), e = p.image_offset(int(k) + 1);
-    s.images.push_back(std::make_shared<std::vector<float>>(flat.begin() + o, flat.begin() + e));
-    s.offsets.push_back(e);
+  for (std::size_t k = 0; k + 1 < offsets.size(); ++k) {
+    s.images.push_back(std::make_shared<std::vector<float>>(flat.begin() + offsets[k], flat.begin() + offsets[k + 1]));
+    s.offsets.push_back(offsets[k + 1] - offsets[0]);
   }
   return s;
 }

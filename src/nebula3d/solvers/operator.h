@@ -8,7 +8,6 @@
 #include <vector>
 
 #include "nebula3d/geometry/grid.h"
-#include "nebula3d/projectors/projector.h"
 
 namespace neb {
 
@@ -45,20 +44,6 @@ class LinearOperator {
   }
   // Where the time went (operators that keep count; zeros otherwise).
   virtual PhaseTimes times() const { return {}; }
-};
-
-// A as the projector of a view set, on one process.
-class ProjectionOperator : public LinearOperator {
- public:
-  explicit ProjectionOperator(Projector p) : p_(std::move(p)) {}
-  std::int64_t range_size() const override { return p_.range_size(); }
-  Field make_domain() const override { return Field(p_.geometry(), p_.brick()); }
-  void apply(const Field& x, float* y) const override { p_.forward(x, y); }
-  void adjoint(const float* y, Field& x) const override { p_.backward(y, x); }
-  const Projector& projector() const { return p_; }
-
- private:
-  Projector p_;
 };
 
 // W A for a diagonal 0/1 pixel weight W (masked pixels, issue #25): the data
@@ -112,8 +97,9 @@ struct ImageStack {
   std::int64_t size() const { return offsets.empty() ? 0 : offsets.back(); }
   // Copies into a flat range vector.
   std::vector<float> flatten() const;
-  // One image per view of p, cut out of a flat range vector (e.g. A x).
-  static ImageStack split(const Projector& p, const std::vector<float>& flat);
+  // One image per view, cut out of a flat range vector (e.g. A x) at
+  // `offsets` (per view, plus the total).
+  static ImageStack split(const std::vector<std::int64_t>& offsets, const std::vector<float>& flat);
 };
 
 }  // namespace neb

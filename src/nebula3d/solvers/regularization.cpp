@@ -1,12 +1,9 @@
 #include "nebula3d/solvers/regularization.h"
 
 #include <cmath>
-#include <cstdlib>
-#include <filesystem>
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/parallel.h"
-#include "nebula3d/io/volume_io.h"
 
 namespace neb {
 
@@ -34,47 +31,6 @@ std::string TauField::describe() const {
     case Kind::volume: return "tau from a volume file";
   }
   return "";
-}
-
-TauField parse_tau(const std::string& text, const VolumeGeometry& g, bool axial, Vec3 centre, Vec3 axis) {
-  TauField t;
-  t.centre = centre;
-  t.axis = normalized(axis);
-  auto number = [&](const std::string& s, double& out) {
-    char* end = nullptr;
-    out = std::strtod(s.c_str(), &end);
-    return !s.empty() && end && *end == '\0' && std::isfinite(out);
-  };
-  double v;
-  if (number(text, v)) {
-    require(v >= 0, "--tau must not be negative");
-    t.kind = TauField::Kind::constant;
-    t.value = v;
-    return t;
-  }
-  std::string s = text;
-  for (const char* prefix : {"r*", "R*"})
-    if (s.rfind(prefix, 0) == 0 && number(s.substr(2), v)) {
-      require(v >= 0, "--tau: K must not be negative");
-      t.kind = axial ? TauField::Kind::axial : TauField::Kind::radial;
-      t.value = v;
-      return t;
-    }
-  if (s.size() > 2 && (s.substr(s.size() - 2) == "*r" || s.substr(s.size() - 2) == "*R") &&
-      number(s.substr(0, s.size() - 2), v)) {
-    require(v >= 0, "--tau: K must not be negative");
-    t.kind = axial ? TauField::Kind::axial : TauField::Kind::radial;
-    t.value = v;
-    return t;
-  }
-  std::error_code ec;
-  require(std::filesystem::exists(text, ec),
-          "--tau '" + text + "' is neither a number, nor r*K, nor an existing volume file");
-  Volume vol = read_volume(text);
-  require(vol.geometry.size == g.size && vol.channels == 1, "--tau volume '" + text + "' does not match the volume size");
-  t.kind = TauField::Kind::volume;
-  t.samples = std::make_shared<const std::vector<float>>(std::move(vol.data));
-  return t;
 }
 
 void prox_nonnegative_l1(Field& x, const TauField& tau, double step) {

@@ -24,11 +24,6 @@ struct TauField {
   std::string describe() const;
 };
 
-// Parses --tau: a number, "r*K" / "K*r" (distance to `centre`, or to the axis
-// through `centre` along `axis` when axial is true), or the path of a volume
-// file of the volume's size. Throws InputError on anything else.
-TauField parse_tau(const std::string& text, const VolumeGeometry& g, bool axial, Vec3 centre, Vec3 axis);
-
 // x ← max(z − step·τ, 0) element-wise over the field's interior (z given in x).
 void prox_nonnegative_l1(Field& x, const TauField& tau, double step);
 // Σ τᵢ xᵢ over the interior (x ≥ 0).
