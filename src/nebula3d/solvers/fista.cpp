@@ -9,6 +9,7 @@
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/interrupt.h"
+#include "nebula3d/core/parallel.h"
 #include "nebula3d/io/atomic_file.h"
 
 namespace neb {
@@ -33,10 +34,7 @@ ImageStack ImageStack::split(const std::vector<std::int64_t>& offsets, const std
 namespace {
 
 double dot(const float* a, const float* b, std::int64_t n) {
-  double s = 0;
-#pragma omp parallel for reduction(+ : s) schedule(static)
-  for (std::int64_t i = 0; i < n; ++i) s += double(a[i]) * b[i];
-  return s;
+  return parallel_sum(n, [&](std::int64_t i) { return double(a[i]) * b[i]; });
 }
 
 // Fields share one layout; their halos are zero, so storage-wide sums equal
@@ -51,13 +49,10 @@ double residual_norm2(const float* ax, const ImageStack& b) {
     const float* bk = b.images[k]->data();
     const float* ak = ax + b.offsets[k];
     const std::int64_t n = b.offsets[k + 1] - b.offsets[k];
-    double part = 0;
-#pragma omp parallel for reduction(+ : part) schedule(static)
-    for (std::int64_t i = 0; i < n; ++i) {
+    s += parallel_sum(n, [&](std::int64_t i) {
       const double r = double(ak[i]) - bk[i];
-      part += r * r;
-    }
-    s += part;
+      return r * r;
+    });
   }
   return s;
 }
@@ -212,23 +207,17 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     // x ≥ 0 that follows undoes little of it; ε (a fraction of the mean of x)
     // lets empty regions take emission. BBᵀ ≠ I for a real projector, hence CG
     // rather than the paper's x + Bᵀ(c − Bx).
-    double sum = 0;
-    std::int64_t support = 0;
     const float* xd = x.data();
-#pragma omp parallel for reduction(+ : sum, support) schedule(static)
-    for (std::int64_t i = 0; i < m; ++i) {
-      sum += xd[i];
-      support += xd[i] > 0;
-    }
-    double totals[2] = {bop.sum_domain(sum), bop.sum_domain(double(support))};
+    const auto [sum, support] =
+        parallel_sum2(m, [&](std::int64_t i) { return std::pair{double(xd[i]), xd[i] > 0 ? 1.0 : 0.0}; });
+    double totals[2] = {bop.sum_domain(sum), bop.sum_domain(support)};
     const float eps = totals[1] > 0 ? float(0.1 * totals[0] / totals[1]) : 1.0f;
     const std::uint8_t* in_ball = inside.empty() ? nullptr : inside.data();
     auto weight = [&](std::int64_t i) { return xd[i] + (in_ball && !in_ball[i] ? 0.0f : eps); };
     auto apply_bdbt = [&](const std::vector<float>& in, std::vector<float>& out) {
       bop.adjoint(in.data(), work);
       float* w = work.data();
-#pragma omp parallel for schedule(static)
-      for (std::int64_t i = 0; i < m; ++i) w[i] *= weight(i);
+      parallel_for_static(m, [&](std::int64_t i) { w[i] *= weight(i); });
       work.zero_halo();
       bop.apply(work, out.data());
     };
@@ -237,8 +226,7 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     // z = r / diag(B D Bᵀ), the whole projection in one step.
     {
       float* w = work.data();
-#pragma omp parallel for schedule(static)
-      for (std::int64_t i = 0; i < m; ++i) w[i] = weight(i);
+      parallel_for_static(m, [&](std::int64_t i) { w[i] = weight(i); });
       work.zero_halo();
     }
     const bool exact = bop.normal_diagonal(work, q.data());
@@ -267,8 +255,7 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     bop.adjoint(z.data(), work);
     float* xw = x.data();
     const float* w = work.data();
-#pragma omp parallel for schedule(static)
-    for (std::int64_t i = 0; i < m; ++i) xw[i] = std::max(xw[i] + weight(i) * w[i], 0.0f);
+    parallel_for_static(m, [&](std::int64_t i) { xw[i] = std::max(xw[i] + weight(i) * w[i], 0.0f); });
     x.zero_halo();
     rel = residual();
   }
@@ -296,9 +283,9 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
   auto keep_inside = [&](Field& f) {
     float* d = f.data();
     const std::int64_t n = std::int64_t(f.storage_size());
-#pragma omp parallel for schedule(static)
-    for (std::int64_t i = 0; i < n; ++i)
+    parallel_for_static(n, [&](std::int64_t i) {
       if (!support[i]) d[i] = 0.0f;
+    });
   };
   if (warm && !support.empty()) keep_inside(x);
   std::vector<float> ax(m, 0.0f), axp(m, 0.0f), r(m);
@@ -353,8 +340,7 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     for (std::size_t k = 0; k < b.images.size(); ++k) {
       const float* bk = b.images[k]->data();
       const std::int64_t o = b.offsets[k], n = b.offsets[k + 1] - o;
-#pragma omp parallel for schedule(static)
-      for (std::int64_t i = 0; i < n; ++i) r[o + i] = f1 * ax[o + i] - fb * axp[o + i] - bk[i];
+      parallel_for_static(n, [&](std::int64_t i) { r[o + i] = f1 * ax[o + i] - fb * axp[o + i] - bk[i]; });
     }
     a.adjoint(r.data(), work);  // work = Aᵀ(Ay − b)
     // x_{i+1} = max(y − (2·work + τ)/L, 0) with y = x + β(x − x_prev), written
@@ -365,8 +351,7 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
       const float* xc = x.data();
       const float* g = work.data();
       const float two_over_l = float(2.0 / L);
-#pragma omp parallel for schedule(static)
-      for (std::int64_t i = 0; i < n; ++i) xn[i] = xc[i] + fb * (xc[i] - xn[i]) - two_over_l * g[i];
+      parallel_for_static(n, [&](std::int64_t i) { xn[i] = xc[i] + fb * (xc[i] - xn[i]) - two_over_l * g[i]; });
       prox_nonnegative_l1(xp, tau, 1.0 / L);
       if (!support.empty()) keep_inside(xp);
       xp.zero_halo();
@@ -390,16 +375,13 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
       rec.data_term = rec.objective = std::nan("");
     }
     {
-      double dd = 0, nn = 0;
       const std::int64_t n = std::int64_t(x.storage_size());
       const float* p = x.data();
       const float* q = xp.data();
-#pragma omp parallel for reduction(+ : dd, nn) schedule(static)
-      for (std::int64_t i = 0; i < n; ++i) {
+      auto [dd, nn] = parallel_sum2(n, [&](std::int64_t i) {
         const double d = double(p[i]) - q[i];
-        dd += d * d;
-        nn += double(p[i]) * p[i];
-      }
+        return std::pair{d * d, double(p[i]) * p[i]};
+      });
       dd = a.sum_domain(dd);
       nn = a.sum_domain(nn);
       rec.relative_change = nn > 0 ? std::sqrt(dd / nn) : 0.0;
