@@ -1,6 +1,6 @@
 // The CUDA backend's device side: the write-once projector kernels
 // (project_pixels, backproject_pixels in projectors/projector.h) and the
-// render kernel (render/render_kernel.h), instantiated with one lane and
+// render kernel (projectors/render_kernel.h), instantiated with one lane and
 // launched one thread per pixel, and the device memory that stays put across
 // calls. Nothing here needs CUDA headers; a build without CUDA links
 // gpu/no_cuda.cpp instead, whose devices() is empty and whose constructors

@@ -5,7 +5,7 @@
 
 #include "nebula3d/gpu/cuda.h"
 #include "nebula3d/projectors/projector.h"
-#include "nebula3d/render/render_kernel.h"
+#include "nebula3d/projectors/render_kernel.h"
 
 namespace neb::gpu {
 

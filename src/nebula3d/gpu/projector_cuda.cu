@@ -1,6 +1,6 @@
 // GPU launches of the write-once kernels (STYLE principles 1–2): the
 // projector's forward and backward (projectors/projector.h) and the render
-// (render/render_kernel.h), one thread per pixel, lane type float.
+// (projectors/render_kernel.h), one thread per pixel, lane type float.
 // Test: tests/backend_test.cpp (GPU equals CPU to 1e-5; skipped without a GPU).
 #include <cuda_runtime.h>
 
@@ -11,7 +11,7 @@
 
 #include "nebula3d/gpu/cuda.h"
 #include "nebula3d/projectors/projector.h"
-#include "nebula3d/render/render_kernel.h"
+#include "nebula3d/projectors/render_kernel.h"
 
 namespace neb::gpu {
 

@@ -34,36 +34,6 @@ bool is_fits_path(const std::string& path) {
   return e == ".fits" || e == ".fit" || e == ".fts" || e == ".fits.gz";
 }
 
-Image luminance(const Image& img) {
-  if (img.channels == 1) return img;
-  Image out(img.width, img.height, 1);
-  for (std::size_t i = 0; i < out.data.size(); ++i)
-    out.data[i] = 0.2126f * img.data[3 * i] + 0.7152f * img.data[3 * i + 1] + 0.0722f * img.data[3 * i + 2];
-  return out;
-}
-
-Image channel_mean(const Image& img) {
-  Image out(img.width, img.height, 1);
-  for (std::size_t i = 0; i < out.data.size(); ++i) {
-    float s = 0;
-    for (int c = 0; c < img.channels; ++c) s += img.data[i * img.channels + c];
-    out.data[i] = s / img.channels;
-  }
-  return out;
-}
-
-Image Image::channel(int ch) const {
-  Image out(width, height, 1);
-  for (std::size_t i = 0; i < out.data.size(); ++i) out.data[i] = data[i * channels + ch];
-  return out;
-}
-
-float srgb_to_linear(float v) { return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f); }
-float linear_to_srgb(float v) {
-  v = std::clamp(v, 0.0f, 1.0f);
-  return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
-}
-
 namespace {
 
 // Keeps at most 3 colour channels: grey (1), grey+alpha (2→1), RGB (3), RGBA (4→3).

@@ -1,36 +1,14 @@
-// 2D images: the photographs that go in and the projections and renders that
-// come out. Row 0 is the top row in memory, whatever the file stores
-// (CONTRACT §2); channels are interleaved.
+// Image files: PNG, JPEG, TIFF and FITS in, PNG, TIFF and FITS out (the
+// plain Image type is core/image.h).
 #pragma once
 #include <cstdint>
 #include <string>
 #include <vector>
 
+#include "nebula3d/core/image.h"
+
 namespace neb {
 
-struct Image {
-  int width = 0, height = 0, channels = 1;
-  std::vector<float> data;  // (row·width + column)·channels + channel
-  // Per pixel, 1 where the file holds no value (FITS NaN, ±inf or BLANK in
-  // any channel; the value reads as 0); empty when every pixel has one.
-  std::vector<std::uint8_t> invalid;
-
-  Image() = default;
-  Image(int w, int h, int c = 1) : width(w), height(h), channels(c), data(std::size_t(w) * h * c, 0.0f) {}
-  float& at(int col, int row, int ch = 0) { return data[(std::size_t(row) * width + col) * channels + ch]; }
-  float at(int col, int row, int ch = 0) const { return data[(std::size_t(row) * width + col) * channels + ch]; }
-  Image channel(int ch) const;
-};
-
-// Rec. 709 luminance (0.2126 R + 0.7152 G + 0.0722 B) of an RGB image; a
-// grey image is returned as it is.
-Image luminance(const Image& img);
-// The mean of the channels, pixel by pixel.
-Image channel_mean(const Image& img);
-
-// The sRGB transfer curve (IEC 61966-2-1), on values in [0, 1].
-float srgb_to_linear(float v);
-float linear_to_srgb(float v);
 
 struct ImageReadOptions {
   // 8/16-bit PNG/JPEG/TIFF values are sRGB-encoded and are decoded to linear

@@ -9,8 +9,8 @@
 #include "nebula3d/distributed/backend.h"
 #include "nebula3d/geometry/grid.h"
 #include "nebula3d/geometry/view.h"
-#include "nebula3d/io/image.h"
-#include "nebula3d/io/volume_io.h"
+#include "nebula3d/core/image.h"
+#include "nebula3d/geometry/volume.h"
 
 namespace neb {
 

@@ -28,7 +28,7 @@
 #include <vector>
 
 #include "nebula3d/geometry/grid.h"
-#include "nebula3d/io/image.h"
+#include "nebula3d/core/image.h"
 
 namespace neb {
 

@@ -2,6 +2,8 @@
 // row) and the GPU (one thread per pixel; gpu/projector_cuda.cu): each
 // pixel's camera ray, then the exact emission–absorption integral along it.
 // Test: tests/render_test.cpp (CPU) and tests/backend_test.cpp (GPU = CPU).
+// It lives beside ray_walk.h, the walk it integrates along, so that gpu/
+// and render/ both look down to it.
 #pragma once
 #include <cfloat>
 #include <cmath>
