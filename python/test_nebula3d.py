@@ -125,6 +125,24 @@ def test_reconstruct_from_numpy_equals_cli_on_fits(tmp_path):
         nebula3d.reconstruct(img, size=0)
 
 
+def test_compare_equals_the_cli_json(tmp_path):
+    # The scoring lives in the library (issue #24): Python's compare gives
+    # the document `compare --json` writes, and the sheet it shows.
+    nebula3d.write_image(str(tmp_path / "in.png"), blob())
+    cli("reconstruct", tmp_path / "in.png", "-o", tmp_path / "v.nrrd", "-q", "--size", 16, "--views", 8,
+        "--iterations", 3)
+    cli("compare", tmp_path / "in.png", tmp_path / "v.nrrd", "-o", tmp_path / "sheet.png", "--json", tmp_path / "c.json")
+    with open(tmp_path / "c.json") as f:
+        ref = json.load(f)
+    got = nebula3d.compare(str(tmp_path / "in.png"), str(tmp_path / "v.nrrd"), sheet=True)
+    sheet = got.pop("sheet")
+    assert got == ref
+    assert sheet.shape == (16, 5 * 16, 3) or sheet.shape == (16, 5 * 16)
+    assert 0 < ref["detail"] and len(ref["novel_views"]) == 3
+    with pytest.raises(ValueError, match="tile"):
+        nebula3d.compare(str(tmp_path / "in.png"), str(tmp_path / "v.nrrd"), tile=-1)
+
+
 def test_bad_arrays_raise_value_error():
     good = blob(12, 12)
     v = np.ones((8, 8, 8), np.float32)

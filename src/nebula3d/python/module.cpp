@@ -23,6 +23,7 @@
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
+#include "nebula3d/pipeline/compare.h"
 #include "nebula3d/render/render.h"
 #include "nebula3d/symmetry/cameras.h"
 
@@ -433,6 +434,25 @@ PYBIND11_MODULE(nebula3d, m) {
       "`nebula3d reconstruct` on a numpy image (or a path): every CLI option as a keyword (views=64, "
       "axis_angle='auto', keep_stars=True, ...). progress(what, done, total) is called as it goes. Returns the "
       "volume [z, y, x] (or [z, y, x, 3]).");
+  m.def(
+      "compare",
+      [](const std::string& image, const std::string& volume, bool no_background, bool linear,
+         const std::string& backend, int tile, bool sheet) {
+        const Volume v = read_volume(volume);
+        const CompareOptions o{no_background, linear, choose_backend(backend), tile};
+        Comparison c;
+        {
+          py::gil_scoped_release release;
+          c = compare_with_photograph(image, v, volume, o);
+        }
+        py::dict out = py::module_::import("json").attr("loads")(c.to_json().dump());
+        if (sheet) out["sheet"] = from_image(c.sheet);
+        return out;
+      },
+      py::arg("image"), py::arg("volume"), py::kw_only(), py::arg("no_background") = false, py::arg("linear") = false,
+      py::arg("backend") = "auto", py::arg("tile") = 0, py::arg("sheet") = false,
+      "`nebula3d compare`'s figures for a photograph and its reconstruction (paths; the volume's recorded "
+      "preparation is replayed), as the dict `--json` writes; sheet=True adds the sheet (sRGB float image).");
   m.def(
       "info", [] {
         std::string s;

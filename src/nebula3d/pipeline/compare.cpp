@@ -1,0 +1,116 @@
+#include "nebula3d/pipeline/compare.h"
+
+#include <algorithm>
+#include <string>
+
+#include "nebula3d/core/error.h"
+#include "nebula3d/io/image.h"
+#include "nebula3d/pipeline/jobs.h"
+#include "nebula3d/pipeline/photo_metrics.h"
+#include "nebula3d/render/render.h"
+
+namespace neb {
+
+namespace {
+
+// The novel views that compare scores and shows (azimuth, elevation).
+constexpr double kNovelViews[3][2] = {{90, 0}, {45, 30}, {0, 90}};
+
+}  // namespace
+
+nlohmann::json Comparison::to_json() const {
+  nlohmann::json novel = nlohmann::json::array();
+  for (const NovelViewScore& s : novel_views)
+    novel.push_back({{"azimuth", s.azimuth},
+                     {"elevation", s.elevation},
+                     {"clutter", s.clutter},
+                     {"outside_peak", s.outside_peak},
+                     {"streak_ratio", s.streak_ratio}});
+  return {{"earth_displayed_error", earth_displayed_error},
+          {"detail", detail},
+          {"earth_displayed_error_sky_subtracted", earth_displayed_error_sky_subtracted},
+          {"earth_displayed_error_input_as_reconstructed", earth_displayed_error_input_as_reconstructed},
+          {"point_sources_photo", point_sources_photo},
+          {"point_sources_render", point_sources_render},
+          {"nebula_flux_kept", nebula_flux_kept},
+          {"nebula_radius", nebula_radius},
+          {"novel_views", novel},
+          {"worst_clutter", worst_clutter},
+          {"worst_streak_ratio", worst_streak_ratio},
+          {"input_box", input_box.as_array()}};
+}
+
+Comparison compare_with_photograph(const std::string& image_path, const Volume& v, const std::string& volume_name,
+                                   const CompareOptions& o) {
+  require(o.tile >= 0 && o.tile <= 4096, "--tile must be between 1 and 4096");
+  require(v.geometry.size.x == v.geometry.size.y, "compare needs a volume with Nx = Ny");
+  const int n = v.geometry.size.x;
+  // The recipe that made the volume (pipeline/jobs.h), replayed on the
+  // photograph: the same box, centre, axis, sky and stars. Volumes without
+  // one are scored with the options given here over their box.
+  Image photo = read_image(image_path, {o.linear});
+  Replay replay = replay_preparation(v, volume_name, photo.width, photo.height);
+  if (replay.recorded && replay.linear != o.linear) photo = read_image(image_path, {replay.linear});
+  if (!replay.recorded) replay.prepare.background = !o.no_background;
+  Comparison c;
+  const CropBox box = c.input_box = replay.prepare.box;
+  Image sky = photo;
+  if (replay.prepare.background) subtract_background(sky, estimate_background(photo));
+  Image as_is = resample_box(photo, box, n), input = resample_box(sky, box, n);
+  if (input.channels != v.channels) {
+    as_is = channel_mean(as_is);
+    input = channel_mean(input);
+  }
+  const Renderer renderer(v, o.backend);
+  RenderOptions ro;
+  const Image earth = renderer.render(ro);
+  // And the input exactly as the reconstruction saw it.
+  Image seen = prepare_photograph(photo, replay.prepare).image;
+  if (replay.luma) seen = luminance(seen);
+  if (seen.channels != v.channels) seen = channel_mean(seen);
+  c.earth_displayed_error = displayed_error(earth, as_is);
+  c.earth_displayed_error_sky_subtracted = displayed_error(earth, input);
+  c.earth_displayed_error_input_as_reconstructed = displayed_error(earth, seen);
+  const PointSourceCount stars = point_sources_left(sky, box, earth, 4.0);
+  c.point_sources_photo = stars.in_photo;
+  c.point_sources_render = stars.in_render;
+  // Fine detail at the photograph's own resolution (the box's pixels).
+  const int w = c.detail_width = box.width();
+  const Image native = resample_box(sky, box, w);
+  const Image earth_native = renderer.render(earth_view(w, w, n * v.geometry.voxel_size / w), ro);
+  c.detail = detail_ratio(earth_native, native, point_source_mask(native));
+  // The nebula's flux: the photograph's within the box less its stars'
+  // (luminance, in the render's units).
+  double flux_render = 0, flux_input = 0;
+  for (float x : luminance(earth).data) flux_render += x;
+  for (float x : luminance(input).data) flux_input += x;
+  const double nebula_flux = flux_input - stars.star_flux;
+  c.nebula_flux_kept = nebula_flux > 0 ? flux_render / nebula_flux : 0.0;
+  const std::string r = v.key("nebula3d_nebula_radius");
+  c.nebula_radius = (r.empty() ? 0.5 * n : std::stod(r)) + 1.5;
+  // The sheet: the photograph as displayed and the default renders, at the
+  // tile size (the figures are at the volume's own resolution).
+  const int t = o.tile > 0 ? o.tile : n;
+  Image shown = resample_box(photo, box, t);
+  if (shown.channels != v.channels) shown = channel_mean(shown);
+  for (float& x : shown.data) x = linear_to_srgb(x);
+  RenderOptions tile_camera;
+  tile_camera.camera.width = tile_camera.camera.height = t;
+  std::vector<Image> tiles = {shown, tone_map(t == n ? earth : renderer.render(tile_camera), {})};
+  const double earth_fine = angular_fine_structure(earth, c.nebula_radius);
+  for (const auto& nv : kNovelViews) {
+    ro.camera.azimuth = tile_camera.camera.azimuth = nv[0];
+    ro.camera.elevation = tile_camera.camera.elevation = nv[1];
+    const Image view = renderer.render(ro);
+    NovelViewScore s{nv[0], nv[1], outside_flux_fraction(view, c.nebula_radius), outside_peak(view, c.nebula_radius),
+                     angular_fine_structure(view, c.nebula_radius) / std::max(1e-12, earth_fine)};
+    c.worst_clutter = std::max(c.worst_clutter, s.clutter);
+    c.worst_streak_ratio = std::max(c.worst_streak_ratio, s.streak_ratio);
+    c.novel_views.push_back(s);
+    tiles.push_back(tone_map(t == n ? view : renderer.render(tile_camera), {}));
+  }
+  c.sheet = side_by_side(tiles);
+  return c;
+}
+
+}  // namespace neb
