@@ -105,18 +105,29 @@ def test_project_equals_cli_and_backproject_is_its_transpose(tmp_path, phantom):
     assert read[0]["constraint"] is True
 
 
-def test_reconstruct_from_numpy_equals_cli_on_fits(tmp_path):
+def test_reconstruct_from_numpy_equals_cli_on_fits(tmp_path, monkeypatch):
     img = blob()
     nebula3d.write_image(str(tmp_path / "in.fits"), img)
     opts = dict(size=16, views=8, iterations=2, axis_angle=10, seed=5)
     cli("reconstruct", tmp_path / "in.fits", "-o", tmp_path / "cli.nrrd", "-q",
         *[x for k, val in opts.items() for x in ("--" + k.replace("_", "-"), val)])
-    ref = nebula3d.read_volume(str(tmp_path / "cli.nrrd"))
+    ref, ref_meta = nebula3d.read_volume(str(tmp_path / "cli.nrrd"), with_metadata=True)
+    # In memory (issue #24): no file anywhere, neither in TMPDIR nor here.
+    scratch, here = tmp_path / "tmp", tmp_path / "cwd"
+    scratch.mkdir()
+    here.mkdir()
+    monkeypatch.setenv("TMPDIR", str(scratch))
+    monkeypatch.chdir(here)
     calls = []
-    got = nebula3d.reconstruct(img, progress=lambda what, done, total: calls.append((what, done, total)), **opts)
+    got, meta = nebula3d.reconstruct(img, progress=lambda what, done, total: calls.append((what, done, total)),
+                                     with_metadata=True, **opts)
+    assert list(scratch.iterdir()) == [] and list(here.iterdir()) == []
     assert got.shape == (16, 16, 16)
-    assert rel(got, ref) < 1e-5
+    assert rel(got, ref) < 1e-6
     assert calls and calls[-1][1] == calls[-1][2]
+    assert meta["size"] == 16
+    for key in ("nebula3d_input_box", "nebula3d_axis_angle", "nebula3d_centre", "nebula3d_nebula_radius"):
+        assert meta["keys"][key] == ref_meta["keys"][key], key
     # Flags: True is a bare flag; unknown options and bad values are ValueErrors.
     nebula3d.reconstruct(img, size=12, views=4, keep_stars=True, crop="none")
     with pytest.raises(ValueError, match="no-such"):

@@ -1,11 +1,8 @@
 #include <chrono>
-#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
-#include <sstream>
 #include <string>
-
-#include <fmt/core.h>
 
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
@@ -14,222 +11,42 @@
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/pipeline/jobs.h"
-#include "nebula3d/pipeline/multilevel.h"
-#include "nebula3d/pipeline/prepare.h"
-#include "nebula3d/pipeline/reconstruct.h"
-#include "nebula3d/symmetry/cameras.h"
+#include "nebula3d/pipeline/reconstruction.h"
 
 namespace neb::cmd {
 
 namespace {
 
-// --size: "auto" (0) or N.
-int parse_size(const std::string& text) {
-  if (text == "auto") return 0;
-  char* end = nullptr;
-  const long n = std::strtol(text.c_str(), &end, 10);
-  require(end && *end == '\0' && !text.empty() && n >= 1 && n <= 2048, "--size must be auto or between 1 and 2048, not '" + text + "'");
-  return int(n);
-}
-
-struct Options {
-  std::string image, out, views_file, save_views, log_json, checkpoint, config;
-  std::string symmetry = "axial", axis_angle = "0", distribution = "random", tau = "auto", channels = "auto";
-  std::string centre, crop = "auto", init = "abel", levels = "auto", backend = "auto", size = "auto";
-  int views = 128, max_size = 512, solve_size = 64, iterations = -1, inner = 2, checkpoint_every = 5, cg_steps = 4;
-  int coarse_iterations = 6, final_inner = -1;
-  double jitter = -1, tolerance = 0, tau_scale = 0.02, saturation = 0;
-  std::uint64_t seed = 1;
-  bool compress = false, keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;
-};
-
-// The photograph's preparation and virtual cameras from the options (the
-// strings of --crop, --centre and --axis-angle parsed here, the work done by
-// pipeline/jobs.h).
-PhotoSetup photo_setup(const Options& o) {
-  PhotoSetup s;
-  s.image = o.image;
-  s.linear = o.linear;
-  require(o.saturation >= 0 && std::isfinite(o.saturation), "--saturation must be a non-negative level");
-  s.saturation = o.saturation;
-  s.luma = o.channels == "luma";
-  s.abel_start = o.init == "abel";
-  s.save_views = o.save_views;
-  PrepareOptions& p = s.prepare;
-  p.size = parse_size(o.size);
-  p.max_size = o.max_size;
-  p.background = !o.no_background;
-  p.keep_stars = o.keep_stars;
-  if (o.crop == "auto") {
-    p.crop = CropMode::automatic;
-  } else if (o.crop == "none") {
-    p.crop = CropMode::none;
-  } else {
-    p.crop = CropMode::box;
-    s.crop_box = o.crop;
-  }
-  if (!o.centre.empty()) {
-    double cx, cy;
-    char comma;
-    std::istringstream in(o.centre);
-    require(bool(in >> cx >> comma >> cy) && comma == ',', "--centre must be X,Y in pixels");
-    require(p.crop != CropMode::box, "give --centre or --crop X0,Y0,X1,Y1, not both (the box's centre is the symmetry centre)");
-    p.centre = std::make_pair(cx, cy);
-  }
-  if (o.axis_angle == "auto") {
-    p.auto_axis = true;
-  } else {
-    char* end = nullptr;
-    p.axis_angle = std::strtod(o.axis_angle.c_str(), &end);
-    require(end && *end == '\0' && std::isfinite(p.axis_angle), "--axis-angle must be a number of degrees or 'auto'");
-  }
-  CameraSetup& cs = s.cameras;
-  cs.symmetry = parse_symmetry(o.symmetry);
-  cs.distribution = parse_distribution(o.distribution);
-  cs.views = o.views;
-  cs.jitter = o.jitter;
-  cs.seed = o.seed;
-  return s;
-}
-
-std::string checkpoint_base(const Options& o) { return o.checkpoint.empty() ? o.out + ".checkpoint" : o.checkpoint; }
-
-// The run's options on a job (a photograph's or a views file's): FISTA,
-// the constraint, checkpoints, and the schedule of levels.
-void configure(ReconstructJob& job, const Options& o, bool photo) {
-  job.quiet = o.quiet;
-  job.log_json = o.log_json;
-  job.options.iterations = o.iterations >= 0 ? o.iterations : photo ? 6 : 1;
-  job.options.inner = o.inner;
-  job.options.cg_steps = o.cg_steps;
-  // A photograph's last constraint steps are exact projections at N (the
-  // column sums): 2 more after the inner ones bring the Earth residual to
-  // about 5e-4 (M27 at 256³: 10 steps 3e-4). A views file's are CG steps.
-  job.options.final_inner = o.inner > 0 ? (o.final_inner >= 0 ? o.final_inner : photo || job.exact_earth ? 2 : 8) : 0;
-  job.options.tolerance = o.tolerance;
-  // Without --checkpoint, OUT.checkpoint is written only when a signal stops
-  // the run (core/interrupt.h), and --resume looks there.
-  job.options.checkpoint = checkpoint_base(o);
-  job.options.checkpoint_every = o.checkpoint.empty() ? 0 : o.checkpoint_every;
-  job.options.resume = o.resume;
-  // A photograph's FISTA runs at the solve size and its N³ is held to the
-  // Earth view (pipeline/reconstruct.h, issue #22); 0: at N.
-  job.solve_size = photo ? o.solve_size : 0;
-  // Coarse to fine (pipeline/multilevel.h): "auto" halves while the coarsest
-  // level keeps at least 64 voxels an edge, at most 3 levels, for a
-  // photograph (below the solve size: with the default 64, the solve level
-  // alone). A 32³ level was tried as the default and dropped: it saves no
-  // time and its coarse correction, prolonged, left rings in spherical
-  // reconstructions (Abell 39: displayed Earth-view error 0.062 against
-  // 0.028; docs/performance.md). A views file is solved as given (one
-  // level), as a tomography user expects of FISTA's iterations.
-  int wanted = photo ? 3 : 1;
-  if (o.levels != "auto") {
-    char* end = nullptr;
-    const long v = std::strtol(o.levels.c_str(), &end, 10);
-    require(end && *end == '\0' && v >= 1 && v <= 6, "--levels must be auto or a number from 1 to 6");
-    wanted = int(v);
-  }
-  const int possible = possible_levels(solve_geometry(job), solve_views(job), wanted, o.levels == "auto" ? 64 : 4);
-  require(o.levels == "auto" || possible == wanted,
-          fmt::format("--levels {}: the volume and image sizes allow only {} (each level halves them)", wanted,
-                      possible));
-  job.levels = possible;
-  job.coarse_iterations = o.coarse_iterations;
-  job.probe_power = photo;
-}
-
-void run(const Options& o) {
+// The options' checks that concern the output file; the rest is the
+// library's (pipeline/reconstruction.h).
+void run(const ReconstructionOptions& o) {
   const Comm& comm = Comm::world();
   install_interrupt_handlers();
   if (const char* f = std::getenv("NEB_TEST_FAIL_RANK"); f && std::atoi(f) == comm.rank() && comm.distributed())
     fail("failure injected for a test (NEB_TEST_FAIL_RANK)");
   require(!o.out.empty(), "-o OUT is required");
   check_writable(o.out);
-  const std::string ext = lower_extension(o.out);
   require_volume_extension(o.out);
-  require(o.iterations >= -1, "--iterations must not be negative");
-  require(o.init == "abel" || o.init == "zero", "--init must be abel or zero, not '" + o.init + "'");
-  require(o.iterations != 0 || (o.init == "abel" && o.views_file.empty()),
-          "--iterations 0 writes the symmetric inversion (the preview): it needs an IMAGE and --init abel");
-  require(o.inner >= 0, "--inner must not be negative");
-  require(o.final_inner >= -1, "--final-inner must not be negative");
-  require(o.coarse_iterations >= 0, "--coarse-iterations must not be negative");
-  require(o.channels == "auto" || o.channels == "rgb" || o.channels == "luma", "--channels must be rgb or luma");
-  const Backend backend = choose_backend(o.backend);  // before any work: a missing GPU stops here
-  ReconstructJob job;
-  bool axial = false;
-  Vec3 axis{0, 1, 0};
-  std::vector<std::string> fits_cards;
-  std::vector<std::pair<std::string, std::string>> keys;
-  double prepare_seconds = 0;
-  if (!o.views_file.empty()) {
-    require(o.image.empty(), "give either IMAGE or --views-file, not both");
-    job = views_file_job(o.views_file, o.init == "abel", comm);
-    if (o.channels == "luma")
-      require(job.channel_images.size() == 1, "--channels luma needs a single-channel views file");
-  } else {
-    require(!o.image.empty(), "give an IMAGE or --views-file");
-    require(o.max_size >= 16 && o.max_size <= 2048, "--max-size must be between 16 and 2048");
-    require(o.solve_size == 0 || (o.solve_size >= 16 && o.solve_size <= 2048),
-            "--solve-size must be 0 (FISTA at N) or between 16 and 2048");
-    require(o.views >= 1, "--views must be at least 1");
-    require(o.crop == "auto" || o.crop == "none" || o.crop.find(',') != std::string::npos,
-            "--crop must be auto, none or X0,Y0,X1,Y1, not '" + o.crop + "'");
-    PhotoSetup setup = photo_setup(o);
-    setup.memory_at = [&o, &setup, &comm](int n, int channels) {
-      // A stand-in job at N³ with this run's options (the images' sizes are what count).
-      ReconstructJob probe;
-      probe.geometry = {{n, n, n}, 1.0};
-      CameraSetup cs = setup.cameras;
-      cs.width = cs.height = n;
-      cs.jitter = std::max(0.0, cs.jitter);
-      probe.views = make_symmetry_views(cs);
-      const auto image = std::make_shared<const std::vector<float>>(std::size_t(n) * n);
-      probe.channel_images.assign(std::size_t(channels), std::vector(probe.views.size(), image));
-      configure(probe, o, true);
-      probe.support_radius = 1;
-      return job_memory_bytes(probe, comm);
-    };
-    PhotoJob pj = photo_job(setup, !o.quiet && comm.rank() == 0, comm);
-    job = std::move(pj.job);
-    axial = pj.axial;
-    axis = pj.axis;
-    fits_cards = std::move(pj.fits_cards);
-    keys = std::move(pj.keys);
-    prepare_seconds = pj.prepare_seconds;
-  }
-  configure(job, o, o.views_file.empty());
-  job.backend = backend;
-  if (job.options.iterations == 0)
-    job.tau = TauField{};  // the preview runs no FISTA
-  else if (o.tau == "auto" || o.tau == "r*auto")
-    job.tau = automatic_tau(job, axial, axis, o.tau_scale, comm);
-  else
-    job.tau = parse_tau(o.tau, job.geometry, axial, {0, 0, 0}, axis);
-  require(!comm.distributed() || ext == ".nrrd", "an MPI run writes NRRD volumes: use -o OUT.nrrd");
-  BrickResult part = run_reconstruction(job, comm);
-  part.keys = keys;
+  require(!comm.distributed() || lower_extension(o.out) == ".nrrd", "an MPI run writes NRRD volumes: use -o OUT.nrrd");
+  ReconstructionOutput r = reconstruct(o, comm);
   VolumeWriteOptions wo;
-  wo.fits_cards = fits_cards;
+  wo.fits_cards = std::move(r.fits_cards);
   wo.compress = o.compress;
   const auto t_write = std::chrono::steady_clock::now();
-  const int channels = part.channels;
-  const double solver_seconds = part.solver_seconds;
-  write_bricks(o.out, std::move(part), comm, wo);
+  const int channels = r.part.channels;
+  const double solver_seconds = r.part.solver_seconds;
+  write_bricks(o.out, std::move(r.part), comm, wo);
   const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_write).count();
   // The result is safe on disk: the checkpoints are spent.
   remove_checkpoints(checkpoint_base(o), channels, comm);
   if (!o.quiet && comm.rank() == 0)
-    std::fprintf(stderr, "wrote %s (prepare %.2f s, solve %.2f s, write %.2f s)\n", o.out.c_str(), prepare_seconds,
+    std::fprintf(stderr, "wrote %s (prepare %.2f s, solve %.2f s, write %.2f s)\n", o.out.c_str(), r.prepare_seconds,
                  solver_seconds, write_seconds);
 }
 
-}  // namespace
-
-void add_reconstruct(CLI::App& app) {
-  auto opt = std::make_shared<Options>();
-  CLI::App* sub = app.add_subcommand("reconstruct", "Reconstruct a 3D emission volume from one image (or a views file)");
+// The flags of `reconstruct`, bound to *opt (the command's table, and the
+// one Python's keywords are parsed with).
+void add_reconstruct_options(CLI::App* sub, const std::shared_ptr<ReconstructionOptions>& opt) {
   sub->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   sub->add_option("image", opt->image, "input image (.png, .jpg, .tif, .fits)");
   sub->add_option("-o,--output", opt->out, "output volume (.nrrd, .fits, .vti, .vdb, .rawvolume)");
@@ -279,7 +96,25 @@ void add_reconstruct(CLI::App& app) {
   sub->add_flag("--resume", opt->resume, "continue from --checkpoint (default OUT.checkpoint, written when a signal stops the run) if it exists");
   add_backend_option(sub, opt->backend);
   sub->add_flag("-q,--quiet", opt->quiet, "no progress output");
+}
+
+}  // namespace
+
+void add_reconstruct(CLI::App& app) {
+  auto opt = std::make_shared<ReconstructionOptions>();
+  CLI::App* sub = app.add_subcommand("reconstruct", "Reconstruct a 3D emission volume from one image (or a views file)");
+  add_reconstruct_options(sub, opt);
   sub->callback([opt] { run(*opt); });
+}
+
+ReconstructionOptions parse_reconstruct_options(const std::vector<std::string>& flags) {
+  auto opt = std::make_shared<ReconstructionOptions>();
+  CLI::App app;
+  add_reconstruct_options(app.add_subcommand("reconstruct"), opt);
+  std::vector<std::string> rev(flags.rbegin(), flags.rend());  // CLI11 takes them reversed
+  rev.push_back("reconstruct");
+  app.parse(rev);
+  return *opt;
 }
 
 }  // namespace neb::cmd

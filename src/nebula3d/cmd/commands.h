@@ -6,6 +6,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "nebula3d/pipeline/reconstruction.h"
+
 namespace neb::cmd {
 
 void add_phantom(CLI::App& app);
@@ -33,6 +35,11 @@ std::vector<std::string> expand_config(int argc, char** argv);
 // --backend on a subcommand: auto (a CUDA device when there is one), cpu or
 // cuda; resolve it with choose_backend (distributed/backend.h).
 void add_backend_option(CLI::App* sub, std::string& backend, const std::string& what = "");
+
+// `reconstruct`'s flags (without IMAGE or -o) parsed into its options, as
+// the command would, without running it: Python's keywords (CLI::ParseError
+// or InputError on bad ones).
+ReconstructionOptions parse_reconstruct_options(const std::vector<std::string>& flags);
 
 // Parses --size WxH (positive integers); throws InputError naming the flag.
 void parse_image_size(const std::string& text, int& width, int& height);

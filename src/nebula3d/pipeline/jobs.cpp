@@ -75,13 +75,14 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   if (comm.rank() == 0) {
     PrepareOptions p = s.prepare;
     p.axial = axial;
-    Image photo = read_image(s.image, {s.linear});
+    Image photo = s.pixels ? *s.pixels : read_image(s.image, {s.linear});
     if (p.crop == CropMode::box && !s.crop_box.empty()) p.box = parse_crop_box(s.crop_box, photo.width, photo.height);
     // Masked pixels are filled from their surroundings for the preparation
     // (background, stars, region, axis), from the symmetry for the start,
     // and get zero weight in the data term and the constraint.
     const std::vector<std::uint8_t> mask = masked_pixels(photo, s.saturation, out.masked_pixels);
-    require(out.masked_pixels < std::int64_t(mask.size()), "'" + s.image + "' has no valid pixel");
+    require(out.masked_pixels < std::int64_t(mask.size()),
+            (s.pixels ? std::string("the image") : "'" + s.image + "'") + " has no valid pixel");
     if (out.masked_pixels) {
       if (talk)
         std::fprintf(stderr, "masked: %lld pixels (NaN, inf, BLANK%s) get no weight\n",
@@ -129,7 +130,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   prep.input_box = {int(shared[5]), int(shared[6]), int(shared[7]), int(shared[8])};
   const CropBox& box = prep.input_box;
   const int n = img.width;  // --size, or the automatic size
-  if (is_fits_path(s.image) && comm.rank() == 0)
+  if (!s.pixels && is_fits_path(s.image) && comm.rank() == 0)
     out.fits_cards =
         resample_wcs_cards(read_fits_wcs_cards(s.image), box.x0, box.y1, double(box.width()) / n, prep.cleaned.height);
   out.keys = preparation_keys(s, prep);
@@ -386,7 +387,7 @@ std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoSet
           {"nebula3d_keep_stars", flag(s.prepare.keep_stars)},
           {"nebula3d_linear", flag(s.linear)},
           {"nebula3d_channels", s.luma ? "luma" : "rgb"},
-          {"nebula3d_source", std::filesystem::absolute(s.image).string()}};
+          {"nebula3d_source", s.pixels ? std::string("(in memory)") : std::filesystem::absolute(s.image).string()}};
 }
 
 Replay replay_preparation(const Volume& v, const std::string& name, int photo_width, int photo_height) {

@@ -8,6 +8,7 @@
 #pragma once
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -20,6 +21,8 @@ namespace neb {
 
 struct PhotoSetup {
   std::string image;           // path
+  // The photograph in memory (Python), read instead of `image` when given.
+  std::shared_ptr<const Image> pixels;
   bool linear = false;         // 8/16-bit values are linear (no sRGB decoding)
   bool luma = false;           // reconstruct the luminance alone
   // Pixels at or above this value in any channel (as read: linear, [0, 1]

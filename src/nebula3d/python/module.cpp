@@ -13,7 +13,6 @@
 
 #include <cmath>
 #include <filesystem>
-#include <random>
 #include <sstream>
 
 #include "nebula3d/cmd/commands.h"
@@ -24,6 +23,7 @@
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/pipeline/compare.h"
+#include "nebula3d/pipeline/reconstruction.h"
 #include "nebula3d/render/render.h"
 #include "nebula3d/symmetry/cameras.h"
 
@@ -135,20 +135,6 @@ std::vector<View> views_from(const py::list& views) {
   return out;
 }
 
-// A temporary folder that is removed with everything in it.
-struct TempDir {
-  std::filesystem::path path;
-  TempDir() {
-    std::random_device rd;
-    path = std::filesystem::temp_directory_path() / ("nebula3d_py_" + std::to_string(rd()) + std::to_string(rd()));
-    std::filesystem::create_directories(path);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path, ec);
-  }
-};
-
 // `key=value` keywords as the CLI's flags: underscores become dashes, True a
 // bare flag, False and None nothing, sequences comma-joined.
 std::vector<std::string> cli_flags(const py::kwargs& kw) {
@@ -179,9 +165,9 @@ std::vector<std::string> cli_flags(const py::kwargs& kw) {
   return out;
 }
 
-// Runs a command line of the CLI without the GIL; its errors become
-// ValueError (bad input) or RuntimeError.
-void run_cli(const std::vector<std::string>& args, const py::object& progress) {
+// Runs work() without the GIL, with progress(what, done, total) called as
+// it goes; its errors become ValueError (bad input) or RuntimeError.
+void run_released(const std::function<void()>& work, const py::object& progress) {
   bool failed_callback = false;  // the observer runs on this thread (it is per thread)
   std::string callback_error;
   if (!progress.is_none()) {
@@ -201,7 +187,7 @@ void run_cli(const std::vector<std::string>& args, const py::object& progress) {
   {
     py::gil_scoped_release release;
     try {
-      cmd::run_command(args);
+      work();
     } catch (const CLI::ParseError& e) {
       error = e.what();
       input_error = true;
@@ -218,6 +204,16 @@ void run_cli(const std::vector<std::string>& args, const py::object& progress) {
     throw std::runtime_error(error);
   }
   if (failed_callback) throw std::runtime_error("the progress callback raised: " + callback_error);
+}
+
+// A volume's header keys and voxel size, as read_volume(with_metadata=True) gives them.
+py::dict volume_metadata(const Volume& v) {
+  py::dict meta;
+  meta["voxel_size"] = v.geometry.voxel_size;
+  py::dict keys;
+  for (const auto& [k, value] : v.keys) keys[py::str(k)] = value;
+  meta["keys"] = keys;
+  return meta;
 }
 
 }  // namespace
@@ -256,12 +252,7 @@ PYBIND11_MODULE(nebula3d, m) {
       [](const std::string& path, bool with_metadata) -> py::object {
         const Volume v = read_volume(path);
         if (!with_metadata) return from_volume(v);
-        py::dict meta;
-        meta["voxel_size"] = v.geometry.voxel_size;
-        py::dict keys;
-        for (const auto& [k, value] : v.keys) keys[py::str(k)] = value;
-        meta["keys"] = keys;
-        return py::make_tuple(from_volume(v), meta);
+        return py::make_tuple(from_volume(v), volume_metadata(v));
       },
       py::arg("path"), py::arg("with_metadata") = false,
       "A volume (.nrrd .fits .vti .vdb .rawvolume) as float32 [z, y, x] (or [z, y, x, 3]); with_metadata: "
@@ -407,17 +398,10 @@ PYBIND11_MODULE(nebula3d, m) {
       py::arg("log") = false, "render's PNG display mapping: to [0, 1], sRGB unless gamma or log.");
   m.def(
       "reconstruct",
-      [](const py::object& image, const py::object& progress, const py::kwargs& options) {
-        TempDir tmp;
-        std::string input;
-        if (py::isinstance<py::str>(image)) {
-          input = image.cast<std::string>();
-        } else {
-          input = (tmp.path / "input.fits").string();
-          write_fits_image(input, to_image(image));
-        }
-        const std::string out = (tmp.path / "volume.nrrd").string();
-        std::vector<std::string> args = {"reconstruct", input, "-o", out};
+      [](const py::object& image, const py::object& progress, bool with_metadata,
+         const py::kwargs& options) -> py::object {
+        // The keywords are the CLI's flags, parsed by its table into the
+        // library's options; the run is the library's, in memory.
         const py::kwargs kw = options;
         bool quiet = true;
         if (kw.contains("quiet")) {
@@ -425,15 +409,32 @@ PYBIND11_MODULE(nebula3d, m) {
           kw.attr("pop")("quiet");
         }
         if (kw.contains("output") || kw.contains("o")) throw py::value_error("reconstruct returns the volume: no output=");
-        if (quiet) args.push_back("-q");
-        for (const std::string& f : cli_flags(kw)) args.push_back(f);
-        run_cli(args, progress);
-        return from_volume(read_volume(out));
+        std::vector<std::string> flags = cli_flags(kw);
+        if (quiet) flags.push_back("-q");
+        std::shared_ptr<const Image> pixels;
+        std::string path;
+        if (py::isinstance<py::str>(image))
+          path = image.cast<std::string>();
+        else
+          pixels = std::make_shared<const Image>(to_image(image));
+        Volume v;
+        run_released(
+            [&] {
+              ReconstructionOptions o = cmd::parse_reconstruct_options(flags);
+              o.image = path;
+              v = reconstruct(o, Comm::world(), pixels).part.to_volume();
+            },
+            progress);
+        if (!with_metadata) return from_volume(v);
+        py::dict meta = volume_metadata(v);
+        meta["size"] = v.geometry.size.x;
+        return py::make_tuple(from_volume(v), meta);
       },
-      py::arg("image"), py::kw_only(), py::arg("progress") = py::none(),
-      "`nebula3d reconstruct` on a numpy image (or a path): every CLI option as a keyword (views=64, "
+      py::arg("image"), py::kw_only(), py::arg("progress") = py::none(), py::arg("with_metadata") = false,
+      "`nebula3d reconstruct` on a numpy image (or a path), in memory: every CLI option as a keyword (views=64, "
       "axis_angle='auto', keep_stars=True, ...). progress(what, done, total) is called as it goes. Returns the "
-      "volume [z, y, x] (or [z, y, x, 3]).");
+      "volume [z, y, x] (or [z, y, x, 3]); with_metadata: (volume, {'voxel_size', 'keys', 'size'}), the keys "
+      "those of the NRRD header (nebula3d_input_box, nebula3d_axis_angle, nebula3d_centre, ...).");
   m.def(
       "compare",
       [](const std::string& image, const std::string& volume, bool no_background, bool linear,
