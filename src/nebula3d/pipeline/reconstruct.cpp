@@ -471,14 +471,12 @@ std::string level_sizes(const Schedule& s) {
 
 }  // namespace
 
-BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
-  const std::uint64_t need = job_memory_bytes(job, comm), have = available_memory_bytes();
-  const bool talk = !job.quiet && comm.rank() == 0;
-  const Box3 brick = brick_of(job.geometry, comm.rank(), comm.size());
-  require_memory(need, "the reconstruction", "use a smaller --size or fewer --views");
-  Schedule s = make_schedule(job, comm);
+namespace {
+
+// What the run will do, before it starts: sizes, memory and the levels.
+void announce(const ReconstructJob& job, const Comm& comm, const Schedule& s, Progress& progress, std::uint64_t need,
+              std::uint64_t have) {
   const int n_levels = int(s.levels.size());
-  Progress progress("reconstruct", std::max(1, s.fista_iterations() + (s.hold ? 1 : 0)), !talk);
   progress.message(fmt::format("volume {}x{}x{}, {} views, {} channel(s), {}; estimated memory {:.1f} MiB{} "
                                "(available {:.1f} MiB)",
                                job.geometry.size.x, job.geometry.size.y, job.geometry.size.z, job.views.size(),
@@ -493,101 +491,104 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
     if (s.hold) t += fmt::format(", then held to the Earth view at {}³", s.hold->geometry.size.x);
     progress.message("coarse to fine: FISTA iterations " + t);
   }
-  Field probe_vector;
-  const double probe_lambda = probe_eigenvector(job, s.levels.back(), probe_vector);
+}
 
-  BrickResult out;
-  out.geometry = job.geometry;
-  out.box = brick;
-  out.channels = int(job.channel_images.size());
-  out.data.assign(std::size_t(brick.count()) * out.channels, 0.0f);
-  nlohmann::json log = nlohmann::json::array();
-  const auto start = clock::now();
-  double start_seconds = 0;  // the start volumes (e.g. the symmetric inversion), all channels
-  Field hold_spare, hold_work;
-  for (int ch = 0; ch < out.channels; ++ch) {
-    const std::string label = out.channels > 1 ? fmt::format("channel {}/{}: ", ch + 1, out.channels) : "";
-    FistaOptions fine_options = job.options;
-    fine_options.problem_id = problem_fingerprint(job, ch);
+// The schedule run channel by channel: each channel's start, its levels
+// coarse to fine, the hold at N, and its place in the brick.
+class ScheduleRun {
+ public:
+  ScheduleRun(const ReconstructJob& job, const Comm& comm, Schedule& s, Progress& progress)
+      : job_(job), comm_(comm), s_(s), progress_(progress), n_levels_(int(s.levels.size())) {
+    probe_lambda_ = probe_eigenvector(job, s.levels.back(), probe_vector_);
+    out_.geometry = job.geometry;
+    out_.box = brick_of(job.geometry, comm.rank(), comm.size());
+    out_.channels = int(job.channel_images.size());
+    out_.data.assign(std::size_t(out_.box.count()) * out_.channels, 0.0f);
+  }
+
+  void solve_channel(int ch) {
+    const std::string label = out_.channels > 1 ? fmt::format("channel {}/{}: ", ch + 1, out_.channels) : "";
+    FistaOptions fine_options = job_.options;
+    fine_options.problem_id = problem_fingerprint(job_, ch);
     if (!fine_options.checkpoint.empty())
-      fine_options.checkpoint = checkpoint_path(fine_options.checkpoint, ch, out.channels, comm);
+      fine_options.checkpoint = checkpoint_path(fine_options.checkpoint, ch, out_.channels, comm_);
     // A checkpoint to resume from makes the coarse levels moot.
     const bool resuming = fine_options.resume && !fine_options.checkpoint.empty() &&
                           std::filesystem::exists(fine_options.checkpoint);
-    const int first = resuming ? 0 : n_levels - 1;
-
+    const int first = resuming ? 0 : n_levels_ - 1;
     // Each level starts from its own start plus the coarser level's
     // correction, s_l + P(x_{l+1} − s_{l+1}): the coarse solves supply what
     // converges slowly at the fine level's cost (the low frequencies), and
     // the fine start keeps its detail (a coarse solution prolonged alone is
     // blurred by the grid).
     const auto t_start = clock::now();
-    std::vector<Field> starts = level_starts(job, s, ch, first, comm);
-    const Level& top = s.levels[first];
-    Field x = starts.empty() ? top.domain() : starts[std::size_t(first)];
+    std::vector<Field> starts = level_starts(job_, s_, ch, first, comm_);
+    Field x = starts.empty() ? s_.levels[first].domain() : starts[std::size_t(first)];
     if (!starts.empty()) {
-      start_seconds += seconds_since(t_start);
+      start_seconds_ += seconds_since(t_start);
       x.zero_halo();
-      if (top.bop) {
-        // How far the start is from the Earth view, before any iteration
-        // (the constraint with no steps only measures ‖Bx − c‖/‖c‖).
-        const EqualityConstraint con = level_constraint(top, ch, job.support_radius);
-        Field work = top.domain();
-        const double residual = enforce_constraint(con, x, work, 0, 0);
-        nlohmann::json entry = {{"channel", ch}, {"iteration", 0}, {"constraint_residual", residual}, {"start", "abel"}};
-        if (job.options.iterations == 0) {
-          // The preview (no FISTA iteration) is held to the Earth view by the
-          // constraint's steps of a last iteration (inner + final_inner), as
-          // every run's result is: the asymmetric rest of the photograph goes
-          // along the lines of sight, weighted by the inversion, so the novel
-          // views barely change while the Earth view becomes the photograph
-          // (M27 at 128³: Earth-view error 0.188 → 0.017 for 0.55 s; the
-          // symmetric phantoms' errors fall too, docs/validation.md). A FISTA
-          // run starts from the inversion itself: holding that start gained
-          // nothing after the first iteration and brought back a line through
-          // Abell 39's central star.
-          const auto t_hold = clock::now();
-          const double held =
-              enforce_constraint(con, x, work, job.options.inner + job.options.final_inner, job.options.cg_steps);
-          s.levels[0].constraint_seconds += seconds_since(t_hold);
-          progress.message(fmt::format("{}the symmetric inversion, |Bx-c|/|c| = {:.3g}; held to the Earth view: {:.3g}",
-                                       label, residual, held));
-          entry["inversion_residual"] = residual;
-          entry["constraint_residual"] = held;
-        } else {
-          progress.message(fmt::format("{}start: the symmetric inversion, |Bx-c|/|c| = {:.3g}", label, residual));
-        }
-        log.push_back(entry);
-      }
+      measure_start(ch, first, x, label);
     }
+    const int done = solve_levels(ch, first, x, starts, fine_options, label);
+    if (s_.hold) hold(ch, x, starts, label, done);
+    progress_.finish();
+    store(ch, x);
+  }
+
+  BrickResult take_result() { return std::move(out_); }
+  nlohmann::json take_log() { return std::move(log_); }
+  double start_seconds() const { return start_seconds_; }
+
+ private:
+  // How far the start is from the Earth view, before any iteration (the
+  // constraint with no steps only measures ‖Bx − c‖/‖c‖); the preview (no
+  // FISTA iteration) is held to it here.
+  void measure_start(int ch, int first, Field& x, const std::string& label) {
+    const Level& top = s_.levels[first];
+    if (!top.bop) return;
+    const EqualityConstraint con = level_constraint(top, ch, job_.support_radius);
+    Field work = top.domain();
+    const double residual = enforce_constraint(con, x, work, 0, 0);
+    nlohmann::json entry = {{"channel", ch}, {"iteration", 0}, {"constraint_residual", residual}, {"start", "abel"}};
+    if (job_.options.iterations == 0) {
+      // The preview is held to the Earth view by the constraint's steps of
+      // a last iteration (inner + final_inner), as every run's result is:
+      // the asymmetric rest of the photograph goes along the lines of sight,
+      // weighted by the inversion, so the novel views barely change while
+      // the Earth view becomes the photograph (M27 at 128³: Earth-view error
+      // 0.188 → 0.017 for 0.55 s; the symmetric phantoms' errors fall too,
+      // docs/validation.md). A FISTA run starts from the inversion itself:
+      // holding that start gained nothing after the first iteration and
+      // brought back a line through Abell 39's central star.
+      const auto t_hold = clock::now();
+      const double held =
+          enforce_constraint(con, x, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
+      s_.levels[0].constraint_seconds += seconds_since(t_hold);
+      progress_.message(fmt::format("{}the symmetric inversion, |Bx-c|/|c| = {:.3g}; held to the Earth view: {:.3g}",
+                                    label, residual, held));
+      entry["inversion_residual"] = residual;
+      entry["constraint_residual"] = held;
+    } else {
+      progress_.message(fmt::format("{}start: the symmetric inversion, |Bx-c|/|c| = {:.3g}", label, residual));
+    }
+    log_.push_back(entry);
+  }
+
+  // FISTA at each level from `first` down to the finest; returns the
+  // iterations run (for the progress count).
+  int solve_levels(int ch, int first, Field& x, std::vector<Field>& starts, const FistaOptions& fine_options,
+                   const std::string& label) {
     int done = 0;  // iterations of this channel so far, over all levels
-    for (int l = first; l >= 0 && job.options.iterations > 0; --l) {
-      Level& lv = s.levels[l];
+    for (int l = first; l >= 0 && job_.options.iterations > 0; --l) {
+      Level& lv = s_.levels[l];
       const auto t_level = clock::now();
       const ImageStack b = level_data(lv, ch);
-      const EqualityConstraint con = level_constraint(lv, ch, job.support_radius);
-      FistaOptions o = level_options(job, s, l, fine_options, probe_vector, probe_lambda);
-      o.warm_start = x.storage_size() > 0 && (job.initial || l < first);
-      const std::string where = n_levels > 1 || s.hold ? fmt::format("{}³: ", lv.geometry.size.x) : "";
-      o.on_message = [&](const std::string& m) { progress.message(label + where + m); };
-      o.on_iteration = [&](const IterationRecord& r, const Field&) {
-        std::string status = std::isfinite(r.objective)
-                                 ? fmt::format("{}{}F={:.5g} data={:.5g} dx={:.3g}", label, where, r.objective,
-                                               r.data_term, r.relative_change)
-                                 : fmt::format("{}{}dx={:.3g}", label, where, r.relative_change);
-        if (r.constraint_residual >= 0) status += fmt::format(" |Bx-c|/|c|={:.3g}", r.constraint_residual);
-        progress.update(done + r.iteration, status);
-        log.push_back({{"channel", ch},
-                       {"level_size", lv.geometry.size.x},
-                       {"iteration", r.iteration},
-                       {"objective", r.objective},
-                       {"data_term", r.data_term},
-                       {"penalty", r.penalty},
-                       {"relative_change", r.relative_change},
-                       {"constraint_residual", r.constraint_residual},
-                       {"restarted", r.restarted},
-                       {"seconds", r.seconds}});
-      };
+      const EqualityConstraint con = level_constraint(lv, ch, job_.support_radius);
+      FistaOptions o = level_options(job_, s_, l, fine_options, probe_vector_, probe_lambda_);
+      o.warm_start = x.storage_size() > 0 && (job_.initial || l < first);
+      const std::string where = n_levels_ > 1 || s_.hold ? fmt::format("{}³: ", lv.geometry.size.x) : "";
+      o.on_message = [&](const std::string& m) { progress_.message(label + where + m); };
+      o.on_iteration = [&](const IterationRecord& r, const Field&) { record(ch, lv, label + where, done, r); };
       if (o.iterations > 0) {
         const FistaResult r = fista(*lv.a, b, lv.tau, lv.bop ? &con : nullptr, x, o);
         lv.lipschitz = r.lipschitz;
@@ -598,53 +599,106 @@ BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
       if (l > 0) {
         // Warm start of the next finer level: its own start plus this
         // level's correction, or this level's solution alone.
-        Field finer = s.levels[l - 1].domain();
+        Field finer = s_.levels[l - 1].domain();
         carry_up(x, starts.empty() ? nullptr : &starts[std::size_t(l)],
                  starts.empty() ? nullptr : &starts[std::size_t(l) - 1], finer);
       }
       lv.seconds += seconds_since(t_level);
     }
-    if (s.hold) {
-      // The job's grid: its own start (the symmetric inversion at N) plus the
-      // solve level's correction, held to the Earth view.
-      Level& hv = *s.hold;
-      const auto t_hold = clock::now();
-      // The N³ arrays are reused from channel to channel (first touches of
-      // fresh pages cost as much as the arithmetic here).
-      Field fine = hold_spare.storage_size() > 0 ? std::move(hold_spare) : hv.domain();
-      if (job.initial) {
-        job.initial(ch, fine);
-        fine.zero_halo();
-      }
-      carry_up(x, starts.empty() ? nullptr : &starts[0], job.initial ? &fine : nullptr, fine);
-      if (hv.bop) {
-        const EqualityConstraint con = level_constraint(hv, ch, job.support_radius);
-        if (hold_work.storage_size() == 0) hold_work = hv.domain();
-        Field& work = hold_work;
-        const auto tc = clock::now();
-        const double held = enforce_constraint(con, x, work, job.options.inner + job.options.final_inner, job.options.cg_steps);
-        hv.constraint_seconds += seconds_since(tc);
-        progress.update(done + 1, fmt::format("{}{}³: held to the Earth view, |Bx-c|/|c|={:.3g}", label,
-                                              hv.geometry.size.x, held));
-        log.push_back({{"channel", ch}, {"level_size", hv.geometry.size.x}, {"hold", true}, {"constraint_residual", held}});
-      }
-      hv.seconds += seconds_since(t_hold);
+    return done;
+  }
+
+  // One FISTA iteration's progress line and log entry.
+  void record(int ch, const Level& lv, const std::string& prefix, int done, const IterationRecord& r) {
+    std::string status = std::isfinite(r.objective)
+                             ? fmt::format("{}F={:.5g} data={:.5g} dx={:.3g}", prefix, r.objective, r.data_term,
+                                           r.relative_change)
+                             : fmt::format("{}dx={:.3g}", prefix, r.relative_change);
+    if (r.constraint_residual >= 0) status += fmt::format(" |Bx-c|/|c|={:.3g}", r.constraint_residual);
+    progress_.update(done + r.iteration, status);
+    log_.push_back({{"channel", ch},
+                    {"level_size", lv.geometry.size.x},
+                    {"iteration", r.iteration},
+                    {"objective", r.objective},
+                    {"data_term", r.data_term},
+                    {"penalty", r.penalty},
+                    {"relative_change", r.relative_change},
+                    {"constraint_residual", r.constraint_residual},
+                    {"restarted", r.restarted},
+                    {"seconds", r.seconds}});
+  }
+
+  // The job's grid: its own start (the symmetric inversion at N) plus the
+  // solve level's correction, held to the Earth view.
+  void hold(int ch, Field& x, std::vector<Field>& starts, const std::string& label, int done) {
+    Level& hv = *s_.hold;
+    const auto t_hold = clock::now();
+    // The N³ arrays are reused from channel to channel (first touches of
+    // fresh pages cost as much as the arithmetic here).
+    Field fine = hold_spare_.storage_size() > 0 ? std::move(hold_spare_) : hv.domain();
+    if (job_.initial) {
+      job_.initial(ch, fine);
+      fine.zero_halo();
     }
-    progress.finish();
-    if (x.storage_size() == 0) x = Field(job.geometry, brick);
+    carry_up(x, starts.empty() ? nullptr : &starts[0], job_.initial ? &fine : nullptr, fine);
+    if (hv.bop) {
+      const EqualityConstraint con = level_constraint(hv, ch, job_.support_radius);
+      if (hold_work_.storage_size() == 0) hold_work_ = hv.domain();
+      const auto tc = clock::now();
+      const double held =
+          enforce_constraint(con, x, hold_work_, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
+      hv.constraint_seconds += seconds_since(tc);
+      progress_.update(done + 1, fmt::format("{}{}³: held to the Earth view, |Bx-c|/|c|={:.3g}", label,
+                                             hv.geometry.size.x, held));
+      log_.push_back({{"channel", ch}, {"level_size", hv.geometry.size.x}, {"hold", true}, {"constraint_residual", held}});
+    }
+    hv.seconds += seconds_since(t_hold);
+  }
+
+  // Channel ch of the result: x's interior, interleaved into the brick.
+  void store(int ch, Field& x) {
+    const Box3& brick = out_.box;
+    if (x.storage_size() == 0) x = Field(job_.geometry, brick);
     for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t row) {
       const Index3 e = brick.extent();
-      float* dst = out.data.data() +
-                   (std::size_t(i0 - brick.lo.x) + std::size_t(e.x) * (std::size_t(j - brick.lo.y) + std::size_t(e.y) * std::size_t(k - brick.lo.z))) * out.channels + ch;
+      float* dst = out_.data.data() +
+                   (std::size_t(i0 - brick.lo.x) + std::size_t(e.x) * (std::size_t(j - brick.lo.y) + std::size_t(e.y) * std::size_t(k - brick.lo.z))) * out_.channels + ch;
       const float* src = x.data() + row;
-      for (int i = 0; i < i1 - i0; ++i) dst[std::size_t(i) * out.channels] = src[i];
+      for (int i = 0; i < i1 - i0; ++i) dst[std::size_t(i) * out_.channels] = src[i];
     });
-    if (s.hold) hold_spare = std::move(x);
+    if (s_.hold) hold_spare_ = std::move(x);
   }
+
+  const ReconstructJob& job_;
+  const Comm& comm_;
+  Schedule& s_;
+  Progress& progress_;
+  const int n_levels_;
+  Field probe_vector_;
+  double probe_lambda_ = 0;
+  BrickResult out_;
+  nlohmann::json log_ = nlohmann::json::array();
+  double start_seconds_ = 0;  // the start volumes (e.g. the symmetric inversion), all channels
+  Field hold_spare_, hold_work_;
+};
+
+}  // namespace
+
+BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
+  const std::uint64_t need = job_memory_bytes(job, comm), have = available_memory_bytes();
+  const bool talk = !job.quiet && comm.rank() == 0;
+  require_memory(need, "the reconstruction", "use a smaller --size or fewer --views");
+  Schedule s = make_schedule(job, comm);
+  Progress progress("reconstruct", std::max(1, s.fista_iterations() + (s.hold ? 1 : 0)), !talk);
+  announce(job, comm, s, progress, need, have);
+  ScheduleRun run(job, comm, s, progress);
+  const auto start = clock::now();
+  for (int ch = 0; ch < int(job.channel_images.size()); ++ch) run.solve_channel(ch);
+  BrickResult out = run.take_result();
   out.solver_seconds = seconds_since(start);
-  if (n_levels > 1 || s.hold) progress.message("levels (all channels, power iterations included): " + level_sizes(s));
+  if (s.levels.size() > 1 || s.hold) progress.message("levels (all channels, power iterations included): " + level_sizes(s));
   nlohmann::json timers = timers_json(job, s, out, comm, progress);
-  if (!job.log_json.empty() && comm.rank() == 0) write_log(job, s, std::move(log), std::move(timers), start_seconds);
+  if (!job.log_json.empty() && comm.rank() == 0) write_log(job, s, run.take_log(), std::move(timers), run.start_seconds());
   return out;
 }
 
