@@ -67,55 +67,56 @@ void fill_from_symmetry(Image& img, const std::vector<std::uint8_t>& mask, const
 
 }  // namespace
 
-PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
-  PhotoJob out;
-  ReconstructJob& job = out.job;
-  const bool axial = s.cameras.symmetry == Symmetry::axial;
-  const auto t0 = std::chrono::steady_clock::now();
-  if (comm.rank() == 0) {
-    PrepareOptions p = s.prepare;
-    p.axial = axial;
-    Image photo = s.pixels ? *s.pixels : read_image(s.image, {s.linear});
-    if (p.crop == CropMode::box && !s.crop_box.empty()) p.box = parse_crop_box(s.crop_box, photo.width, photo.height);
-    // Masked pixels are filled from their surroundings for the preparation
-    // (background, stars, region, axis), from the symmetry for the start,
-    // and get zero weight in the data term and the constraint.
-    const std::vector<std::uint8_t> mask = masked_pixels(photo, s.saturation, out.masked_pixels);
-    require(out.masked_pixels < std::int64_t(mask.size()),
-            (s.pixels ? std::string("the image") : "'" + s.image + "'") + " has no valid pixel");
-    if (out.masked_pixels) {
-      if (talk)
-        std::fprintf(stderr, "masked: %lld pixels (NaN, inf, BLANK%s) get no weight\n",
-                     static_cast<long long>(out.masked_pixels), s.saturation > 0 ? " or saturated" : "");
-      inpaint(photo, mask);
-    }
-    out.prepared = prepare_photograph(photo, p);
-    PreparedImage& pr = out.prepared;
-    if (p.size == 0 && s.memory_at) {
-      // --size auto: step down while the run would not fit in memory.
-      const int wanted = pr.image.width, channels = s.luma ? 1 : pr.image.channels;
-      const std::uint64_t have = available_memory_bytes();
-      int n = wanted;
-      while (n > 16 && s.memory_at(n, channels) >= have) n -= 16;
-      if (n != wanted) {
-        if (talk)
-          std::fprintf(stderr, "size auto: %d³ would need about %.0f MiB but %.0f MiB are available; using %d³\n",
-                       wanted, s.memory_at(wanted, channels) / 1048576.0, have / 1048576.0, n);
-        pr.nebula_radius *= double(n) / wanted;
-        pr.image = resample_box(pr.cleaned, pr.input_box, n);
-      }
-    }
-    if (out.masked_pixels) {
-      fill_from_symmetry(pr.cleaned, mask, pr, axial);
-      pr.image = resample_box(pr.cleaned, pr.input_box, pr.image.width);
-      Image valid(photo.width, photo.height, 1);
-      for (std::size_t i = 0; i < mask.size(); ++i) valid.data[i] = mask[i] ? 0.0f : 1.0f;
-      pr.valid = resample_box(valid, pr.input_box, pr.image.width);
-    }
-    if (s.luma) pr.image = luminance(pr.image);
+namespace {
+
+// Rank 0's part: the photograph read (or given), its masked pixels filled,
+// prepared (pipeline/prepare.h), N stepped down to what memory holds, and
+// the masked pixels refilled from the symmetry.
+void prepare_on_root(const PhotoSetup& s, bool axial, bool talk, PhotoJob& out) {
+  PrepareOptions p = s.prepare;
+  p.axial = axial;
+  Image photo = s.pixels ? *s.pixels : read_image(s.image, {s.linear});
+  if (p.crop == CropMode::box && !s.crop_box.empty()) p.box = parse_crop_box(s.crop_box, photo.width, photo.height);
+  // Masked pixels are filled from their surroundings for the preparation
+  // (background, stars, region, axis), from the symmetry for the start,
+  // and get zero weight in the data term and the constraint.
+  const std::vector<std::uint8_t> mask = masked_pixels(photo, s.saturation, out.masked_pixels);
+  require(out.masked_pixels < std::int64_t(mask.size()),
+          (s.pixels ? std::string("the image") : "'" + s.image + "'") + " has no valid pixel");
+  if (out.masked_pixels) {
+    if (talk)
+      std::fprintf(stderr, "masked: %lld pixels (NaN, inf, BLANK%s) get no weight\n",
+                   static_cast<long long>(out.masked_pixels), s.saturation > 0 ? " or saturated" : "");
+    inpaint(photo, mask);
   }
-  out.prepare_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  PreparedImage& prep = out.prepared;
+  out.prepared = prepare_photograph(photo, p);
+  PreparedImage& pr = out.prepared;
+  if (p.size == 0 && s.memory_at) {
+    // --size auto: step down while the run would not fit in memory.
+    const int wanted = pr.image.width, channels = s.luma ? 1 : pr.image.channels;
+    const std::uint64_t have = available_memory_bytes();
+    int n = wanted;
+    while (n > 16 && s.memory_at(n, channels) >= have) n -= 16;
+    if (n != wanted) {
+      if (talk)
+        std::fprintf(stderr, "size auto: %d³ would need about %.0f MiB but %.0f MiB are available; using %d³\n",
+                     wanted, s.memory_at(wanted, channels) / 1048576.0, have / 1048576.0, n);
+      pr.nebula_radius *= double(n) / wanted;
+      pr.image = resample_box(pr.cleaned, pr.input_box, n);
+    }
+  }
+  if (out.masked_pixels) {
+    fill_from_symmetry(pr.cleaned, mask, pr, axial);
+    pr.image = resample_box(pr.cleaned, pr.input_box, pr.image.width);
+    Image valid(photo.width, photo.height, 1);
+    for (std::size_t i = 0; i < mask.size(); ++i) valid.data[i] = mask[i] ? 0.0f : 1.0f;
+    pr.valid = resample_box(valid, pr.input_box, pr.image.width);
+  }
+  if (s.luma) pr.image = luminance(pr.image);
+}
+
+// Every rank gets rank 0's prepared image and its numbers.
+void share_preparation(PreparedImage& prep, const Comm& comm) {
   Image& img = prep.image;
   broadcast_image(img, comm);
   double shared[9] = {prep.axis_angle, prep.centre_x, prep.centre_y, prep.nebula_radius, prep.fwhm,
@@ -128,6 +129,91 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   prep.nebula_radius = shared[3];
   prep.fwhm = shared[4];
   prep.input_box = {int(shared[5]), int(shared[6]), int(shared[7]), int(shared[8])};
+}
+
+// The data b: each channel of the prepared image, stored once for all views,
+// with the pixel weights (a pixel counts when at least half of it was valid
+// in the input; rank 0 knows, every rank gets them).
+void photo_data(ReconstructJob& job, const PreparedImage& prep, const Comm& comm) {
+  const Image& img = prep.image;
+  const int n = img.width;
+  std::int64_t weighted = comm.rank() == 0 && !prep.valid.data.empty() ? 1 : 0;
+  comm.broadcast(&weighted, sizeof weighted);
+  std::shared_ptr<std::vector<float>> weights;
+  if (weighted) {
+    weights = std::make_shared<std::vector<float>>(std::size_t(n) * n, 0.0f);
+    if (comm.rank() == 0)
+      for (std::size_t i = 0; i < weights->size(); ++i) (*weights)[i] = prep.valid.data[i] >= 0.5f ? 1.0f : 0.0f;
+    comm.broadcast(weights->data(), weights->size() * sizeof(float));
+    job.pixel_weights.assign(job.views.size(), weights);
+  }
+  job.channel_images.resize(img.channels);
+  for (int c = 0; c < img.channels; ++c) {
+    std::vector<float> plane = img.channel(c).data;
+    if (weights)
+      for (std::size_t i = 0; i < plane.size(); ++i) plane[i] *= (*weights)[i];
+    auto data = std::make_shared<const std::vector<float>>(std::move(plane));
+    job.channel_images[c].assign(job.views.size(), data);  // the photograph, stored once
+  }
+}
+
+// FISTA's start: the symmetric inversion of each channel (symmetry/abel.h),
+// at any level's size.
+std::function<void(int, Field&)> abel_start(const Image& img, bool axial, double axis_angle) {
+  const auto shared_img = std::make_shared<const Image>(img);
+  return [shared_img, axial, angle = axis_angle](int ch, Field& x) {
+    Image plane = shared_img->channel(ch);
+    const int m = x.geometry().size.x;
+    if (m != plane.width) {
+      // A level of another size (the solve size): the image area-averaged to it.
+      Image small(m, m, 1);
+      small.data = scaled_image(plane.data, plane.width, plane.height, m, m);
+      plane = std::move(small);
+    }
+    if (axial)
+      axial_inversion(plane, angle, x);
+    else
+      spherical_inversion(plane, x);
+  };
+}
+
+// --save-views: the prepared image (and FISTA's start) beside the views
+// file, so that `reconstruct --views-file` reproduces this run exactly.
+void save_photo_views(const PhotoSetup& s, const ReconstructJob& job, const Image& img,
+                      const std::vector<std::string>& fits_cards) {
+  const std::filesystem::path vf(s.save_views);
+  const std::string name = vf.stem().string() + "_input.fits";
+  write_fits_image((vf.parent_path() / name).string(), img, fits_cards);
+  ViewSet set{job.geometry, job.views, "", job.support_radius, job.options.emission_radius, job.exact_earth};
+  for (View& v : set.views) v.image = name;
+  if (job.initial) {
+    // FISTA's start too, so the replay starts where this run did.
+    Volume start;
+    start.geometry = job.geometry;
+    start.channels = img.channels;
+    for (int c = 0; c < img.channels; ++c) {
+      Field x(job.geometry, Box3::whole(job.geometry));
+      job.initial(c, x);
+      start.set_channel(c, x.to_dense());
+    }
+    set.start = vf.stem().string() + "_start.nrrd";
+    write_volume((vf.parent_path() / set.start).string(), start);
+  }
+  write_views_file(s.save_views, set);
+}
+
+}  // namespace
+
+PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
+  PhotoJob out;
+  ReconstructJob& job = out.job;
+  const bool axial = s.cameras.symmetry == Symmetry::axial;
+  const auto t0 = std::chrono::steady_clock::now();
+  if (comm.rank() == 0) prepare_on_root(s, axial, talk, out);
+  out.prepare_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  PreparedImage& prep = out.prepared;
+  Image& img = prep.image;
+  share_preparation(prep, comm);
   const CropBox& box = prep.input_box;
   const int n = img.width;  // --size, or the automatic size
   if (!s.pixels && is_fits_path(s.image) && comm.rank() == 0)
@@ -185,67 +271,9 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
     std::fprintf(stderr, "%s symmetry, axis angle %.2f deg, %zu views (%s), jitter %g\n",
                  axial ? "axial" : "spherical", prep.axis_angle, job.views.size(),
                  cs.distribution == Distribution::uniform ? "uniform" : "random", cs.jitter);
-  // The prepared image's weights: a pixel counts when at least half of it
-  // was valid in the input (rank 0 knows; every rank gets them).
-  std::int64_t weighted = comm.rank() == 0 && !prep.valid.data.empty() ? 1 : 0;
-  comm.broadcast(&weighted, sizeof weighted);
-  std::shared_ptr<std::vector<float>> weights;
-  if (weighted) {
-    weights = std::make_shared<std::vector<float>>(std::size_t(n) * n, 0.0f);
-    if (comm.rank() == 0)
-      for (std::size_t i = 0; i < weights->size(); ++i) (*weights)[i] = prep.valid.data[i] >= 0.5f ? 1.0f : 0.0f;
-    comm.broadcast(weights->data(), weights->size() * sizeof(float));
-    job.pixel_weights.assign(job.views.size(), weights);
-  }
-  job.channel_images.resize(img.channels);
-  for (int c = 0; c < img.channels; ++c) {
-    std::vector<float> plane = img.channel(c).data;
-    if (weights)
-      for (std::size_t i = 0; i < plane.size(); ++i) plane[i] *= (*weights)[i];
-    auto data = std::make_shared<const std::vector<float>>(std::move(plane));
-    job.channel_images[c].assign(job.views.size(), data);  // the photograph, stored once
-  }
-  if (s.abel_start) {
-    // FISTA starts from the symmetric inversion of each channel (symmetry/abel.h).
-    const auto shared_img = std::make_shared<const Image>(img);
-    job.initial = [shared_img, axial, angle = prep.axis_angle](int ch, Field& x) {
-      Image plane = shared_img->channel(ch);
-      const int m = x.geometry().size.x;
-      if (m != plane.width) {
-        // A level of another size (the solve size): the image area-averaged to it.
-        Image small(m, m, 1);
-        small.data = scaled_image(plane.data, plane.width, plane.height, m, m);
-        plane = std::move(small);
-      }
-      if (axial)
-        axial_inversion(plane, angle, x);
-      else
-        spherical_inversion(plane, x);
-    };
-  }
-  if (!s.save_views.empty() && comm.rank() == 0) {
-    // The prepared image beside the views file, so that `reconstruct
-    // --views-file` reproduces this run exactly.
-    const std::filesystem::path vf(s.save_views);
-    const std::string name = vf.stem().string() + "_input.fits";
-    write_fits_image((vf.parent_path() / name).string(), img, out.fits_cards);
-    ViewSet set{job.geometry, job.views, "", job.support_radius, job.options.emission_radius, job.exact_earth};
-    for (View& v : set.views) v.image = name;
-    if (job.initial) {
-      // FISTA's start too, so the replay starts where this run did.
-      Volume start;
-      start.geometry = job.geometry;
-      start.channels = img.channels;
-      for (int c = 0; c < img.channels; ++c) {
-        Field x(job.geometry, Box3::whole(job.geometry));
-        job.initial(c, x);
-        start.set_channel(c, x.to_dense());
-      }
-      set.start = vf.stem().string() + "_start.nrrd";
-      write_volume((vf.parent_path() / set.start).string(), start);
-    }
-    write_views_file(s.save_views, set);
-  }
+  photo_data(job, prep, comm);
+  if (s.abel_start) job.initial = abel_start(img, axial, prep.axis_angle);
+  if (!s.save_views.empty() && comm.rank() == 0) save_photo_views(s, job, img, out.fits_cards);
   return out;
 }
 
