@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include <opencv2/imgproc.hpp>
 
@@ -57,62 +58,89 @@ std::vector<float> half_widths(const cv::Mat& t, int x, int y, double limit) {
 
 }  // namespace
 
-StarField detect_stars(const Image& img, const StarOptions& o) {
-  Image lum = luminance(img);
-  const int w = lum.width, h = lum.height;
-  StarField field;
-  field.width = w;
-  field.height = h;
-  field.owner.assign(std::size_t(w) * h, 0);
-  if (w < 8 || h < 8) return field;
-  const double p999 = percentile_of(lum.data, 99.9);
-  const double white = p999 > 0 ? p999 : *std::max_element(lum.data.begin(), lum.data.end());
-  if (!(white > 0)) return field;
-  // Detection runs on the luminance as displayed (sRGB-encoded, the 99.9th
-  // percentile white): a processed photograph's noise and its 8-bit steps
-  // are even there, and a star is what stands out to the eye. Fluxes are
-  // measured on the linear luminance.
-  Image shown = lum;
-  for (float& v : shown.data) v = linear_to_srgb(v / float(white));
-  cv::Mat L(h, w, CV_32F, lum.data.data()), D(h, w, CV_32F, shown.data.data());
-  // Saturation: the linear maximum (8-bit photographs clip stars at 1).
-  double lmin = 0, saturation = 0;
-  cv::minMaxLoc(L, &lmin, &saturation);
+namespace {
 
-  // Noise: the top-hat's RMS about zero after 3σ clipping (stars are
-  // sparse; the top-hat of noise is skewed, so its MAD would understate
-  // it), at least one 8-bit step.
-  auto noise_of = [&](const cv::Mat& t) {
-    std::vector<float> v(t.begin<float>(), t.end<float>());
-    double rms = 0;
-    for (int round = 0; round < 5 && !v.empty(); ++round) {
-      double s2 = 0;
-      for (float x : v) s2 += double(x) * x;
-      const double next = std::sqrt(s2 / v.size());
-      std::vector<float> kept;
-      for (float x : v)
-        if (x <= 3 * next) kept.push_back(x);
-      rms = next;
-      if (kept.size() == v.size()) break;
-      v.swap(kept);
+// Noise: the top-hat's RMS about zero after 3σ clipping (stars are sparse;
+// the top-hat of noise is skewed, so its MAD would understate it), at least
+// one 8-bit step.
+double noise_of(const cv::Mat& t) {
+  std::vector<float> v(t.begin<float>(), t.end<float>());
+  double rms = 0;
+  for (int round = 0; round < 5 && !v.empty(); ++round) {
+    double s2 = 0;
+    for (float x : v) s2 += double(x) * x;
+    const double next = std::sqrt(s2 / v.size());
+    std::vector<float> kept;
+    for (float x : v)
+      if (x <= 3 * next) kept.push_back(x);
+    rms = next;
+    if (kept.size() == v.size()) break;
+    v.swap(kept);
+  }
+  return std::max(1.0 / 255.0, rms);
+}
+
+// One detection (detect_stars): the luminance in linear light (L) and as
+// displayed (D), the top-hats and noise maps, and the footprints found so
+// far. Detection runs on the luminance as displayed (sRGB-encoded, the
+// 99.9th percentile white): a processed photograph's noise and its 8-bit
+// steps are even there, and a star is what stands out to the eye. Fluxes
+// are measured on the linear luminance.
+class StarDetector {
+ public:
+  StarDetector(Image lum, const StarOptions& o, double white)
+      : o_(o), lum_(std::move(lum)), shown_(lum_), w_(lum_.width), h_(lum_.height), white_(white) {
+    for (float& v : shown_.data) v = linear_to_srgb(v / float(white));
+    L_ = cv::Mat(h_, w_, CV_32F, lum_.data.data());
+    D_ = cv::Mat(h_, w_, CV_32F, shown_.data.data());
+    // Saturation: the linear maximum (8-bit photographs clip stars at 1).
+    double lmin = 0;
+    cv::minMaxLoc(L_, &lmin, &saturation_);
+  }
+
+  void run(StarField& field) {
+    field_ = &field;
+    field.fwhm = fwhm_ = o_.fwhm > 0 ? o_.fwhm : estimate_fwhm();
+    noise_maps();
+    field.noise = sigma_;
+    blobs_n_ = cv::connectedComponentsWithStats(L_ >= 0.95 * saturation_, blobs_, stats_, centres_, 8, CV_32S);
+    const double walk_limit = std::max(4.0, 6 * fwhm_);
+    for (const auto& [peak, p] : seeds()) {
+      if (taken_.at<std::uint8_t>(p.y, p.x)) continue;
+      const bool saturated = L_.at<float>(p.y, p.x) >= 0.95 * saturation_;
+      if (saturated && !star_like_blob(blobs_.at<int>(p.y, p.x))) continue;
+      double shown = 0;
+      if (!point_like(p, saturated, walk_limit, shown)) continue;
+      // A saturated star sits at its clipped core's centroid, not at the
+      // plateau pixel that sorted first.
+      const cv::Point at = saturated ? cv::Point(int(std::lround(centres_.at<double>(blobs_.at<int>(p.y, p.x), 0))),
+                                                 int(std::lround(centres_.at<double>(blobs_.at<int>(p.y, p.x), 1))))
+                                     : p;
+      add_star(at, peak, shown, saturated);
     }
-    return std::max(1.0 / 255.0, rms);
-  };
+    // 4. Saturated stars wider than the top-hat's disc have a flat core that
+    // the top-hat misses.
+    for (int k = 1; k < blobs_n_; ++k) {
+      const cv::Point p(int(std::lround(centres_.at<double>(k, 0))), int(std::lround(centres_.at<double>(k, 1))));
+      if (star_like_blob(k) && !taken_.at<std::uint8_t>(p.y, p.x))
+        add_star(p, D_.at<float>(p.y, p.x), std::sqrt(stats_.at<int>(k, cv::CC_STAT_AREA) / kPi), true);
+    }
+  }
 
+ private:
   // PSF scale: the half-maximum width, in linear light, of the brightest
   // unsaturated peaks on dark sky (chosen by their displayed significance).
-  double fwhm = o.fwhm;
-  if (fwhm <= 0) {
-    const cv::Mat t = top_hat(D, 2.5), tl = top_hat(L, 2.5);
-    const double sigma = o.noise > 0 ? o.noise : noise_of(t);
+  double estimate_fwhm() const {
+    const cv::Mat t = top_hat(D_, 2.5), tl = top_hat(L_, 2.5);
+    const double sigma = o_.noise > 0 ? o_.noise : noise_of(t);
     cv::Mat dil;
     cv::dilate(t, dil, cv::Mat());
     std::vector<std::pair<float, cv::Point>> peaks;
-    for (int r = 6; r < h - 6; ++r)
-      for (int c = 6; c < w - 6; ++c) {
+    for (int r = 6; r < h_ - 6; ++r)
+      for (int c = 6; c < w_ - 6; ++c) {
         const float v = t.at<float>(r, c);
-        if (v > 10 * sigma && v >= dil.at<float>(r, c) && L.at<float>(r, c) < 0.95 * saturation &&
-            L.at<float>(r, c) - tl.at<float>(r, c) < 0.1 * tl.at<float>(r, c))
+        if (v > 10 * sigma && v >= dil.at<float>(r, c) && L_.at<float>(r, c) < 0.95 * saturation_ &&
+            L_.at<float>(r, c) - tl.at<float>(r, c) < 0.1 * tl.at<float>(r, c))
           peaks.push_back({v, {c, r}});
       }
     std::sort(peaks.begin(), peaks.end(), [](auto& a, auto& b) { return a.first > b.first; });
@@ -120,55 +148,109 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
     for (std::size_t i = 0; i < peaks.size() && widths.size() < 100; ++i) {
       widths.push_back(float(2 * median_of(half_widths(tl, peaks[i].second.x, peaks[i].second.y, 8))));
     }
-    fwhm = widths.size() >= 3 ? std::clamp(median_of(widths), 1.2, 8.0) : 2.5;
+    return widths.size() >= 3 ? std::clamp(median_of(widths), 1.2, 8.0) : 2.5;
   }
-  field.fwhm = fwhm;
 
   // 1. Top-hat at the PSF scale and its noise: the global level, and a map
   // of the local one (the same clipped RMS per tile, interpolated, as Source
-  // Extractor's background RMS map), so that a nebula's own texture is not taken for
-  // stars.
-  const cv::Mat t = top_hat(D, fwhm), t_linear = top_hat(L, fwhm);
-  const double sigma = o.noise > 0 ? o.noise : noise_of(t);
-  field.noise = sigma;
-  const int tile = std::max(32, int(16 * fwhm));
-  const int tx = std::max(1, w / tile), ty = std::max(1, h / tile);
-  cv::Mat tiles(ty, tx, CV_32F), local;
-  for (int j = 0; j < ty; ++j)
-    for (int i = 0; i < tx; ++i) {
-      const cv::Rect rect(i * w / tx, j * h / ty, (i + 1) * w / tx - i * w / tx, (j + 1) * h / ty - j * h / ty);
-      tiles.at<float>(j, i) = float(std::max(sigma, noise_of(t(rect).clone())));
-    }
-  cv::resize(tiles, local, cv::Size(w, h), 0, 0, cv::INTER_LINEAR);
-  cv::Mat dil;
-  cv::dilate(t, dil, cv::Mat());
+  // Extractor's background RMS map), so that a nebula's own texture is not
+  // taken for stars.
+  void noise_maps() {
+    t_ = top_hat(D_, fwhm_);
+    t_linear_ = top_hat(L_, fwhm_);
+    sigma_ = o_.noise > 0 ? o_.noise : noise_of(t_);
+    const int tile = std::max(32, int(16 * fwhm_));
+    const int tx = std::max(1, w_ / tile), ty = std::max(1, h_ / tile);
+    cv::Mat tiles(ty, tx, CV_32F);
+    for (int j = 0; j < ty; ++j)
+      for (int i = 0; i < tx; ++i) {
+        const cv::Rect rect(i * w_ / tx, j * h_ / ty, (i + 1) * w_ / tx - i * w_ / tx, (j + 1) * h_ / ty - j * h_ / ty);
+        tiles.at<float>(j, i) = float(std::max(sigma_, noise_of(t_(rect).clone())));
+      }
+    cv::resize(tiles, local_, cv::Size(w_, h_), 0, 0, cv::INTER_LINEAR);
+    taken_ = cv::Mat(h_, w_, CV_8U, cv::Scalar(0));
+    // Connected top-hat structure: the halo and spikes of bright stars.
+    cv::connectedComponents(t_ > 3 * sigma_, labels_, 8, CV_32S);
+  }
 
   // 2. Point-like local maxima, strongest first; plateaus and close pairs keep one.
-  std::vector<std::pair<float, cv::Point>> seeds;
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) {
-      const float v = t.at<float>(r, c);
-      if (v > o.sigma * local.at<float>(r, c) && v >= dil.at<float>(r, c)) seeds.push_back({v, {c, r}});
-    }
-  std::sort(seeds.begin(), seeds.end(), [](auto& a, auto& b) { return a.first > b.first; });
-  cv::Mat taken(h, w, CV_8U, cv::Scalar(0));
-  cv::Mat labels;  // connected top-hat structure: the halo and spikes of bright stars
-  cv::connectedComponents(t > 3 * sigma, labels, 8, CV_32S);
+  std::vector<std::pair<float, cv::Point>> seeds() const {
+    cv::Mat dil;
+    cv::dilate(t_, dil, cv::Mat());
+    std::vector<std::pair<float, cv::Point>> seeds;
+    for (int r = 0; r < h_; ++r)
+      for (int c = 0; c < w_; ++c) {
+        const float v = t_.at<float>(r, c);
+        if (v > o_.sigma * local_.at<float>(r, c) && v >= dil.at<float>(r, c)) seeds.push_back({v, {c, r}});
+      }
+    std::sort(seeds.begin(), seeds.end(), [](auto& a, auto& b) { return a.first > b.first; });
+    return seeds;
+  }
+
+  // Saturated regions are stars when they are round blobs of at most 0.3 %
+  // of the image on a dark surrounding; a clipped nebula core or rim is
+  // larger, elongated, or surrounded by bright nebula.
+  bool star_like_blob(int k) const {
+    const int area = stats_.at<int>(k, cv::CC_STAT_AREA);
+    const int side = std::max(stats_.at<int>(k, cv::CC_STAT_WIDTH), stats_.at<int>(k, cv::CC_STAT_HEIGHT));
+    if (area > 0.003 * w_ * h_ || area < 0.5 * kPi * 0.25 * side * side) return false;
+    return ring_median(L_, centres_.at<double>(k, 0), centres_.at<double>(k, 1), 2.5 * std::sqrt(area / kPi) + 2) <=
+           0.3 * saturation_;
+  }
+
+  // The shape tests of a seed; `shown` gets its displayed half-width.
+  bool point_like(cv::Point p, bool saturated, double walk_limit, double& shown) const {
+    // The shape tests run in linear light, where an unsaturated star has the
+    // PSF's width whatever its brightness (displayed, brighter stars look
+    // wider): round (spikes or a close companion may break 6 of 16
+    // directions, 8 for saturated stars), PSF-sized, and falling off. A
+    // filament or a broad, low-contrast knot is nebula.
+    const float linear_peak = t_linear_.at<float>(p.y, p.x);
+    const auto hw = half_widths(t_linear_, p.x, p.y, walk_limit);
+    const double med_hw = median_of(hw);
+    int round = 0;
+    for (double x : hw) round += x <= 2 * med_hw + 0.5 && x >= 0.5 * med_hw - 0.5;
+    if (round < (saturated ? 8 : 10)) return false;
+    // Wider than the PSF (processed photographs widen bright stars) only on
+    // dark sky (5× what lies under it), where no nebula's knot is.
+    const float under = L_.at<float>(p.y, p.x) - linear_peak;
+    // PSF-sized ones must add a quarter to it: fainter ones on a bright
+    // nebula hardly show, and the nebula's own fine knots do not.
+    if (!saturated && linear_peak < 0.25 * under) return false;
+    if (!saturated && med_hw > 0.65 * fwhm_ + 0.5 && (med_hw > 1.5 * fwhm_ + 0.5 || linear_peak < 5 * under)) return false;
+    // Isolated: the top-hat on a ring at 3 half-widths is low all round. A
+    // ridge crossing the ring (a filament, a nebula's sharp rim) fills only
+    // a minority of it, so the median alone passes a knot on a rim as a star
+    // (IC 418 in stellarium's 256² image lost five rim knots to discs of
+    // nebula-interior colour). On bright nebula (more than 8 % of white
+    // under the peak), where such knots are, 90 % of the ring must be low;
+    // on dark sky the median, so that a star beside another still counts.
+    const std::vector<float> around = ring(t_linear_, p.x, p.y, std::max(2.0, 3 * med_hw));
+    if ((under > 0.08 * white_ ? percentile_of(around, 90) : median_of(around)) > 0.25 * linear_peak) return false;
+    // Compact as displayed too: a peak of fine structure on a broad bright
+    // feature is narrow in linear light and broad once displayed.
+    shown = median_of(half_widths(t_, p.x, p.y, walk_limit));
+    return saturated || shown <= 2 * fwhm_ + 2;
+  }
+
   // 3. Footprint: out to where the displayed profile has come down to the
   // local sky (the ring median far out) within max(2σ, 2 %), or has
   // flattened onto the nebula under the star. Unsaturated stars are
   // PSF-shaped: 2 % of the peak is reached at 2.4 half-widths for a
   // Gaussian, so their footprint stays within 3 displayed half-widths.
-  auto add_star = [&](cv::Point p, double peak, double core, bool saturated) {
+  void add_star(cv::Point p, double peak, double core, bool saturated) {
+    StarField& field = *field_;
+    const double fwhm = fwhm_, sigma = sigma_;
+    const int w = w_, h = h_;
     const double r_max = saturated ? std::max(6.0, std::min(10 * fwhm + 4 * core, 0.06 * std::max(w, h)))
                                    : 3 * core + 1;
-    const float sky = ring_median(D, p.x, p.y, r_max);
+    const float sky = ring_median(D_, p.x, p.y, r_max);
     const double level = std::max(2 * sigma, 0.02);
     double radius = r_max;
     for (double rho = std::max(1.0, core); rho <= r_max; rho += 0.5) {
       // A star's profile falls faster and faster; the nebula's slope under
       // it falls by a small fraction over 1.5 pixels.
-      const float here = ring_median(D, p.x, p.y, rho), next = ring_median(D, p.x, p.y, rho + 1.5);
+      const float here = ring_median(D_, p.x, p.y, rho), next = ring_median(D_, p.x, p.y, rho + 1.5);
       if (here - sky < level || (rho >= 1.5 * core && here - next < std::max(0.5 * sigma, 0.15 * (here - sky)))) {
         radius = rho;
         break;
@@ -183,8 +265,8 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
     // Diffraction spikes: the connected top-hat structure within 4 radii of
     // a saturated star on dark sky (on a nebula that structure is the
     // nebula's).
-    const bool spikes = saturated && L.at<float>(p.y, p.x) - t_linear.at<float>(p.y, p.x) < 0.05 * saturation;
-    const int label = labels.at<int>(p.y, p.x);
+    const bool spikes = saturated && L_.at<float>(p.y, p.x) - t_linear_.at<float>(p.y, p.x) < 0.05 * saturation_;
+    const int label = labels_.at<int>(p.y, p.x);
     const double reach = spikes ? 4 * radius : radius;
     const int rr = int(std::ceil(reach));
     for (int dy = -rr; dy <= rr; ++dy)
@@ -193,83 +275,43 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
         if (x < 0 || y < 0 || x >= w || y >= h) continue;
         const double d2 = dx * dx + dy * dy;
         const bool in_disc = d2 <= radius * radius;
-        const bool in_spike = spikes && label > 0 && d2 <= reach * reach && labels.at<int>(y, x) == label;
+        const bool in_spike = spikes && label > 0 && d2 <= reach * reach && labels_.at<int>(y, x) == label;
         if (in_disc || in_spike) {
           int& m = field.owner[std::size_t(y) * w + x];
           if (!m) {
-            s.flux += t_linear.at<float>(y, x);
+            s.flux += t_linear_.at<float>(y, x);
             m = int(field.stars.size()) + 1;
           }
-          taken.at<std::uint8_t>(y, x) = 1;
+          taken_.at<std::uint8_t>(y, x) = 1;
         }
       }
     field.stars.push_back(s);
-  };
-
-  // Saturated regions are stars when they are round blobs of at most 0.3 %
-  // of the image on a dark surrounding; a clipped nebula core or rim is
-  // larger, elongated, or surrounded by bright nebula.
-  cv::Mat blobs, stats, centres;
-  const int nblobs = cv::connectedComponentsWithStats(L >= 0.95 * saturation, blobs, stats, centres, 8, CV_32S);
-  auto star_like_blob = [&](int k) {
-    const int area = stats.at<int>(k, cv::CC_STAT_AREA);
-    const int side = std::max(stats.at<int>(k, cv::CC_STAT_WIDTH), stats.at<int>(k, cv::CC_STAT_HEIGHT));
-    if (area > 0.003 * w * h || area < 0.5 * kPi * 0.25 * side * side) return false;
-    return ring_median(L, centres.at<double>(k, 0), centres.at<double>(k, 1), 2.5 * std::sqrt(area / kPi) + 2) <=
-           0.3 * saturation;
-  };
-
-  const double walk_limit = std::max(4.0, 6 * fwhm);
-  for (const auto& [peak, p] : seeds) {
-    if (taken.at<std::uint8_t>(p.y, p.x)) continue;
-    const bool saturated = L.at<float>(p.y, p.x) >= 0.95 * saturation;
-    if (saturated && !star_like_blob(blobs.at<int>(p.y, p.x))) continue;
-    // The shape tests run in linear light, where an unsaturated star has the
-    // PSF's width whatever its brightness (displayed, brighter stars look
-    // wider): round (spikes or a close companion may break 6 of 16
-    // directions, 8 for saturated stars), PSF-sized, and falling off. A
-    // filament or a broad, low-contrast knot is nebula.
-    const float linear_peak = t_linear.at<float>(p.y, p.x);
-    const auto hw = half_widths(t_linear, p.x, p.y, walk_limit);
-    const double med_hw = median_of(hw);
-    int round = 0;
-    for (double x : hw) round += x <= 2 * med_hw + 0.5 && x >= 0.5 * med_hw - 0.5;
-    if (round < (saturated ? 8 : 10)) continue;
-    // Wider than the PSF (processed photographs widen bright stars) only on
-    // dark sky (5× what lies under it), where no nebula's knot is.
-    const float under = L.at<float>(p.y, p.x) - linear_peak;
-    // PSF-sized ones must add a quarter to it: fainter ones on a bright
-    // nebula hardly show, and the nebula's own fine knots do not.
-    if (!saturated && linear_peak < 0.25 * under) continue;
-    if (!saturated && med_hw > 0.65 * fwhm + 0.5 && (med_hw > 1.5 * fwhm + 0.5 || linear_peak < 5 * under)) continue;
-    // Isolated: the top-hat on a ring at 3 half-widths is low all round. A
-    // ridge crossing the ring (a filament, a nebula's sharp rim) fills only
-    // a minority of it, so the median alone passes a knot on a rim as a star
-    // (IC 418 in stellarium's 256² image lost five rim knots to discs of
-    // nebula-interior colour). On bright nebula (more than 8 % of white
-    // under the peak), where such knots are, 90 % of the ring must be low;
-    // on dark sky the median, so that a star beside another still counts.
-    const std::vector<float> around = ring(t_linear, p.x, p.y, std::max(2.0, 3 * med_hw));
-    if ((under > 0.08 * white ? percentile_of(around, 90) : median_of(around)) > 0.25 * linear_peak) continue;
-    // A saturated star sits at its clipped core's centroid, not at the
-    // plateau pixel that sorted first.
-    const cv::Point at = saturated ? cv::Point(int(std::lround(centres.at<double>(blobs.at<int>(p.y, p.x), 0))),
-                                               int(std::lround(centres.at<double>(blobs.at<int>(p.y, p.x), 1))))
-                                   : p;
-    // Compact as displayed too: a peak of fine structure on a broad bright
-    // feature is narrow in linear light and broad once displayed.
-    const double shown = median_of(half_widths(t, p.x, p.y, walk_limit));
-    if (!saturated && shown > 2 * fwhm + 2) continue;
-    add_star(at, peak, shown, saturated);
   }
 
-  // 4. Saturated stars wider than the top-hat's disc have a flat core that
-  // the top-hat misses.
-  for (int k = 1; k < nblobs; ++k) {
-    const cv::Point p(int(std::lround(centres.at<double>(k, 0))), int(std::lround(centres.at<double>(k, 1))));
-    if (star_like_blob(k) && !taken.at<std::uint8_t>(p.y, p.x))
-      add_star(p, D.at<float>(p.y, p.x), std::sqrt(stats.at<int>(k, cv::CC_STAT_AREA) / kPi), true);
-  }
+  const StarOptions& o_;
+  Image lum_, shown_;  // before the Mats that wrap their pixels
+  const int w_, h_;
+  const double white_;
+  cv::Mat L_, D_;
+  double saturation_ = 0, fwhm_ = 0, sigma_ = 0;
+  cv::Mat t_, t_linear_, local_, taken_, labels_, blobs_, stats_, centres_;
+  int blobs_n_ = 0;
+  StarField* field_ = nullptr;
+};
+
+}  // namespace
+
+StarField detect_stars(const Image& img, const StarOptions& o) {
+  Image lum = luminance(img);
+  StarField field;
+  field.width = lum.width;
+  field.height = lum.height;
+  field.owner.assign(std::size_t(lum.width) * lum.height, 0);
+  if (lum.width < 8 || lum.height < 8) return field;
+  const double p999 = percentile_of(lum.data, 99.9);
+  const double white = p999 > 0 ? p999 : *std::max_element(lum.data.begin(), lum.data.end());
+  if (!(white > 0)) return field;
+  StarDetector(std::move(lum), o, white).run(field);
   return field;
 }
 
