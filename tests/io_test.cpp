@@ -4,6 +4,7 @@
 // [0, 1], verbatim FITS values, NRRD/FITS cubes/VTI headers, atomic writes,
 // and one-line errors for missing, corrupt and truncated files.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <fitsio.h>
 #include <zlib.h>
@@ -428,11 +429,11 @@ TEST(VolumeIO, VdbThatCrashesOpenVdbIsOneLine) {
   const std::string bad = std::string(NEB_SOURCE_DIR) + "/tests/fuzz/upstream/vdb/vdb-crash-d1e8a9f726ea844a4d6bb1626b70c5f5aca19133";
   const std::string dir = test_dir();
   // (Under ASan the child's report ends it with exit 1, not a signal: "OpenVDB's
-  // reader stopped without an answer".) A file that keeps OpenVDB looping (over tile counts read past its end)
-  // is given up after the wait (30 s; here 1 s).
+  // reader stopped without an answer".) A truncated file that once kept OpenVDB
+  // looping over tile counts read past its end for a minute now stops at the
+  // first read past the end (vdb.cpp: open_vdb), well inside the wait.
   const std::string hang = std::string(NEB_SOURCE_DIR) + "/tests/fuzz/upstream/vdb/vdb-hang-e406b8c3fc7d";
-  setenv("NEB_TEST_VDB_SECONDS", "1", 1);
-  for (const auto& [file, says] : {std::pair{bad, "OpenVDB's reader"}, std::pair{hang, "did not finish in 1 s"}}) {
+  for (const auto& [file, says] : {std::pair{bad, "OpenVDB's reader"}, std::pair{hang, "ends early"}}) {
     std::filesystem::copy_file(file, dir + "/bad.vdb", std::filesystem::copy_options::overwrite_existing);
     try {
       read_volume(dir + "/bad.vdb");
@@ -444,6 +445,19 @@ TEST(VolumeIO, VdbThatCrashesOpenVdbIsOneLine) {
       EXPECT_EQ(line.find('\n'), std::string::npos) << line;
     }
   }
+  // A reader that never answers (here a FIFO that nobody writes, so that the
+  // child blocks in open) is given up after the wait (30 s; here 1 s).
+  const std::string fifo = dir + "/silent.vdb";
+  std::filesystem::remove(fifo);
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  setenv("NEB_TEST_VDB_SECONDS", "1", 1);
+  try {
+    read_volume(fifo);
+    ADD_FAILURE() << "a FIFO nobody writes was read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("did not finish in 1 s"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove(fifo);
   unsetenv("NEB_TEST_VDB_SECONDS");
   for (int ch : {1, 3}) {
     Volume v = small_volume(ch);

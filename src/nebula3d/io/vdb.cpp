@@ -9,6 +9,7 @@
 #include "nebula3d/io/volume_io.h"
 
 #ifdef NEB_HAVE_OPENVDB
+#include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Dense.h>
 #include <signal.h>
@@ -24,6 +25,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #endif
 
@@ -96,13 +98,22 @@ OpenedVdb open_vdb(const std::string& path) {
   openvdb::initialize();
   openvdb::GridPtrVecPtr grids;
   try {
-    openvdb::io::File file(path);
-    // No delayed loading: the whole file is read now, and OpenVDB 10's
-    // delayed-load path asserts (aborts) on a corrupt leaf mask that the
-    // plain path reports as an exception (found by fuzzing).
-    file.open(/*delayLoad=*/false);
-    grids = file.getGrids();
-    file.close();
+    // Read as a stream (io::Stream reads io::File's format in order) from
+    // an ifstream that throws on a failed read. OpenVDB 10 does not check
+    // its reads: on a truncated file its tile and buffer loops run on, past
+    // the end, for a minute or more (found by fuzzing); here the first read
+    // past the end throws. No delayed loading: OpenVDB 10's delayed-load
+    // path asserts (aborts) on a corrupt leaf mask that the plain path
+    // reports as an exception (found by fuzzing).
+    std::ifstream in(path, std::ios::binary);
+    require(in.good(), "cannot open '" + path + "'");
+    in.exceptions(std::ios::failbit | std::ios::badbit);
+    openvdb::io::Stream stream(in, /*delayLoad=*/false);
+    grids = stream.getGrids();
+  } catch (const std::ios::failure&) {
+    fail("cannot read '" + path + "' as OpenVDB: the file ends early or is corrupt");
+  } catch (const InputError&) {
+    throw;
   } catch (const std::exception& e) {
     fail("cannot read '" + path + "' as OpenVDB: " + e.what());
   }
