@@ -2,7 +2,7 @@
 // luminance's inversion scaled per channel (by the channel's flux): the Earth
 // view's residual ‖M₀x − b‖/‖b‖ of the start, per channel, at 96³.
 // Usage: validate_abel_colour PHOTO axial|spherical
-#include "nebula3d/pipeline/prepare.h"
+#include "nebula3d/photo/prepare.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/symmetry/abel.h"
 #include <cmath>

@@ -12,7 +12,7 @@
 #include <cstdlib>
 
 #include "nebula3d/projectors/projection_operator.h"
-#include "nebula3d/pipeline/experiments.h"
+#include "nebula3d/schedule/experiments.h"
 #include "nebula3d/solvers/fista.h"
 #include "nebula3d/symmetry/abel.h"
 #include "nebula3d/symmetry/cameras.h"

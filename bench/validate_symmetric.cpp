@@ -6,7 +6,7 @@
 #include <cstdlib>
 #include <string>
 
-#include "nebula3d/pipeline/experiments.h"
+#include "nebula3d/schedule/experiments.h"
 
 int main(int argc, char** argv) {
   using namespace neb;

@@ -1,7 +1,7 @@
 file(GLOB NEB_CORE_SOURCES CONFIGURE_DEPENDS
   nebula3d/core/*.cpp nebula3d/geometry/*.cpp nebula3d/projectors/*.cpp nebula3d/solvers/*.cpp
   nebula3d/symmetry/*.cpp nebula3d/io/*.cpp nebula3d/render/*.cpp nebula3d/phantoms/*.cpp
-  nebula3d/distributed/*.cpp nebula3d/pipeline/*.cpp nebula3d/viewer/*.cpp)
+  nebula3d/distributed/*.cpp nebula3d/photo/*.cpp nebula3d/schedule/*.cpp nebula3d/viewer/*.cpp)
 
 # The viewer's page (one HTML file with its JavaScript inline) goes into the
 # library as a string; editing the page re-runs this step.

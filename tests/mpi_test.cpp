@@ -11,7 +11,7 @@
 
 #include "nebula3d/distributed/distributed_operator.h"
 #include "nebula3d/phantoms/phantom.h"
-#include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/schedule/reconstruct.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/symmetry/cameras.h"
 

@@ -1,4 +1,4 @@
-// Coarse to fine (pipeline/multilevel.h): the coarse grid and views describe
+// Coarse to fine (schedule/multilevel.h): the coarse grid and views describe
 // the same world (coarse projections of a restricted smooth volume equal the
 // 2×2 means of the fine projections), prolongation is exact on linear fields,
 // τ keeps the objective's balance, λmax halves per finer level, and a
@@ -12,10 +12,10 @@
 
 #include "nebula3d/projectors/projection_operator.h"
 #include "nebula3d/phantoms/phantom.h"
-#include "nebula3d/pipeline/multilevel.h"
+#include "nebula3d/schedule/multilevel.h"
 #include "test_dir.h"
 #include "test_jobs.h"
-#include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/schedule/reconstruct.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/solvers/fista.h"
 #include "nebula3d/symmetry/cameras.h"

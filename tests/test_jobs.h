@@ -1,6 +1,6 @@
 // Reconstruction jobs for the pipeline tests.
 #pragma once
-#include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/schedule/reconstruct.h"
 #include "nebula3d/symmetry/cameras.h"
 
 namespace neb::test {

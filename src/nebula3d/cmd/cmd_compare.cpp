@@ -7,7 +7,7 @@
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
-#include "nebula3d/pipeline/compare.h"
+#include "nebula3d/photo/compare.h"
 
 namespace neb::cmd {
 

@@ -10,15 +10,15 @@
 #include "nebula3d/distributed/comm.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/volume_io.h"
-#include "nebula3d/pipeline/jobs.h"
-#include "nebula3d/pipeline/reconstruction.h"
+#include "nebula3d/schedule/jobs.h"
+#include "nebula3d/schedule/reconstruction.h"
 
 namespace neb::cmd {
 
 namespace {
 
 // The options' checks that concern the output file; the rest is the
-// library's (pipeline/reconstruction.h).
+// library's (schedule/reconstruction.h).
 void run(const ReconstructionOptions& o) {
   const Comm& comm = Comm::world();
   install_interrupt_handlers();

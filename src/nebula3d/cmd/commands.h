@@ -6,7 +6,7 @@
 
 #include <CLI/CLI.hpp>
 
-#include "nebula3d/pipeline/reconstruction.h"
+#include "nebula3d/schedule/reconstruction.h"
 
 namespace neb::cmd {
 

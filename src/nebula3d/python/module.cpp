@@ -22,8 +22,8 @@
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
-#include "nebula3d/pipeline/compare.h"
-#include "nebula3d/pipeline/reconstruction.h"
+#include "nebula3d/photo/compare.h"
+#include "nebula3d/schedule/reconstruction.h"
 #include "nebula3d/render/render.h"
 #include "nebula3d/symmetry/cameras.h"
 

@@ -1,4 +1,4 @@
-#include "nebula3d/pipeline/reconstruction.h"
+#include "nebula3d/schedule/reconstruction.h"
 
 #include <cmath>
 #include <cstdlib>
@@ -7,9 +7,9 @@
 #include <fmt/core.h>
 
 #include "nebula3d/core/error.h"
-#include "nebula3d/pipeline/jobs.h"
-#include "nebula3d/pipeline/multilevel.h"
-#include "nebula3d/pipeline/prepare.h"
+#include "nebula3d/schedule/jobs.h"
+#include "nebula3d/schedule/multilevel.h"
+#include "nebula3d/photo/prepare.h"
 #include "nebula3d/symmetry/cameras.h"
 
 namespace neb {
@@ -33,7 +33,7 @@ int parse_size(const std::string& text) {
 
 // The photograph's preparation and virtual cameras from the options (the
 // strings of --crop, --centre and --axis-angle parsed here, the work done by
-// pipeline/jobs.h).
+// schedule/jobs.h).
 PhotoSetup photo_setup(const ReconstructionOptions& o) {
   PhotoSetup s;
   s.image = o.image;
@@ -100,9 +100,9 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
   job.options.checkpoint_every = o.checkpoint.empty() ? 0 : o.checkpoint_every;
   job.options.resume = o.resume;
   // A photograph's FISTA runs at the solve size and its N³ is held to the
-  // Earth view (pipeline/reconstruct.h, issue #22); 0: at N.
+  // Earth view (schedule/reconstruct.h, issue #22); 0: at N.
   job.solve_size = photo ? o.solve_size : 0;
-  // Coarse to fine (pipeline/multilevel.h): "auto" halves while the coarsest
+  // Coarse to fine (schedule/multilevel.h): "auto" halves while the coarsest
   // level keeps at least 64 voxels an edge, at most 3 levels, for a
   // photograph (below the solve size: with the default 64, the solve level
   // alone). A 32³ level was tried as the default and dropped: it saves no

@@ -1,7 +1,8 @@
-// From a user's input to a ReconstructJob (pipeline/reconstruct.h), for the
+// From a user's input to a ReconstructJob (schedule/reconstruct.h), for the
 // two kinds of run: a photograph with a symmetry (virtual cameras, the
 // symmetric start, the header keys that record the preparation) and a views
 // file (general tomography). Also automatic τ and the checkpoints' names.
+// The recipe keys a photograph's volume records are photo/recipe.h's.
 // The commands (cmd/) only parse options into these. In an MPI run rank 0
 // reads and prepares, and the others receive the result.
 // Test: tests/pipeline_test.cpp, tests/cli_test.cpp, tests/mpi_test.cpp.
@@ -13,8 +14,9 @@
 #include <utility>
 #include <vector>
 
-#include "nebula3d/pipeline/prepare.h"
-#include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/photo/prepare.h"
+#include "nebula3d/photo/recipe.h"
+#include "nebula3d/schedule/reconstruct.h"
 #include "nebula3d/symmetry/cameras.h"
 
 namespace neb {
@@ -72,19 +74,5 @@ TauField automatic_tau(const ReconstructJob& job, bool axial, Vec3 axis, double 
 std::string checkpoint_path(const std::string& base, int channel, int channels, const Comm& comm);
 // Removes this rank's checkpoints of every channel (the result is written).
 void remove_checkpoints(const std::string& base, int channels, const Comm& comm);
-
-// The header keys that record a photograph's preparation, and the options
-// that replay it on the same photograph (compare scores against exactly the
-// input the reconstruction saw: the same box, centre, axis, stars and sky).
-std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoSetup& setup, const PreparedImage& p);
-// A volume without a recipe (made elsewhere, or before it was recorded) is
-// replayed with the defaults over its nebula3d_input_box, or over the whole
-// photograph padded about its centre.
-struct Replay {
-  PrepareOptions prepare;  // crop: the box; size: the volume's
-  bool linear = false, luma = false;
-  bool recorded = false;   // whether the volume held the recipe
-};
-Replay replay_preparation(const Volume& v, const std::string& name, int photo_width, int photo_height);
 
 }  // namespace neb

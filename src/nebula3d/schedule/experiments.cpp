@@ -1,8 +1,8 @@
-#include "nebula3d/pipeline/experiments.h"
+#include "nebula3d/schedule/experiments.h"
 
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/projectors/projector.h"
-#include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/schedule/reconstruct.h"
 #include "nebula3d/symmetry/abel.h"
 
 namespace neb {

@@ -27,7 +27,7 @@ struct ReconstructJob {
   std::vector<std::shared_ptr<const std::vector<float>>> pixel_weights;
   TauField tau;
   FistaOptions options;  // options.iterations: at the finest level
-  // Coarse to fine (pipeline/multilevel.h): `levels` levels in all (1: the
+  // Coarse to fine (schedule/multilevel.h): `levels` levels in all (1: the
   // fine level alone), each coarser one with `coarse_iterations` iterations.
   int levels = 1;
   int coarse_iterations = 10;

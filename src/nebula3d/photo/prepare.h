@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "nebula3d/io/image.h"
-#include "nebula3d/pipeline/stars.h"
+#include "nebula3d/photo/stars.h"
 
 namespace neb {
 

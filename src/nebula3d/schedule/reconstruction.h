@@ -1,7 +1,7 @@
 // One reconstruction run's rules in one place (issue #24): the options of
 // `nebula3d reconstruct` with every default, how they become a job
-// (pipeline/jobs.h: a photograph's preparation and cameras, or a views
-// file), τ, the schedule of levels, and the run (pipeline/reconstruct.h).
+// (schedule/jobs.h: a photograph's preparation and cameras, or a views
+// file), τ, the schedule of levels, and the run (schedule/reconstruct.h).
 // The command and Python's reconstruct only fill the options and write or
 // return the result.
 //
@@ -16,7 +16,7 @@
 
 #include "nebula3d/core/image.h"
 #include "nebula3d/distributed/comm.h"
-#include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/schedule/reconstruct.h"
 
 namespace neb {
 

@@ -1,6 +1,6 @@
 // `nebula3d compare` and Python's `nebula3d.compare` (issue #24 item 4): a
 // reconstruction scored against its photograph, the preparation that made it
-// replayed (pipeline/jobs.h), with the sheet of the photograph, the Earth
+// replayed (schedule/jobs.h), with the sheet of the photograph, the Earth
 // view and three novel views. The measures are photo_metrics.h's; the
 // command only prints and writes what this returns.
 //
@@ -15,7 +15,7 @@
 #include "nebula3d/core/image.h"
 #include "nebula3d/distributed/backend.h"
 #include "nebula3d/geometry/volume.h"
-#include "nebula3d/pipeline/prepare.h"
+#include "nebula3d/photo/prepare.h"
 
 namespace neb {
 

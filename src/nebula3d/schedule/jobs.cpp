@@ -1,4 +1,4 @@
-#include "nebula3d/pipeline/jobs.h"
+#include "nebula3d/schedule/jobs.h"
 
 #include <algorithm>
 #include <chrono>
@@ -14,8 +14,8 @@
 #include "nebula3d/core/memory.h"
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
-#include "nebula3d/pipeline/multilevel.h"
-#include "nebula3d/pipeline/stars.h"
+#include "nebula3d/schedule/multilevel.h"
+#include "nebula3d/photo/stars.h"
 #include "nebula3d/symmetry/abel.h"
 
 namespace neb {
@@ -30,7 +30,6 @@ void broadcast_image(Image& img, const Comm& comm) {
   comm.broadcast(img.data.data(), img.data.size() * sizeof(float));
 }
 
-const char* flag(bool b) { return b ? "1" : "0"; }
 
 // The photograph's masked pixels: the file's (NaN, ±inf, BLANK) and, with a
 // saturation level, those at or above it in any channel. 1 = masked.
@@ -70,7 +69,7 @@ void fill_from_symmetry(Image& img, const std::vector<std::uint8_t>& mask, const
 namespace {
 
 // Rank 0's part: the photograph read (or given), its masked pixels filled,
-// prepared (pipeline/prepare.h), N stepped down to what memory holds, and
+// prepared (photo/prepare.h), N stepped down to what memory holds, and
 // the masked pixels refilled from the symmetry.
 void prepare_on_root(const PhotoSetup& s, bool axial, bool talk, PhotoJob& out) {
   PrepareOptions p = s.prepare;
@@ -219,7 +218,9 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   if (!s.pixels && is_fits_path(s.image) && comm.rank() == 0)
     out.fits_cards =
         resample_wcs_cards(read_fits_wcs_cards(s.image), box.x0, box.y1, double(box.width()) / n, prep.cleaned.height);
-  out.keys = preparation_keys(s, prep);
+  out.keys = preparation_keys({s.cameras.symmetry == Symmetry::axial, s.prepare.background, s.prepare.keep_stars, s.linear,
+                               s.luma, s.pixels ? std::string("(in memory)") : std::filesystem::absolute(s.image).string()},
+                              prep);
   job.log_extra = {{"input_box", {box.x0, box.y0, box.x1, box.y1}},
                    {"axis_angle_deg", prep.axis_angle},
                    {"centre", {prep.centre_x, prep.centre_y}},
@@ -402,49 +403,6 @@ std::string checkpoint_path(const std::string& base, int channel, int channels, 
 void remove_checkpoints(const std::string& base, int channels, const Comm& comm) {
   if (base.empty()) return;
   for (int c = 0; c < channels; ++c) std::filesystem::remove(checkpoint_path(base, c, channels, comm));
-}
-
-std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoSetup& s, const PreparedImage& p) {
-  const CropBox& b = p.input_box;
-  return {{"nebula3d_input_box", fmt::format("{} {} {} {}", b.x0, b.y0, b.x1, b.y1)},
-          {"nebula3d_symmetry", s.cameras.symmetry == Symmetry::axial ? "axial" : "spherical"},
-          {"nebula3d_axis_angle", fmt::format("{:.3f}", p.axis_angle)},
-          {"nebula3d_centre", fmt::format("{:.2f} {:.2f}", p.centre_x, p.centre_y)},
-          {"nebula3d_nebula_radius", fmt::format("{:.2f}", p.nebula_radius)},
-          {"nebula3d_background", flag(s.prepare.background)},
-          {"nebula3d_keep_stars", flag(s.prepare.keep_stars)},
-          {"nebula3d_linear", flag(s.linear)},
-          {"nebula3d_channels", s.luma ? "luma" : "rgb"},
-          {"nebula3d_source", s.pixels ? std::string("(in memory)") : std::filesystem::absolute(s.image).string()}};
-}
-
-Replay replay_preparation(const Volume& v, const std::string& name, int photo_width, int photo_height) {
-  Replay r;
-  r.prepare.size = v.geometry.size.x;
-  r.prepare.crop = CropMode::box;
-  if (const std::string b = v.key("nebula3d_input_box"); !b.empty()) {
-    std::istringstream in(b);
-    CropBox& box = r.prepare.box;
-    require(bool(in >> box.x0 >> box.y0 >> box.x1 >> box.y1) && box.width() == box.height() && box.width() > 0,
-            "'" + name + "': malformed nebula3d_input_box '" + b + "'");
-  } else {
-    r.prepare.box = square_box(0.5 * photo_width - 0.5, 0.5 * photo_height - 0.5,
-                               0.5 * std::max(photo_width, photo_height));
-  }
-  const std::string centre = v.key("nebula3d_centre"), background = v.key("nebula3d_background");
-  r.recorded = !background.empty();
-  if (!r.recorded) return r;
-  double cx = 0, cy = 0;
-  std::istringstream c(centre);
-  require(bool(c >> cx >> cy), "'" + name + "': malformed nebula3d_centre '" + centre + "'");
-  r.prepare.centre = std::make_pair(cx, cy);
-  r.prepare.axial = v.key("nebula3d_symmetry") != "spherical";
-  r.prepare.axis_angle = std::atof(v.key("nebula3d_axis_angle").c_str());
-  r.prepare.background = background == "1";
-  r.prepare.keep_stars = v.key("nebula3d_keep_stars") == "1";
-  r.linear = v.key("nebula3d_linear") == "1";
-  r.luma = v.key("nebula3d_channels") == "luma";
-  return r;
 }
 
 }  // namespace neb

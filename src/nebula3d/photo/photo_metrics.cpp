@@ -1,4 +1,4 @@
-#include "nebula3d/pipeline/photo_metrics.h"
+#include "nebula3d/photo/photo_metrics.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "nebula3d/core/error.h"
-#include "nebula3d/pipeline/stars.h"
+#include "nebula3d/photo/stars.h"
 #include "nebula3d/render/render.h"
 
 namespace neb {

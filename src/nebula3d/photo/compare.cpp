@@ -1,12 +1,12 @@
-#include "nebula3d/pipeline/compare.h"
+#include "nebula3d/photo/compare.h"
 
 #include <algorithm>
 #include <string>
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/io/image.h"
-#include "nebula3d/pipeline/jobs.h"
-#include "nebula3d/pipeline/photo_metrics.h"
+#include "nebula3d/photo/recipe.h"
+#include "nebula3d/photo/photo_metrics.h"
 #include "nebula3d/render/render.h"
 
 namespace neb {
@@ -45,7 +45,7 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   require(o.tile >= 0 && o.tile <= 4096, "--tile must be between 1 and 4096");
   require(v.geometry.size.x == v.geometry.size.y, "compare needs a volume with Nx = Ny");
   const int n = v.geometry.size.x;
-  // The recipe that made the volume (pipeline/jobs.h), replayed on the
+  // The recipe that made the volume (schedule/jobs.h), replayed on the
   // photograph: the same box, centre, axis, sky and stars. Volumes without
   // one are scored with the options given here over their box.
   Image photo = read_image(image_path, {o.linear});

@@ -1,4 +1,4 @@
-#include "nebula3d/pipeline/prepare.h"
+#include "nebula3d/photo/prepare.h"
 
 #include <algorithm>
 #include <cmath>

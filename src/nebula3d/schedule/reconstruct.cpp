@@ -1,4 +1,4 @@
-#include "nebula3d/pipeline/reconstruct.h"
+#include "nebula3d/schedule/reconstruct.h"
 
 #include <chrono>
 #include <cstdio>
@@ -17,8 +17,8 @@
 #include "nebula3d/core/progress.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
-#include "nebula3d/pipeline/jobs.h"
-#include "nebula3d/pipeline/multilevel.h"
+#include "nebula3d/schedule/jobs.h"
+#include "nebula3d/schedule/multilevel.h"
 
 namespace neb {
 

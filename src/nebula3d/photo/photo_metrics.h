@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "nebula3d/io/image.h"
-#include "nebula3d/pipeline/prepare.h"
+#include "nebula3d/photo/prepare.h"
 
 namespace neb {
 

@@ -34,7 +34,7 @@ std::vector<float> coarser_image(const std::vector<float>& image, int width, int
 // τ at the coarse level of `fine` (see above).
 TauField coarser_tau(const TauField& tau, const VolumeGeometry& fine);
 
-// Any ratio (the solve level of a photograph, pipeline/reconstruct.h): the
+// Any ratio (the solve level of a photograph, schedule/reconstruct.h): the
 // same world cube on `size` voxels an edge (voxel edge h·N/size), a view's
 // image on the same square at width·size/N pixels, and images resampled by
 // exact area averaging (so that the coarse data are line integrals in the

@@ -1,4 +1,4 @@
-#include "nebula3d/pipeline/multilevel.h"
+#include "nebula3d/schedule/multilevel.h"
 
 #include <algorithm>
 #include <cmath>

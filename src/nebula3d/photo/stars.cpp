@@ -1,4 +1,4 @@
-#include "nebula3d/pipeline/stars.h"
+#include "nebula3d/photo/stars.h"
 
 #include <algorithm>
 #include <cmath>
