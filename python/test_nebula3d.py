@@ -128,12 +128,97 @@ def test_reconstruct_from_numpy_equals_cli_on_fits(tmp_path, monkeypatch):
     assert meta["size"] == 16
     for key in ("nebula3d_input_box", "nebula3d_axis_angle", "nebula3d_centre", "nebula3d_nebula_radius"):
         assert meta["keys"][key] == ref_meta["keys"][key], key
-    # Flags: True is a bare flag; unknown options and bad values are ValueErrors.
-    nebula3d.reconstruct(img, size=12, views=4, keep_stars=True, crop="none")
-    with pytest.raises(ValueError, match="no-such"):
+    # The record: the input box, centre and axis parsed from the keys, the
+    # levels, a residual per channel, the timers; no WCS for an array.
+    assert meta["input_box"] == [int(x) for x in ref_meta["keys"]["nebula3d_input_box"].split()]
+    assert meta["centre"] == tuple(float(x) for x in ref_meta["keys"]["nebula3d_centre"].split())
+    assert meta["axis_angle"] == pytest.approx(10.0)
+    assert meta["levels"] == [16] and len(meta["residuals"]) == 1 and 0 <= meta["residuals"][0] < 0.1
+    assert meta["timers"]["solve"] > 0 and meta["wcs"] == []
+    # Options: the library's table. True and False set a flag; unknown
+    # options and bad values are ValueErrors naming them.
+    nebula3d.reconstruct(img, size=12, views=4, keep_stars=True, crop="none", linear=False)
+    with pytest.raises(ValueError, match="no option 'no_such'"):
         nebula3d.reconstruct(img, size=12, no_such=3)
     with pytest.raises(ValueError, match="--size"):
         nebula3d.reconstruct(img, size=0)
+    with pytest.raises(ValueError, match="--views must be an integer"):
+        nebula3d.reconstruct(img, size=12, views="many")
+    with pytest.raises(ValueError, match="no output="):
+        nebula3d.reconstruct(img, size=12, output="x.nrrd")
+
+
+def fits_with_wcs(path, data):
+    """A FITS image written by hand (rows in FITS order, bottom first) with a
+    TAN WCS, and an object shaped as an astropy HDU of it (.data, .header.cards
+    with .image), so that the test needs no astropy."""
+    cards = ["SIMPLE  =                    T", "BITPIX  =                  -32", "NAXIS   =                    2",
+             f"NAXIS1  = {data.shape[1]:20d}", f"NAXIS2  = {data.shape[0]:20d}",
+             "CTYPE1  = 'RA---TAN'", "CTYPE2  = 'DEC--TAN'", "CRPIX1  =                 24.5",
+             "CRPIX2  =                 20.5", "CRVAL1  =              283.396", "CRVAL2  =               33.029",
+             "CDELT1  =            -0.000277", "CDELT2  =             0.000277", "OBJECT  = 'test'"]
+    header = "".join(c.ljust(80) for c in cards + ["END"])
+    header += " " * (-len(header) % 2880)
+    body = data.astype(">f4").tobytes()
+    body += b"\0" * (-len(body) % 2880)
+    path.write_bytes(header.encode() + body)
+
+    class Card:
+        def __init__(self, image):
+            self.image = image.ljust(80)
+
+    class Header:
+        pass
+
+    class HDU:
+        pass
+    hdu = HDU()
+    hdu.data, hdu.header = data, Header()
+    hdu.header.cards = [Card(c) for c in cards]
+    return hdu
+
+
+def test_fits_path_and_hdu_keep_their_wcs(tmp_path):
+    # issue #24: a FITS path, or an astropy HDU, keeps its WCS in the record:
+    # the cards resampled to the volume (CRPIX moved into the box and scaled),
+    # the same from both, and the same volume.
+    data = np.flipud(blob())  # FITS rows go up
+    data[0, 0] = np.nan  # a blank pixel: masked from the file, and from the HDU alike
+    hdu = fits_with_wcs(tmp_path / "wcs.fits", data)
+    opts = dict(size=16, views=8, iterations=1, seed=3)
+    from_path, meta_path = nebula3d.reconstruct(str(tmp_path / "wcs.fits"), with_metadata=True, **opts)
+    from_hdu, meta_hdu = nebula3d.reconstruct(hdu, with_metadata=True, **opts)
+    assert rel(from_hdu, from_path) < 1e-6
+    wcs = {c[:8].strip(): c for c in meta_path["wcs"]}
+    assert set(wcs) >= {"CTYPE1", "CTYPE2", "CRPIX1", "CRPIX2", "CRVAL1", "CDELT1"} and "OBJECT" not in wcs
+    assert meta_hdu["wcs"] == meta_path["wcs"]
+    x0 = meta_path["input_box"][0]
+    scale = (meta_path["input_box"][2] - x0) / 16
+    crpix1 = float(wcs["CRPIX1"].split("=")[1].split("/")[0])
+    assert crpix1 == pytest.approx((24.5 - x0 - 0.5) / scale + 0.5, abs=1e-3)
+    assert float(wcs["CDELT1"].split("=")[1].split("/")[0]) == pytest.approx(-0.000277 * scale, rel=1e-4)
+
+
+def test_reconstruction_steps_through_the_levels():
+    # nebula3d.Reconstruction (issue #24): a notebook steps the run level by
+    # level; its result is reconstruct's, bit for bit.
+    img = blob()
+    opts = dict(size=32, solve_size=16, views=8, iterations=2, keep_stars=True)
+    rec = nebula3d.Reconstruction(img, **opts)
+    assert rec.steps == 2 and rec.steps_done == 0 and not rec.done
+    first = rec.step()
+    assert first["stage"] == "fista" and first["level_size"] == 16 and first["iterations"] == 2
+    assert rec.iterate().shape == (16, 16, 16)
+    second = rec.step()
+    assert second["stage"] == "hold" and second["level_size"] == 32 and 0 <= second["constraint_residual"] < 0.05
+    assert rec.done and rec.iterate().shape == (32, 32, 32)
+    with pytest.raises(ValueError, match="no step left"):
+        rec.step()
+    volume, meta = rec.finish()
+    alone = nebula3d.reconstruct(img, **opts)
+    assert np.array_equal(volume, alone)
+    assert meta["levels"] == [32, 16] and meta["size"] == 32
+    assert np.array_equal(rec.finish()[0], volume)  # finish() again gives the same
 
 
 def test_compare_equals_the_cli_json(tmp_path):

@@ -14,6 +14,8 @@
 #include <cmath>
 #include <fstream>
 #include <random>
+#include <variant>
+#include <type_traits>
 
 #include <nlohmann/json.hpp>
 
@@ -24,7 +26,9 @@
 #include "nebula3d/photo/photo_metrics.h"
 #include "nebula3d/photo/prepare.h"
 #include "nebula3d/photo/stars.h"
+#include "nebula3d/schedule/options.h"
 #include "nebula3d/schedule/reconstruct.h"
+#include "nebula3d/schedule/reconstruction.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/symmetry/abel.h"
 #include "nebula3d/symmetry/cameras.h"
@@ -497,6 +501,105 @@ TEST(Reconstruct, TwoThreadsAtOnceEqualAlone) {
   b.join();
   EXPECT_EQ(together[0], alone[0]);
   EXPECT_EQ(together[1], alone[1]);
+}
+
+// The option table (issue #24) reaches every field of the options by its
+// keyword and its long flag, parses text as the command line does, and says
+// one line naming the flag on a bad value or an unknown name.
+TEST(Options, EveryFieldIsReachableAndBadValuesAreOneLine) {
+  std::vector<std::string> keywords;
+  for (const OptionSpec& spec : reconstruction_option_specs()) {
+    ReconstructionOptions o;
+    const ReconstructionOptions before = o;
+    std::visit(
+        [&](auto member) {
+          using T = std::remove_reference_t<decltype(o.*member)>;
+          std::string text = "7";
+          if constexpr (std::is_same_v<T, std::string>) text = "abc";
+          if constexpr (std::is_same_v<T, bool>) text = before.*member ? "false" : "true";
+          if constexpr (std::is_same_v<T, double>) text = "0.125";
+          set_option(o, spec.keyword(), text);
+          EXPECT_NE(o.*member, before.*member) << spec.flags;
+          ReconstructionOptions by_flag;
+          set_option(by_flag, spec.long_flag(), text);
+          EXPECT_EQ(by_flag.*member, o.*member) << spec.flags;
+          if constexpr (!std::is_same_v<T, std::string>) {
+            try {
+              set_option(o, spec.keyword(), "1x");
+              ADD_FAILURE() << spec.flags << " took '1x'";
+            } catch (const InputError& e) {
+              EXPECT_EQ(std::string(e.what()).rfind(spec.long_flag() + " must be", 0), 0u) << e.what();
+            }
+          }
+        },
+        spec.field);
+    keywords.push_back(spec.keyword());
+  }
+  // Keywords are unique, and the ones users type are spelled as documented.
+  std::vector<std::string> sorted = keywords;
+  std::sort(sorted.begin(), sorted.end());
+  EXPECT_EQ(std::adjacent_find(sorted.begin(), sorted.end()), sorted.end());
+  for (const char* k : {"image", "output", "axis_angle", "centre", "quiet", "keep_stars", "no_background"})
+    EXPECT_NE(std::find(keywords.begin(), keywords.end(), k), keywords.end()) << k;
+  ReconstructionOptions o;
+  set_option(o, "--center", "3,4");  // the second spelling of --centre
+  EXPECT_EQ(o.centre, "3,4");
+  set_option(o, "seed", "18446744073709551615");
+  EXPECT_EQ(o.seed, 18446744073709551615ull);
+  EXPECT_THROW(set_option(o, "seed", "-1"), InputError);
+  EXPECT_THROW(set_option(o, "views", "99999999999"), InputError);
+  EXPECT_THROW(set_option(o, "tolerance", "nan"), InputError);
+  try {
+    set_option(o, "no_such", "1");
+    ADD_FAILURE() << "an unknown option was taken";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("no option 'no_such'"), std::string::npos) << e.what();
+  }
+}
+
+// A run stepped level by level (issue #24: Python's Reconstruction) is the
+// run in one call, bit for bit: a photograph in memory at 32³, FISTA at the
+// solve size 16 and then the hold at 32, per colour channel.
+TEST(Reconstruction, SteppedEqualsOneRunAndReportsEachLevel) {
+  const int n = 40;
+  auto img = std::make_shared<Image>(n, n, 3);
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x)
+      for (int c = 0; c < 3; ++c) {
+        const double r2 = (x - 19.5) * (x - 19.5) / 64.0 + (y - 19.5) * (y - 19.5) / 144.0;
+        img->at(x, y, c) = float((0.2 + 0.3 * c) * std::exp(-r2) + 0.01);
+      }
+  ReconstructionOptions o;
+  o.size = "32";
+  o.solve_size = 16;
+  o.views = 8;
+  o.iterations = 2;
+  o.quiet = true;
+  o.keep_stars = true;
+  const PhotoInMemory photo{img, {}};
+  const ReconstructionOutput whole = reconstruct(o, Comm::world(), photo);
+  Reconstruction rec(o, Comm::world(), photo);
+  ScheduledRun& run = rec.run();
+  ASSERT_EQ(run.steps(), 6);  // 3 channels × (FISTA at 16³, the hold at 32³)
+  std::vector<std::string> stages;
+  while (!run.done()) {
+    const StepReport r = run.step();
+    stages.push_back(r.stage + std::to_string(r.level_size));
+    EXPECT_EQ(r.channel, (run.steps_done() - 1) / 2);
+    EXPECT_GE(r.constraint_residual, 0.0) << stages.back();
+    EXPECT_LT(r.constraint_residual, r.stage == "hold" ? 0.05 : 1.0) << stages.back();
+    const Volume it = run.iterate();
+    EXPECT_EQ(it.geometry.size.x, r.stage == "hold" ? 32 : 16);
+  }
+  EXPECT_EQ(stages, (std::vector<std::string>{"fista16", "hold32", "fista16", "hold32", "fista16", "hold32"}));
+  EXPECT_THROW(run.step(), InputError);
+  const ReconstructionOutput stepped = rec.finish();
+  EXPECT_EQ(stepped.part.data, whole.part.data);
+  EXPECT_EQ(stepped.part.keys, whole.part.keys);
+  EXPECT_EQ(stepped.part.level_sizes, (std::vector<int>{32, 16}));
+  ASSERT_EQ(stepped.part.residuals.size(), 3u);
+  EXPECT_EQ(stepped.part.residuals, whole.part.residuals);
+  EXPECT_THROW(run.iterate(), InputError);
 }
 
 TEST(Jobs, CompareReplaysTheRecordedPreparation) {

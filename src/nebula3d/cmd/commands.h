@@ -36,11 +36,6 @@ std::vector<std::string> expand_config(int argc, char** argv);
 // cuda; resolve it with choose_backend (distributed/backend.h).
 void add_backend_option(CLI::App* sub, std::string& backend, const std::string& what = "");
 
-// `reconstruct`'s flags (without IMAGE or -o) parsed into its options, as
-// the command would, without running it: Python's keywords (CLI::ParseError
-// or InputError on bad ones).
-ReconstructionOptions parse_reconstruct_options(const std::vector<std::string>& flags);
-
 // Parses --size WxH (positive integers); throws InputError naming the flag.
 void parse_image_size(const std::string& text, int& width, int& height);
 

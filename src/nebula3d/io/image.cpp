@@ -291,6 +291,26 @@ Image read_image(const std::string& path, const ImageReadOptions& options) {
   return img;
 }
 
+void mask_non_finite(Image& img) {
+  const std::size_t pixels = std::size_t(img.width) * img.height;
+  for (std::size_t i = 0; i < pixels; ++i)
+    for (int c = 0; c < img.channels; ++c) {
+      float& v = img.data[i * img.channels + c];
+      if (std::isfinite(v)) continue;
+      v = 0.0f;
+      img.invalid.resize(pixels, 0);
+      img.invalid[i] = 1;
+    }
+}
+
+bool is_wcs_card(const std::string& card) {
+  static const char* prefixes[] = {"CTYPE", "CRPIX", "CRVAL", "CDELT", "CUNIT", "CROTA", "CD1_", "CD2_",
+                                   "PC1_",  "PC2_",  "EQUINOX", "RADESYS", "EPOCH", "LONPOLE", "LATPOLE", "WCSAXES"};
+  for (const char* p : prefixes)
+    if (card.compare(0, std::strlen(p), p) == 0) return true;
+  return false;
+}
+
 std::vector<std::string> read_fits_wcs_cards(const std::string& path) {
   std::vector<std::string> cards;
   fitsfile* f = nullptr;
@@ -298,13 +318,10 @@ std::vector<std::string> read_fits_wcs_cards(const std::string& path) {
   if (fits_open_image(&f, path.c_str(), READONLY, &status)) return cards;
   int nkeys = 0;
   fits_get_hdrspace(f, &nkeys, nullptr, &status);
-  static const char* prefixes[] = {"CTYPE", "CRPIX", "CRVAL", "CDELT", "CUNIT", "CROTA", "CD1_", "CD2_",
-                                   "PC1_",  "PC2_",  "EQUINOX", "RADESYS", "EPOCH", "LONPOLE", "LATPOLE", "WCSAXES"};
   for (int i = 1; i <= nkeys && !status; ++i) {
     char card[FLEN_CARD] = {};
     fits_read_record(f, i, card, &status);
-    for (const char* p : prefixes)
-      if (std::strncmp(card, p, std::strlen(p)) == 0) cards.emplace_back(card);
+    if (is_wcs_card(card)) cards.emplace_back(card);
   }
   status = 0;
   fits_close_file(f, &status);

@@ -37,6 +37,13 @@ bool is_fits_path(const std::string& path);
 // FITS header cards of the WCS family (CTYPE*, CRPIX*, CRVAL*, CDELT*, CD*_*,
 // PC*_*, CUNIT*, EQUINOX, RADESYS, ...) of a FITS image, for copying to outputs.
 std::vector<std::string> read_fits_wcs_cards(const std::string& path);
+// Masks an image's NaN and ±inf pixels as the FITS reader masks a file's
+// (image.invalid, the values zeroed): for images given in memory (Python's
+// astropy HDUs).
+void mask_non_finite(Image& img);
+
+// Whether an 80-column header card is of that family (by its keyword).
+bool is_wcs_card(const std::string& card);
 
 // The WCS cards of an image after taking the box [x0, x0 + n·scale) ×
 // [y1 − n·scale, y1) (top-left pixel-edge coordinates) and resampling it to

@@ -3,8 +3,9 @@
 // [z, y, x, 3] for colour; images [row from the top, column] or [row,
 // column, 3]. Arrays of other dtypes are converted, non-contiguous ones
 // copied; wrong ranks, empty arrays and NaN raise ValueError. The GIL is
-// released while the library computes. reconstruct runs the CLI's own option
-// table (cmd/), so every `nebula3d reconstruct` option is a keyword.
+// released while the library computes. reconstruct and Reconstruction set
+// the library's option table (schedule/options.h, from which the CLI binds
+// its flags), so every `nebula3d reconstruct` option is a keyword.
 // Test: python/test_nebula3d.py (pytest, run by scripts/test).
 #include <pybind11/functional.h>
 #include <pybind11/numpy.h>
@@ -13,9 +14,10 @@
 
 #include <cmath>
 #include <filesystem>
+#include <mutex>
+#include <optional>
 #include <sstream>
 
-#include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/progress.h"
 #include "nebula3d/distributed/backend.h"
@@ -35,8 +37,10 @@ namespace {
 using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
 
 // A float32, C-contiguous copy or view of obj, of one of the given ranks,
-// non-empty and finite; ValueError otherwise.
-FloatArray checked(const py::handle& obj, const std::string& what, std::initializer_list<int> ranks) {
+// non-empty and (unless masked_ok: NaN and ±inf are masked pixels, as in a
+// FITS file) finite; ValueError otherwise.
+FloatArray checked(const py::handle& obj, const std::string& what, std::initializer_list<int> ranks,
+                   bool masked_ok = false) {
   FloatArray a = FloatArray::ensure(obj);
   if (!a) {
     PyErr_Clear();
@@ -51,13 +55,13 @@ FloatArray checked(const py::handle& obj, const std::string& what, std::initiali
   }
   if (a.size() == 0) throw py::value_error(what + " is empty");
   const float* p = a.data();
-  for (py::ssize_t i = 0; i < a.size(); ++i)
+  for (py::ssize_t i = 0; i < a.size() && !masked_ok; ++i)
     if (!std::isfinite(p[i])) throw py::value_error(what + " contains NaN or infinity (at flat index " + std::to_string(i) + ")");
   return a;
 }
 
-Image to_image(const py::handle& obj, const std::string& what = "image") {
-  const FloatArray a = checked(obj, what, {2, 3});
+Image to_image(const py::handle& obj, const std::string& what = "image", bool masked_ok = false) {
+  const FloatArray a = checked(obj, what, {2, 3}, masked_ok);
   const int channels = a.ndim() == 3 ? int(a.shape(2)) : 1;
   if (channels != 1 && channels != 3)
     throw py::value_error(what + ": the last axis must hold 1 or 3 channels, not " + std::to_string(channels));
@@ -135,34 +139,59 @@ std::vector<View> views_from(const py::list& views) {
   return out;
 }
 
-// `key=value` keywords as the CLI's flags: underscores become dashes, True a
-// bare flag, False and None nothing, sequences comma-joined.
-std::vector<std::string> cli_flags(const py::kwargs& kw) {
-  std::vector<std::string> out;
+// Keywords as the library's options (schedule/options.h, the table the CLI
+// binds its flags from): booleans as true/false, sequences comma-joined, the
+// rest as their text; None keeps the default. Quiet unless quiet=False.
+ReconstructionOptions options_from(const py::kwargs& kw) {
+  ReconstructionOptions o;
+  o.quiet = true;
   for (const auto& [k, v] : kw) {
-    const std::string flag = "--" + [&] {
-      std::string s = py::str(k);
-      std::replace(s.begin(), s.end(), '_', '-');
-      return s;
-    }();
+    const std::string key = py::str(k);
+    if (key == "image" || key == "output" || key == "config")
+      throw py::value_error("reconstruct takes the image as its first argument and returns the volume: no " + key + "=");
     if (v.is_none()) continue;
+    std::string text;
     if (py::isinstance<py::bool_>(v)) {
-      if (v.cast<bool>()) out.push_back(flag);
-      continue;
-    }
-    out.push_back(flag);
-    if (py::isinstance<py::list>(v) || py::isinstance<py::tuple>(v)) {
-      std::string joined;
+      text = v.cast<bool>() ? "true" : "false";
+    } else if (py::isinstance<py::list>(v) || py::isinstance<py::tuple>(v)) {
       for (const auto& x : v) {
-        if (!joined.empty()) joined += ',';
-        joined += std::string(py::str(x));
+        if (!text.empty()) text += ',';
+        text += std::string(py::str(x));
       }
-      out.push_back(joined);
     } else {
-      out.push_back(py::str(v));
+      text = py::str(v);
     }
+    set_option(o, key, text);  // InputError: ValueError
   }
-  return out;
+  return o;
+}
+
+// reconstruct's image: a path (str or os.PathLike), an astropy HDU (its data
+// with rows turned top first, a colour cube's planes last, NaN and ±inf
+// masked as in a FITS file, and its header's cards, whose WCS the record
+// keeps), or an array.
+struct ImageArgument {
+  std::string path;
+  PhotoInMemory photo;
+};
+ImageArgument image_argument(const py::object& image) {
+  ImageArgument a;
+  if (py::isinstance<py::str>(image) || py::hasattr(image, "__fspath__")) {
+    a.path = py::str(py::module_::import("os").attr("fspath")(image));
+  } else if (py::hasattr(image, "header") && py::hasattr(image, "data")) {
+    const py::module_ np = py::module_::import("numpy");
+    py::object data = np.attr("asarray")(image.attr("data"), "float32");
+    if (data.attr("ndim").cast<int>() == 3 && data.attr("shape")[py::int_(0)].cast<int>() == 3)
+      data = np.attr("moveaxis")(data, 0, -1);
+    Image img = to_image(np.attr("flipud")(data), "the HDU's data", true);
+    mask_non_finite(img);
+    a.photo.pixels = std::make_shared<const Image>(std::move(img));
+    for (const auto& card : image.attr("header").attr("cards"))
+      a.photo.header_cards.push_back(py::str(card.attr("image")));
+  } else {
+    a.photo.pixels = std::make_shared<const Image>(to_image(image));
+  }
+  return a;
 }
 
 // Runs work() without the GIL, with progress(what, done, total) called as
@@ -188,9 +217,6 @@ void run_released(const std::function<void()>& work, const py::object& progress)
     py::gil_scoped_release release;
     try {
       work();
-    } catch (const CLI::ParseError& e) {
-      error = e.what();
-      input_error = true;
     } catch (const InputError& e) {
       error = e.what();
       input_error = true;
@@ -216,6 +242,84 @@ py::dict volume_metadata(const Volume& v) {
   return meta;
 }
 
+
+// The result record of a reconstruction: the volume's header keys and
+// voxel size, N, the input box, axis and centre parsed from the keys, the
+// levels run, the Earth-view residual per channel, the timers, and the
+// input's WCS cards resampled to the volume (FITS or HDU input; [] if none).
+py::dict reconstruction_record(const ReconstructionOutput& r, const Volume& v) {
+  py::dict meta = volume_metadata(v);
+  meta["size"] = v.geometry.size.x;
+  const auto numbers = [&](const char* key) {
+    std::vector<double> out;
+    std::istringstream in(v.key(key));
+    for (double x; in >> x;) out.push_back(x);
+    return out;
+  };
+  if (!v.key("nebula3d_input_box").empty()) {
+    std::vector<long> box;
+    for (double x : numbers("nebula3d_input_box")) box.push_back(std::lround(x));
+    meta["input_box"] = box;
+    meta["centre"] = py::tuple(py::cast(numbers("nebula3d_centre")));
+    meta["axis_angle"] = std::atof(v.key("nebula3d_axis_angle").c_str());
+    meta["symmetry"] = v.key("nebula3d_symmetry");
+  }
+  meta["levels"] = r.part.level_sizes;
+  meta["residuals"] = r.part.residuals;
+  meta["timers"] = py::dict(py::arg("prepare") = r.prepare_seconds, py::arg("solve") = r.part.solver_seconds);
+  meta["wcs"] = r.fits_cards;
+  return meta;
+}
+
+// nebula3d.Reconstruction: a run stepped from Python, level by level.
+class PyReconstruction {
+ public:
+  PyReconstruction(const py::object& image, py::object progress, const py::kwargs& kw)
+      : progress_(std::move(progress)) {
+    ReconstructionOptions o = options_from(kw);
+    ImageArgument a = image_argument(image);
+    o.image = a.path;
+    run_released([&] { rec_ = std::make_unique<Reconstruction>(o, Comm::world(), a.photo); }, progress_);
+  }
+  int steps() const { return rec_->run().steps(); }
+  int steps_done() const { return rec_->run().steps_done(); }
+  bool done() const { return result_ || rec_->run().done(); }
+  py::dict step() {
+    StepReport r;
+    busy([&] { r = rec_->run().step(); });
+    return py::dict(py::arg("channel") = r.channel, py::arg("stage") = r.stage, py::arg("level_size") = r.level_size,
+                    py::arg("iterations") = r.iterations, py::arg("constraint_residual") = r.constraint_residual,
+                    py::arg("seconds") = r.seconds);
+  }
+  py::array_t<float> iterate() {
+    if (result_) return from_volume(result_->second);
+    Volume v;
+    busy([&] { v = rec_->run().iterate(); });
+    return from_volume(v);
+  }
+  py::tuple finish() {
+    if (!result_) {
+      busy([&] {
+        ReconstructionOutput out = rec_->finish();
+        Volume v = std::move(out.part).to_volume();  // the record needs the part's residuals, not its data
+        result_.emplace(std::move(out), std::move(v));
+      });
+    }
+    return py::make_tuple(from_volume(result_->second), reconstruction_record(result_->first, result_->second));
+  }
+
+ private:
+  // One step at a time: the GIL is released while it runs.
+  void busy(const std::function<void()>& work) {
+    std::unique_lock lock(busy_, std::try_to_lock);
+    if (!lock) throw std::runtime_error("this Reconstruction is running in another thread");
+    run_released(work, progress_);
+  }
+  py::object progress_;
+  std::unique_ptr<Reconstruction> rec_;
+  std::optional<std::pair<ReconstructionOutput, Volume>> result_;
+  std::mutex busy_;
+};
 }  // namespace
 
 PYBIND11_MODULE(nebula3d, m) {
@@ -398,43 +502,33 @@ PYBIND11_MODULE(nebula3d, m) {
       py::arg("log") = false, "render's PNG display mapping: to [0, 1], sRGB unless gamma or log.");
   m.def(
       "reconstruct",
-      [](const py::object& image, const py::object& progress, bool with_metadata,
-         const py::kwargs& options) -> py::object {
-        // The keywords are the CLI's flags, parsed by its table into the
-        // library's options; the run is the library's, in memory.
-        const py::kwargs kw = options;
-        bool quiet = true;
-        if (kw.contains("quiet")) {
-          quiet = kw["quiet"].cast<bool>();
-          kw.attr("pop")("quiet");
-        }
-        if (kw.contains("output") || kw.contains("o")) throw py::value_error("reconstruct returns the volume: no output=");
-        std::vector<std::string> flags = cli_flags(kw);
-        if (quiet) flags.push_back("-q");
-        std::shared_ptr<const Image> pixels;
-        std::string path;
-        if (py::isinstance<py::str>(image))
-          path = image.cast<std::string>();
-        else
-          pixels = std::make_shared<const Image>(to_image(image));
-        Volume v;
-        run_released(
-            [&] {
-              ReconstructionOptions o = cmd::parse_reconstruct_options(flags);
-              o.image = path;
-              v = reconstruct(o, Comm::world(), pixels).part.to_volume();
-            },
-            progress);
-        if (!with_metadata) return from_volume(v);
-        py::dict meta = volume_metadata(v);
-        meta["size"] = v.geometry.size.x;
-        return py::make_tuple(from_volume(v), meta);
+      [](const py::object& image, const py::object& progress, bool with_metadata, const py::kwargs& kw) -> py::object {
+        PyReconstruction rec(image, progress, kw);
+        py::tuple out = rec.finish();
+        return with_metadata ? py::object(out) : py::object(out[0]);
       },
       py::arg("image"), py::kw_only(), py::arg("progress") = py::none(), py::arg("with_metadata") = false,
-      "`nebula3d reconstruct` on a numpy image (or a path), in memory: every CLI option as a keyword (views=64, "
-      "axis_angle='auto', keep_stars=True, ...). progress(what, done, total) is called as it goes. Returns the "
-      "volume [z, y, x] (or [z, y, x, 3]); with_metadata: (volume, {'voxel_size', 'keys', 'size'}), the keys "
-      "those of the NRRD header (nebula3d_input_box, nebula3d_axis_angle, nebula3d_centre, ...).");
+      "`nebula3d reconstruct` in memory (no file is written) on a numpy image, a path or an astropy HDU: every CLI "
+      "option as a keyword (views=64, axis_angle='auto', keep_stars=True, ...). progress(what, done, total) is "
+      "called as it goes. Returns the volume [z, y, x] (or [z, y, x, 3]); with_metadata: (volume, record), the "
+      "record a dict: voxel_size, keys (the NRRD header's), size, input_box, centre, axis_angle, symmetry, levels, "
+      "residuals, timers, wcs.");
+  py::class_<PyReconstruction>(m, "Reconstruction",
+                               "A reconstruction stepped level by level: Reconstruction(image, progress=None, "
+                               "**options) prepares it (the options of reconstruct); step() runs one level of one "
+                               "channel, coarse to fine, or the hold at N; iterate() is the channel's volume so far; "
+                               "finish() runs the rest and returns (volume, record).")
+      .def(py::init<const py::object&, py::object, const py::kwargs&>(), py::arg("image"), py::kw_only(),
+           py::arg("progress") = py::none())
+      .def_property_readonly("steps", &PyReconstruction::steps, "steps in all (channels x (levels + the hold))")
+      .def_property_readonly("steps_done", &PyReconstruction::steps_done)
+      .def_property_readonly("done", &PyReconstruction::done)
+      .def("step", &PyReconstruction::step,
+           "Runs the next step; returns {channel, stage, level_size, iterations, constraint_residual, seconds}.")
+      .def("iterate", &PyReconstruction::iterate,
+           "The volume of the channel in progress on its current level's grid, or of the last channel finished.")
+      .def("finish", &PyReconstruction::finish, "Runs the steps left; returns (volume, record) as "
+                                                "reconstruct(..., with_metadata=True) does.");
   m.def(
       "compare",
       [](const std::string& image, const std::string& volume, bool no_background, bool linear,

@@ -215,9 +215,16 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   share_preparation(prep, comm);
   const CropBox& box = prep.input_box;
   const int n = img.width;  // --size, or the automatic size
-  if (!s.pixels && is_fits_path(s.image) && comm.rank() == 0)
-    out.fits_cards =
-        resample_wcs_cards(read_fits_wcs_cards(s.image), box.x0, box.y1, double(box.width()) / n, prep.cleaned.height);
+  if (comm.rank() == 0) {
+    std::vector<std::string> wcs;
+    if (!s.pixels && is_fits_path(s.image)) wcs = read_fits_wcs_cards(s.image);
+    for (std::string card : s.pixels ? s.header_cards : std::vector<std::string>{}) {
+      card.erase(card.find_last_not_of(' ') + 1);  // as CFITSIO reads a file's cards
+      if (is_wcs_card(card)) wcs.push_back(card);
+    }
+    if (!wcs.empty())
+      out.fits_cards = resample_wcs_cards(wcs, box.x0, box.y1, double(box.width()) / n, prep.cleaned.height);
+  }
   out.keys = preparation_keys({s.cameras.symmetry == Symmetry::axial, s.prepare.background, s.prepare.keep_stars, s.linear,
                                s.luma, s.pixels ? std::string("(in memory)") : std::filesystem::absolute(s.image).string()},
                               prep);

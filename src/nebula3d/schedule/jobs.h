@@ -25,6 +25,9 @@ struct PhotoSetup {
   std::string image;           // path
   // The photograph in memory (Python), read instead of `image` when given.
   std::shared_ptr<const Image> pixels;
+  // Its FITS header cards, when in memory (an astropy HDU's); the WCS family
+  // among them is resampled to the volume, as a FITS file's is.
+  std::vector<std::string> header_cards;
   bool linear = false;         // 8/16-bit values are linear (no sRGB decoding)
   bool luma = false;           // reconstruct the luminance alone
   // Pixels at or above this value in any channel (as read: linear, [0, 1]

@@ -493,8 +493,9 @@ void announce(const ReconstructJob& job, const Comm& comm, const Schedule& s, Pr
   }
 }
 
-// The schedule run channel by channel: each channel's start, its levels
-// coarse to fine, the hold at N, and its place in the brick.
+// The schedule run channel by channel, one step at a time: each channel's
+// start, its levels coarse to fine (a step each), the hold at N (a step),
+// and its place in the brick.
 class ScheduleRun {
  public:
   ScheduleRun(const ReconstructJob& job, const Comm& comm, Schedule& s, Progress& progress)
@@ -504,35 +505,62 @@ class ScheduleRun {
     out_.box = brick_of(job.geometry, comm.rank(), comm.size());
     out_.channels = int(job.channel_images.size());
     out_.data.assign(std::size_t(out_.box.count()) * out_.channels, 0.0f);
+    out_.residuals.assign(std::size_t(out_.channels), -1.0);
+    for (const Level& l : s.levels) out_.level_sizes.push_back(l.geometry.size.x);
+    if (s.hold) out_.level_sizes.insert(out_.level_sizes.begin(), s.hold->geometry.size.x);
   }
 
-  void solve_channel(int ch) {
-    const std::string label = out_.channels > 1 ? fmt::format("channel {}/{}: ", ch + 1, out_.channels) : "";
-    FistaOptions fine_options = job_.options;
-    fine_options.problem_id = problem_fingerprint(job_, ch);
-    if (!fine_options.checkpoint.empty())
-      fine_options.checkpoint = checkpoint_path(fine_options.checkpoint, ch, out_.channels, comm_);
-    // A checkpoint to resume from makes the coarse levels moot.
-    const bool resuming = fine_options.resume && !fine_options.checkpoint.empty() &&
-                          std::filesystem::exists(fine_options.checkpoint);
-    const int first = resuming ? 0 : n_levels_ - 1;
-    // Each level starts from its own start plus the coarser level's
-    // correction, s_l + P(x_{l+1} − s_{l+1}): the coarse solves supply what
-    // converges slowly at the fine level's cost (the low frequencies), and
-    // the fine start keeps its detail (a coarse solution prolonged alone is
-    // blurred by the grid).
-    const auto t_start = clock::now();
-    std::vector<Field> starts = level_starts(job_, s_, ch, first, comm_);
-    Field x = starts.empty() ? s_.levels[first].domain() : starts[std::size_t(first)];
-    if (!starts.empty()) {
-      start_seconds_ += seconds_since(t_start);
-      x.zero_halo();
-      measure_start(ch, first, x, label);
+  // Steps per channel: a FISTA level each (levels above a resumed
+  // checkpoint's are skipped), the hold, and at least one (the start alone).
+  int channel_steps() const {
+    return std::max(1, (job_.options.iterations > 0 ? n_levels_ : 0) + (s_.hold ? 1 : 0));
+  }
+  int steps() const { return channel_steps() * out_.channels; }
+  int steps_done() const { return steps_done_; }
+  bool done() const { return ch_ == out_.channels; }
+
+  StepReport step() {
+    require(!done(), "the reconstruction has no step left");
+    if (!begun_) begin_channel();
+    StepReport r;
+    if (next_level_ >= 0) {
+      r = solve_level(next_level_--);
+    } else if (s_.hold && !held_) {
+      r = hold();
+      held_ = true;
+    } else {
+      r.stage = "start";
+      r.level_size = s_.levels[first_].geometry.size.x;
+      r.constraint_residual = residual_;
     }
-    const int done = solve_levels(ch, first, x, starts, fine_options, label);
-    if (s_.hold) hold(ch, x, starts, label, done);
-    progress_.finish();
-    store(ch, x);
+    r.channel = ch_;
+    ++steps_done_;
+    if (next_level_ < 0 && (!s_.hold || held_)) {
+      progress_.finish();
+      out_.residuals[std::size_t(ch_)] = residual_;
+      store(ch_, x_);
+      ++ch_;
+      begun_ = false;
+    }
+    return r;
+  }
+
+  // The iterate of the channel in progress on its current grid, or the last
+  // channel finished (one process).
+  Volume iterate() const {
+    require(!comm_.distributed(), "the iterate of an MPI run is spread over its ranks");
+    Volume v;
+    v.channels = 1;
+    if (begun_ && x_.storage_size() > 0) {
+      v.geometry = x_.geometry();
+      v.data = x_.to_dense();
+      return v;
+    }
+    v.geometry = job_.geometry;
+    const int ch = std::max(0, ch_ - 1);
+    v.data.resize(std::size_t(out_.box.count()));
+    for (std::size_t q = 0; q < v.data.size(); ++q) v.data[q] = out_.data[q * std::size_t(out_.channels) + std::size_t(ch)];
+    return v;
   }
 
   BrickResult take_result() { return std::move(out_); }
@@ -540,15 +568,47 @@ class ScheduleRun {
   double start_seconds() const { return start_seconds_; }
 
  private:
+  // A channel's options and start: each level starts from its own start
+  // plus the coarser level's correction, s_l + P(x_{l+1} − s_{l+1}): the
+  // coarse solves supply what converges slowly at the fine level's cost (the
+  // low frequencies), and the fine start keeps its detail (a coarse solution
+  // prolonged alone is blurred by the grid).
+  void begin_channel() {
+    const int ch = ch_;
+    label_ = out_.channels > 1 ? fmt::format("channel {}/{}: ", ch + 1, out_.channels) : "";
+    fine_options_ = job_.options;
+    fine_options_.problem_id = problem_fingerprint(job_, ch);
+    if (!fine_options_.checkpoint.empty())
+      fine_options_.checkpoint = checkpoint_path(fine_options_.checkpoint, ch, out_.channels, comm_);
+    // A checkpoint to resume from makes the coarse levels moot.
+    const bool resuming = fine_options_.resume && !fine_options_.checkpoint.empty() &&
+                          std::filesystem::exists(fine_options_.checkpoint);
+    first_ = resuming ? 0 : n_levels_ - 1;
+    const auto t_start = clock::now();
+    starts_ = level_starts(job_, s_, ch, first_, comm_);
+    x_ = starts_.empty() ? s_.levels[first_].domain() : starts_[std::size_t(first_)];
+    residual_ = -1;
+    if (!starts_.empty()) {
+      start_seconds_ += seconds_since(t_start);
+      x_.zero_halo();
+      measure_start(ch, x_);
+    }
+    done_ = 0;
+    next_level_ = job_.options.iterations > 0 ? n_levels_ - 1 : -1;
+    held_ = false;
+    begun_ = true;
+  }
+
   // How far the start is from the Earth view, before any iteration (the
   // constraint with no steps only measures ‖Bx − c‖/‖c‖); the preview (no
   // FISTA iteration) is held to it here.
-  void measure_start(int ch, int first, Field& x, const std::string& label) {
-    const Level& top = s_.levels[first];
+  void measure_start(int ch, Field& x) {
+    const Level& top = s_.levels[first_];
     if (!top.bop) return;
     const EqualityConstraint con = level_constraint(top, ch, job_.support_radius);
     Field work = top.domain();
     const double residual = enforce_constraint(con, x, work, 0, 0);
+    residual_ = residual;
     nlohmann::json entry = {{"channel", ch}, {"iteration", 0}, {"constraint_residual", residual}, {"start", "abel"}};
     if (job_.options.iterations == 0) {
       // The preview is held to the Earth view by the constraint's steps of
@@ -565,47 +625,56 @@ class ScheduleRun {
           enforce_constraint(con, x, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
       s_.levels[0].constraint_seconds += seconds_since(t_hold);
       progress_.message(fmt::format("{}the symmetric inversion, |Bx-c|/|c| = {:.3g}; held to the Earth view: {:.3g}",
-                                    label, residual, held));
+                                    label_, residual, held));
       entry["inversion_residual"] = residual;
       entry["constraint_residual"] = held;
+      residual_ = held;
     } else {
-      progress_.message(fmt::format("{}start: the symmetric inversion, |Bx-c|/|c| = {:.3g}", label, residual));
+      progress_.message(fmt::format("{}start: the symmetric inversion, |Bx-c|/|c| = {:.3g}", label_, residual));
     }
     log_.push_back(entry);
   }
 
-  // FISTA at each level from `first` down to the finest; returns the
-  // iterations run (for the progress count).
-  int solve_levels(int ch, int first, Field& x, std::vector<Field>& starts, const FistaOptions& fine_options,
-                   const std::string& label) {
-    int done = 0;  // iterations of this channel so far, over all levels
-    for (int l = first; l >= 0 && job_.options.iterations > 0; --l) {
-      Level& lv = s_.levels[l];
-      const auto t_level = clock::now();
-      const ImageStack b = level_data(lv, ch);
-      const EqualityConstraint con = level_constraint(lv, ch, job_.support_radius);
-      FistaOptions o = level_options(job_, s_, l, fine_options, probe_vector_, probe_lambda_);
-      o.warm_start = x.storage_size() > 0 && (job_.initial || l < first);
-      const std::string where = n_levels_ > 1 || s_.hold ? fmt::format("{}³: ", lv.geometry.size.x) : "";
-      o.on_message = [&](const std::string& m) { progress_.message(label + where + m); };
-      o.on_iteration = [&](const IterationRecord& r, const Field&) { record(ch, lv, label + where, done, r); };
-      if (o.iterations > 0) {
-        const FistaResult r = fista(*lv.a, b, lv.tau, lv.bop ? &con : nullptr, x, o);
-        lv.lipschitz = r.lipschitz;
-        lv.power_seconds += r.power_seconds;
-        lv.constraint_seconds += r.constraint_seconds;
-      }
-      done += o.iterations;
-      if (l > 0) {
-        // Warm start of the next finer level: its own start plus this
-        // level's correction, or this level's solution alone.
-        Field finer = s_.levels[l - 1].domain();
-        carry_up(x, starts.empty() ? nullptr : &starts[std::size_t(l)],
-                 starts.empty() ? nullptr : &starts[std::size_t(l) - 1], finer);
-      }
-      lv.seconds += seconds_since(t_level);
+  // FISTA at level l of the channel, then its correction carried up to the
+  // next finer level.
+  StepReport solve_level(int l) {
+    Level& lv = s_.levels[l];
+    StepReport report;
+    report.stage = l > first_ ? "skipped" : "fista";
+    report.level_size = lv.geometry.size.x;
+    if (l > first_) return report;  // resuming: the checkpoint is at the finest level
+    const int ch = ch_;
+    const auto t_level = clock::now();
+    const ImageStack b = level_data(lv, ch);
+    const EqualityConstraint con = level_constraint(lv, ch, job_.support_radius);
+    FistaOptions o = level_options(job_, s_, l, fine_options_, probe_vector_, probe_lambda_);
+    o.warm_start = x_.storage_size() > 0 && (job_.initial || l < first_);
+    const std::string where = n_levels_ > 1 || s_.hold ? fmt::format("{}³: ", lv.geometry.size.x) : "";
+    o.on_message = [&](const std::string& m) { progress_.message(label_ + where + m); };
+    o.on_iteration = [&](const IterationRecord& r, const Field&) {
+      record(ch, lv, label_ + where, done_, r);
+      if (r.constraint_residual >= 0) residual_ = r.constraint_residual;
+    };
+    if (o.iterations > 0) {
+      const FistaResult r = fista(*lv.a, b, lv.tau, lv.bop ? &con : nullptr, x_, o);
+      lv.lipschitz = r.lipschitz;
+      lv.power_seconds += r.power_seconds;
+      lv.constraint_seconds += r.constraint_seconds;
     }
-    return done;
+    done_ += o.iterations;
+    report.iterations = o.iterations;
+    report.constraint_residual = residual_;
+    if (l > 0) {
+      // Warm start of the next finer level: its own start plus this
+      // level's correction, or this level's solution alone.
+      Field finer = s_.levels[l - 1].domain();
+      carry_up(x_, starts_.empty() ? nullptr : &starts_[std::size_t(l)],
+               starts_.empty() ? nullptr : &starts_[std::size_t(l) - 1], finer);
+    }
+    const double seconds = seconds_since(t_level);
+    lv.seconds += seconds;
+    report.seconds = seconds;
+    return report;
   }
 
   // One FISTA iteration's progress line and log entry.
@@ -630,9 +699,13 @@ class ScheduleRun {
 
   // The job's grid: its own start (the symmetric inversion at N) plus the
   // solve level's correction, held to the Earth view.
-  void hold(int ch, Field& x, std::vector<Field>& starts, const std::string& label, int done) {
+  StepReport hold() {
+    const int ch = ch_;
     Level& hv = *s_.hold;
     const auto t_hold = clock::now();
+    StepReport report;
+    report.stage = "hold";
+    report.level_size = hv.geometry.size.x;
     // The N³ arrays are reused from channel to channel (first touches of
     // fresh pages cost as much as the arithmetic here).
     Field fine = hold_spare_.storage_size() > 0 ? std::move(hold_spare_) : hv.domain();
@@ -640,19 +713,23 @@ class ScheduleRun {
       job_.initial(ch, fine);
       fine.zero_halo();
     }
-    carry_up(x, starts.empty() ? nullptr : &starts[0], job_.initial ? &fine : nullptr, fine);
+    carry_up(x_, starts_.empty() ? nullptr : &starts_[0], job_.initial ? &fine : nullptr, fine);
     if (hv.bop) {
       const EqualityConstraint con = level_constraint(hv, ch, job_.support_radius);
       if (hold_work_.storage_size() == 0) hold_work_ = hv.domain();
       const auto tc = clock::now();
       const double held =
-          enforce_constraint(con, x, hold_work_, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
+          enforce_constraint(con, x_, hold_work_, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
       hv.constraint_seconds += seconds_since(tc);
-      progress_.update(done + 1, fmt::format("{}{}³: held to the Earth view, |Bx-c|/|c|={:.3g}", label,
-                                             hv.geometry.size.x, held));
+      progress_.update(done_ + 1, fmt::format("{}{}³: held to the Earth view, |Bx-c|/|c|={:.3g}", label_,
+                                              hv.geometry.size.x, held));
       log_.push_back({{"channel", ch}, {"level_size", hv.geometry.size.x}, {"hold", true}, {"constraint_residual", held}});
+      residual_ = held;
     }
-    hv.seconds += seconds_since(t_hold);
+    report.constraint_residual = residual_;
+    report.seconds = seconds_since(t_hold);
+    hv.seconds += report.seconds;
+    return report;
   }
 
   // Channel ch of the result: x's interior, interleaved into the brick.
@@ -680,27 +757,74 @@ class ScheduleRun {
   nlohmann::json log_ = nlohmann::json::array();
   double start_seconds_ = 0;  // the start volumes (e.g. the symmetric inversion), all channels
   Field hold_spare_, hold_work_;
+  // The channel in progress.
+  int ch_ = 0, steps_done_ = 0;
+  bool begun_ = false, held_ = false;
+  std::string label_;
+  FistaOptions fine_options_;
+  int first_ = 0, next_level_ = -1, done_ = 0;  // done_: its FISTA iterations so far, over all levels
+  std::vector<Field> starts_;
+  Field x_;
+  double residual_ = -1;  // ‖Bx − c‖/‖c‖ of its iterate, when measured
 };
 
 }  // namespace
 
-BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) {
-  const std::uint64_t need = job_memory_bytes(job, comm), have = available_memory_bytes();
-  const bool talk = !job.quiet && comm.rank() == 0;
-  require_memory(need, "the reconstruction", "use a smaller --size or fewer --views");
-  Schedule s = make_schedule(job, comm);
-  Progress progress("reconstruct", std::max(1, s.fista_iterations() + (s.hold ? 1 : 0)), !talk);
-  announce(job, comm, s, progress, need, have);
-  ScheduleRun run(job, comm, s, progress);
-  const auto start = clock::now();
-  for (int ch = 0; ch < int(job.channel_images.size()); ++ch) run.solve_channel(ch);
-  BrickResult out = run.take_result();
-  out.solver_seconds = seconds_since(start);
-  if (s.levels.size() > 1 || s.hold) progress.message("levels (all channels, power iterations included): " + level_sizes(s));
-  nlohmann::json timers = timers_json(job, s, out, comm, progress);
-  if (!job.log_json.empty() && comm.rank() == 0) write_log(job, s, run.take_log(), std::move(timers), run.start_seconds());
+// The run's state: the schedule and the progress line outlive the run that
+// refers to them.
+struct ScheduledRun::State {
+  State(const ReconstructJob& job, const Comm& comm)
+      : job(job),
+        comm(comm),
+        need(job_memory_bytes(job, comm)),
+        have(available_memory_bytes()),
+        checked((require_memory(need, "the reconstruction", "use a smaller --size or fewer --views"), true)),
+        schedule(make_schedule(job, comm)),
+        progress("reconstruct", std::max(1, schedule.fista_iterations() + (schedule.hold ? 1 : 0)),
+                 job.quiet || comm.rank() != 0),
+        announced((announce(job, comm, schedule, progress, need, have), true)),
+        run(job, comm, schedule, progress),
+        start(clock::now()) {}
+  const ReconstructJob& job;
+  const Comm& comm;
+  std::uint64_t need, have;
+  bool checked;
+  Schedule schedule;
+  Progress progress;
+  bool announced;
+  ScheduleRun run;
+  clock::time_point start;
+  bool finished = false;
+};
+
+ScheduledRun::ScheduledRun(const ReconstructJob& job, const Comm& comm) : state_(std::make_unique<State>(job, comm)) {}
+ScheduledRun::~ScheduledRun() = default;
+int ScheduledRun::steps() const { return state_->run.steps(); }
+int ScheduledRun::steps_done() const { return state_->run.steps_done(); }
+bool ScheduledRun::done() const { return state_->run.done(); }
+StepReport ScheduledRun::step() { return state_->run.step(); }
+Volume ScheduledRun::iterate() const {
+  require(!state_->finished, "the run is finished: finish() returned its result");
+  return state_->run.iterate();
+}
+
+BrickResult ScheduledRun::finish() {
+  State& st = *state_;
+  require(!st.finished, "the reconstruction's result was taken already");
+  while (!st.run.done()) st.run.step();
+  st.finished = true;
+  BrickResult out = st.run.take_result();
+  out.solver_seconds = seconds_since(st.start);
+  const Schedule& s = st.schedule;
+  if (s.levels.size() > 1 || s.hold)
+    st.progress.message("levels (all channels, power iterations included): " + level_sizes(s));
+  nlohmann::json timers = timers_json(st.job, s, out, st.comm, st.progress);
+  if (!st.job.log_json.empty() && st.comm.rank() == 0)
+    write_log(st.job, s, st.run.take_log(), std::move(timers), st.run.start_seconds());
   return out;
 }
+
+BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm) { return ScheduledRun(job, comm).finish(); }
 
 void write_bricks(const std::string& path, BrickResult&& part, const Comm& comm, const VolumeWriteOptions& options) {
   if (!comm.distributed()) return write_volume(path, std::move(part).to_volume(), options);

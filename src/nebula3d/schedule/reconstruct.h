@@ -4,6 +4,7 @@
 // bricks of an MPI run, and returns this process's brick of the volume.
 #pragma once
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -73,6 +74,8 @@ struct BrickResult {
   PhaseTimes times;
   double solver_seconds = 0;
   std::vector<std::pair<std::string, std::string>> keys;  // written to the volume's header
+  std::vector<double> residuals;  // per channel: ‖Bx − c‖/‖c‖ of the result (-1: no Earth view measured)
+  std::vector<int> level_sizes;   // the grid edges run, finest first (the hold's N, then FISTA's levels)
   Volume to_volume() &&;  // the whole volume (one process only), its data moved
 };
 
@@ -84,6 +87,45 @@ std::vector<View> solve_views(const ReconstructJob& job);
 // Memory the job will need on this process, in bytes (core/memory.h checks it).
 std::uint64_t job_memory_bytes(const ReconstructJob& job, const Comm& comm);
 
+// What one step of a run did.
+struct StepReport {
+  int channel = 0;
+  // "fista" (a level's iterations), "hold" (the job's grid held to the Earth
+  // view), "start" (the start alone: the preview), "skipped" (a coarse level
+  // while resuming from a checkpoint at the finest).
+  std::string stage;
+  int level_size = 0;                // the grid's edge
+  int iterations = 0;                // FISTA iterations run
+  double constraint_residual = -1;   // ‖Bx − c‖/‖c‖ after the step; -1: not measured
+  double seconds = 0;
+};
+
+// A run that is stepped (Python's nebula3d.Reconstruction; issue #24). The
+// constructor checks the memory, makes the schedule of levels and announces
+// it; each step() runs one level of one channel, coarse to fine, or the
+// hold at N; finish() runs what is left and returns this process's brick,
+// with the timers and the log. The job must outlive the run.
+class ScheduledRun {
+ public:
+  explicit ScheduledRun(const ReconstructJob& job, const Comm& comm = Comm::world());
+  ~ScheduledRun();
+  ScheduledRun(const ScheduledRun&) = delete;
+  ScheduledRun& operator=(const ScheduledRun&) = delete;
+  int steps() const;       // in all: channels × (levels + the hold), at least one a channel
+  int steps_done() const;
+  bool done() const;
+  StepReport step();       // InputError when none is left
+  // The iterate of the channel in progress, on its current level's grid, or
+  // of the last channel finished (one channel; one process only).
+  Volume iterate() const;
+  BrickResult finish();    // once
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+// ScheduledRun(job, comm).finish().
 BrickResult run_reconstruction(const ReconstructJob& job, const Comm& comm = Comm::world());
 
 // FNV-1a fingerprint of the problem (geometry, views, data, τ, options that

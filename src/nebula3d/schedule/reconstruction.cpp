@@ -128,7 +128,7 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
 
 }  // namespace
 
-ReconstructionOutput reconstruct(const ReconstructionOptions& o, const Comm& comm, std::shared_ptr<const Image> pixels) {
+Reconstruction::Reconstruction(const ReconstructionOptions& o, const Comm& comm, const PhotoInMemory& photo) {
   require(o.iterations >= -1, "--iterations must not be negative");
   require(o.init == "abel" || o.init == "zero", "--init must be abel or zero, not '" + o.init + "'");
   require(o.iterations != 0 || (o.init == "abel" && o.views_file.empty()),
@@ -138,19 +138,16 @@ ReconstructionOutput reconstruct(const ReconstructionOptions& o, const Comm& com
   require(o.coarse_iterations >= 0, "--coarse-iterations must not be negative");
   require(o.channels == "auto" || o.channels == "rgb" || o.channels == "luma", "--channels must be rgb or luma");
   const Backend backend = choose_backend(o.backend);  // before any work: a missing GPU stops here
-  ReconstructJob job;
+  ReconstructJob& job = job_;
   bool axial = false;
   Vec3 axis{0, 1, 0};
-  std::vector<std::string> fits_cards;
-  std::vector<std::pair<std::string, std::string>> keys;
-  double prepare_seconds = 0;
   if (!o.views_file.empty()) {
-    require(o.image.empty() && !pixels, "give either IMAGE or --views-file, not both");
+    require(o.image.empty() && !photo.pixels, "give either IMAGE or --views-file, not both");
     job = views_file_job(o.views_file, o.init == "abel", comm);
     if (o.channels == "luma")
       require(job.channel_images.size() == 1, "--channels luma needs a single-channel views file");
   } else {
-    require(!o.image.empty() || pixels, "give an IMAGE or --views-file");
+    require(!o.image.empty() || photo.pixels, "give an IMAGE or --views-file");
     require(o.max_size >= 16 && o.max_size <= 2048, "--max-size must be between 16 and 2048");
     require(o.solve_size == 0 || (o.solve_size >= 16 && o.solve_size <= 2048),
             "--solve-size must be 0 (FISTA at N) or between 16 and 2048");
@@ -158,7 +155,8 @@ ReconstructionOutput reconstruct(const ReconstructionOptions& o, const Comm& com
     require(o.crop == "auto" || o.crop == "none" || o.crop.find(',') != std::string::npos,
             "--crop must be auto, none or X0,Y0,X1,Y1, not '" + o.crop + "'");
     PhotoSetup setup = photo_setup(o);
-    setup.pixels = pixels;
+    setup.pixels = photo.pixels;
+    setup.header_cards = photo.header_cards;
     setup.memory_at = [&o, &setup, &comm](int n, int channels) {
       // A stand-in job at N³ with this run's options (the images' sizes are what count).
       ReconstructJob probe;
@@ -177,9 +175,9 @@ ReconstructionOutput reconstruct(const ReconstructionOptions& o, const Comm& com
     job = std::move(pj.job);
     axial = pj.axial;
     axis = pj.axis;
-    fits_cards = std::move(pj.fits_cards);
-    keys = std::move(pj.keys);
-    prepare_seconds = pj.prepare_seconds;
+    fits_cards_ = std::move(pj.fits_cards);
+    keys_ = std::move(pj.keys);
+    prepare_seconds_ = pj.prepare_seconds;
   }
   configure(job, o, o.views_file.empty());
   job.backend = backend;
@@ -189,12 +187,22 @@ ReconstructionOutput reconstruct(const ReconstructionOptions& o, const Comm& com
     job.tau = automatic_tau(job, axial, axis, o.tau_scale, comm);
   else
     job.tau = parse_tau(o.tau, job.geometry, axial, {0, 0, 0}, axis);
+  run_ = std::make_unique<ScheduledRun>(job_, comm);
+}
+
+Reconstruction::~Reconstruction() = default;
+
+ReconstructionOutput Reconstruction::finish() {
   ReconstructionOutput out;
-  out.part = run_reconstruction(job, comm);
-  out.part.keys = std::move(keys);
-  out.fits_cards = std::move(fits_cards);
-  out.prepare_seconds = prepare_seconds;
+  out.part = run_->finish();
+  out.part.keys = std::move(keys_);
+  out.fits_cards = std::move(fits_cards_);
+  out.prepare_seconds = prepare_seconds_;
   return out;
+}
+
+ReconstructionOutput reconstruct(const ReconstructionOptions& o, const Comm& comm, const PhotoInMemory& photo) {
+  return Reconstruction(o, comm, photo).finish();
 }
 
 }  // namespace neb

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/interrupt.h"
@@ -262,10 +263,102 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   return rel;
 }
 
+namespace {
+
+using clock = std::chrono::steady_clock;
+double seconds_since(clock::time_point t) { return std::chrono::duration<double>(clock::now() - t).count(); }
+
+// Zero outside the support ball (a convex set like x ≥ 0: the prox projects
+// onto both, since zeroing outside commutes with the non-negative shrinkage).
+void keep_inside(Field& f, const std::vector<std::uint8_t>& support) {
+  float* d = f.data();
+  parallel_for_static(std::int64_t(f.storage_size()), [&](std::int64_t i) {
+    if (!support[i]) d[i] = 0.0f;
+  });
+}
+
+// The state at the first iteration: a checkpoint's (then A x and A x_prev
+// afresh), or L (given, or 2·λmax(AᵀA) by power iteration with its margin)
+// and F(x_0).
+CheckpointHeader first_state(const LinearOperator& a, const ImageStack& b, const TauField& tau, Field& x, Field& xp,
+                             std::vector<float>& ax, std::vector<float>& axp, bool warm, const FistaOptions& opt,
+                             FistaResult& result, const std::function<void(const std::string&)>& say) {
+  CheckpointHeader state;
+  state.problem_id = opt.problem_id;
+  state.floats = x.storage_size();
+  if (opt.resume && !opt.checkpoint.empty() && std::filesystem::exists(opt.checkpoint) &&
+      load_checkpoint(opt.checkpoint, opt.problem_id, state, x, xp)) {
+    result.resumed_from = state.iteration;
+    result.lipschitz = state.lipschitz;
+    a.apply(x, ax.data());
+    a.apply(xp, axp.data());
+    say("resumed from checkpoint '" + opt.checkpoint + "' at iteration " + std::to_string(state.iteration));
+    return state;
+  }
+  if (opt.lipschitz > 0) {
+    result.lipschitz = opt.lipschitz;
+  } else {
+    const auto t0 = clock::now();
+    const double lambda =
+        largest_eigenvalue(a, opt.power_iterations, 1e-4, 0.003, opt.eigenvector, opt.expected_eigenvalue);
+    result.lipschitz = 2.0 * lambda * opt.lipschitz_margin;
+    result.power_seconds = seconds_since(t0);
+  }
+  state.lipschitz = result.lipschitz;
+  state.objective = residual_norm2(ax.data(), b) + (warm ? a.sum_domain(l1_penalty(x, tau)) : 0.0);  // F(x_0)
+  if (!(opt.lipschitz > 0))
+    say("Lipschitz constant L = 2·λmax(AᵀA)·" + std::to_string(opt.lipschitz_margin) + " = " +
+        std::to_string(result.lipschitz) + " (power iteration, " + std::to_string(result.power_seconds) + " s)");
+  return state;
+}
+
+// r = A y − b at the extrapolated point y = x + β(x − x_prev), from the
+// cached projections (A is linear): (1 + β)·A x − β·A x_prev − b.
+void extrapolated_residual(const ImageStack& b, const std::vector<float>& ax, const std::vector<float>& axp,
+                           double beta, std::vector<float>& r) {
+  const float fb = float(beta), f1 = float(1.0 + beta);
+  for (std::size_t k = 0; k < b.images.size(); ++k) {
+    const float* bk = b.images[k]->data();
+    const std::int64_t o = b.offsets[k], n = b.offsets[k + 1] - o;
+    parallel_for_static(n, [&](std::int64_t i) { r[o + i] = f1 * ax[o + i] - fb * axp[o + i] - bk[i]; });
+  }
+}
+
+// x_{i+1} = max(y − (2·g + τ)/L, 0) with y = x + β(x − x_prev) and
+// g = Aᵀ(Ay − b), written over x_prev, then put inside the support.
+void proximal_step(const Field& x, Field& xp, const Field& g, double beta, double L, const TauField& tau,
+                   const std::vector<std::uint8_t>& support) {
+  float* xn = xp.data();
+  const float* xc = x.data();
+  const float* gd = g.data();
+  const float fb = float(beta), two_over_l = float(2.0 / L);
+  parallel_for_static(std::int64_t(x.storage_size()),
+                      [&](std::int64_t i) { xn[i] = xc[i] + fb * (xc[i] - xn[i]) - two_over_l * gd[i]; });
+  prox_nonnegative_l1(xp, tau, 1.0 / L);
+  if (!support.empty()) keep_inside(xp, support);
+  xp.zero_halo();
+}
+
+// ‖x − x_prev‖ / ‖x‖ over the whole (distributed) domain.
+double relative_change(const LinearOperator& a, const Field& x, const Field& xp) {
+  const float* p = x.data();
+  const float* q = xp.data();
+  auto [dd, nn] = parallel_sum2(std::int64_t(x.storage_size()), [&](std::int64_t i) {
+    const double d = double(p[i]) - q[i];
+    return std::pair{d * d, double(p[i]) * p[i]};
+  });
+  dd = a.sum_domain(dd);
+  nn = a.sum_domain(nn);
+  return nn > 0 ? std::sqrt(dd / nn) : 0.0;
+}
+
+}  // namespace
+
+// Test: solver_test (Fista.*: known minimisers, restart, warm start,
+// checkpoints and resume, the constraint), pipeline_test.
 FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& tau,
                   const EqualityConstraint* constraint, Field& x, const FistaOptions& opt) {
-  using clock = std::chrono::steady_clock;
-  auto say = [&](const std::string& s) {
+  const auto say = [&](const std::string& s) {
     if (opt.on_message) opt.on_message(s);
   };
   require(b.size() == a.range_size(), "data and operator sizes differ");
@@ -275,19 +368,10 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
   const bool warm = opt.warm_start && x.storage_size() == xp.storage_size() && x.box().lo == xp.box().lo &&
                     x.box().hi == xp.box().hi;
   if (!warm) x = a.make_domain();
-  // The support ball, a convex set like x ≥ 0: the prox projects onto both
-  // (zeroing outside commutes with the non-negative shrinkage), and the
-  // start is put inside it.
+  // The support ball; the start is put inside it.
   const std::vector<std::uint8_t> support =
       opt.emission_radius > 0 ? ball_mask(x, opt.emission_radius) : std::vector<std::uint8_t>{};
-  auto keep_inside = [&](Field& f) {
-    float* d = f.data();
-    const std::int64_t n = std::int64_t(f.storage_size());
-    parallel_for_static(n, [&](std::int64_t i) {
-      if (!support[i]) d[i] = 0.0f;
-    });
-  };
-  if (warm && !support.empty()) keep_inside(x);
+  if (warm && !support.empty()) keep_inside(x, support);
   std::vector<float> ax(m, 0.0f), axp(m, 0.0f), r(m);
   if (warm) {
     // x_0 = x_{−1} = the start: no momentum at first, A x_0 once.
@@ -295,35 +379,7 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     a.apply(x, ax.data());
     axp = ax;
   }
-
-  CheckpointHeader state;
-  state.problem_id = opt.problem_id;
-  state.floats = x.storage_size();
-  bool resumed = false;
-  if (opt.resume && !opt.checkpoint.empty() && std::filesystem::exists(opt.checkpoint)) {
-    resumed = load_checkpoint(opt.checkpoint, opt.problem_id, state, x, xp);
-  }
-  if (resumed) {
-    result.resumed_from = state.iteration;
-    result.lipschitz = state.lipschitz;
-    a.apply(x, ax.data());
-    a.apply(xp, axp.data());
-    say("resumed from checkpoint '" + opt.checkpoint + "' at iteration " + std::to_string(state.iteration));
-  } else if (opt.lipschitz > 0) {
-    result.lipschitz = state.lipschitz = opt.lipschitz;
-    state.objective = residual_norm2(ax.data(), b) + (warm ? a.sum_domain(l1_penalty(x, tau)) : 0.0);
-  } else {
-    const auto t0 = clock::now();
-    const double lambda =
-        largest_eigenvalue(a, opt.power_iterations, 1e-4, 0.003, opt.eigenvector, opt.expected_eigenvalue);
-    result.lipschitz = 2.0 * lambda * opt.lipschitz_margin;
-    result.power_seconds = std::chrono::duration<double>(clock::now() - t0).count();
-    state.lipschitz = result.lipschitz;
-    state.objective = residual_norm2(ax.data(), b) + (warm ? a.sum_domain(l1_penalty(x, tau)) : 0.0);  // F(x_0)
-    say("Lipschitz constant L = 2·λmax(AᵀA)·" + std::to_string(opt.lipschitz_margin) + " = " +
-        std::to_string(result.lipschitz) + " (power iteration, " +
-        std::to_string(std::chrono::duration<double>(clock::now() - t0).count()) + " s)");
-  }
+  CheckpointHeader state = first_state(a, b, tau, x, xp, ax, axp, warm, opt, result, say);
   const double L = result.lipschitz;
   if (!(L > 0)) {
     say("the operator is zero on this volume: the solution is x = 0");
@@ -335,27 +391,9 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     // β from t_{i} → t_{i+1} (t = 1 after a restart gives β = 0).
     const double t_next = 0.5 * (1.0 + std::sqrt(1.0 + 4.0 * t * t));
     const double beta = (t - 1.0) / t_next;
-    // Residual of the extrapolated point, Ay − b, from the cached projections.
-    const float fb = float(beta), f1 = float(1.0 + beta);
-    for (std::size_t k = 0; k < b.images.size(); ++k) {
-      const float* bk = b.images[k]->data();
-      const std::int64_t o = b.offsets[k], n = b.offsets[k + 1] - o;
-      parallel_for_static(n, [&](std::int64_t i) { r[o + i] = f1 * ax[o + i] - fb * axp[o + i] - bk[i]; });
-    }
+    extrapolated_residual(b, ax, axp, beta, r);
     a.adjoint(r.data(), work);  // work = Aᵀ(Ay − b)
-    // x_{i+1} = max(y − (2·work + τ)/L, 0) with y = x + β(x − x_prev), written
-    // over x_prev.
-    {
-      const std::int64_t n = std::int64_t(x.storage_size());
-      float* xn = xp.data();
-      const float* xc = x.data();
-      const float* g = work.data();
-      const float two_over_l = float(2.0 / L);
-      parallel_for_static(n, [&](std::int64_t i) { xn[i] = xc[i] + fb * (xc[i] - xn[i]) - two_over_l * g[i]; });
-      prox_nonnegative_l1(xp, tau, 1.0 / L);
-      if (!support.empty()) keep_inside(xp);
-      xp.zero_halo();
-    }
+    proximal_step(x, xp, work, beta, L, tau, support);
     std::swap(x, xp);  // x = x_{i+1}, xp = x_i
     IterationRecord rec;
     rec.iteration = it;
@@ -363,7 +401,7 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
       const auto tc = clock::now();
       rec.constraint_residual = enforce_constraint(
           *constraint, x, work, opt.inner + (it == opt.iterations ? opt.final_inner : 0), opt.cg_steps);
-      result.constraint_seconds += std::chrono::duration<double>(clock::now() - tc).count();
+      result.constraint_seconds += seconds_since(tc);
     }
     std::swap(ax, axp);  // axp = A x_i
     rec.penalty = a.sum_domain(l1_penalty(x, tau));
@@ -374,18 +412,7 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     } else {
       rec.data_term = rec.objective = std::nan("");
     }
-    {
-      const std::int64_t n = std::int64_t(x.storage_size());
-      const float* p = x.data();
-      const float* q = xp.data();
-      auto [dd, nn] = parallel_sum2(n, [&](std::int64_t i) {
-        const double d = double(p[i]) - q[i];
-        return std::pair{d * d, double(p[i]) * p[i]};
-      });
-      dd = a.sum_domain(dd);
-      nn = a.sum_domain(nn);
-      rec.relative_change = nn > 0 ? std::sqrt(dd / nn) : 0.0;
-    }
+    rec.relative_change = relative_change(a, x, xp);
     t = t_next;
     if (opt.restart && rec.objective > f_prev) {
       t = 1.0;  // momentum off for the next step
@@ -393,7 +420,7 @@ FistaResult fista(const LinearOperator& a, const ImageStack& b, const TauField& 
     }
     const double f_before = f_prev;
     f_prev = rec.objective;
-    rec.seconds = std::chrono::duration<double>(clock::now() - t0).count();
+    rec.seconds = seconds_since(t0);
     result.log.push_back(rec);
     if (opt.on_iteration) opt.on_iteration(rec, x);
     const bool last = it == opt.iterations ||
