@@ -183,6 +183,36 @@ TEST(Cli, SigtermStopsAnimateAndRenderWithNoPartialFile) {
     EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << "left behind: " << e.path();
 }
 
+// `reconstruct --ensemble K` writes the mean to OUT and the luminance's std
+// to OUT_std.EXT beside it, same format and grid, with K and what was
+// varied in both headers (CONTRACT §8); K = 1 is the plain run, std 0.
+TEST(Cli, EnsembleWritesMeanAndStd) {
+  const std::string dir = test_dir();
+  const std::string base = "reconstruct " + std::string(NEB_SOURCE_DIR) +
+                           "/data/bipolar.png --symmetry axial --axis-angle auto --size 32 --views 16 -q ";
+  ASSERT_EQ(run(base + "-o " + dir + "/plain.nrrd").status, 0);
+  ASSERT_EQ(run(base + "--ensemble 1 -o " + dir + "/one.nrrd").status, 0);
+  EXPECT_EQ(read_volume(dir + "/one.nrrd").data, read_volume(dir + "/plain.nrrd").data);
+  const Volume zero = read_volume(dir + "/one_std.nrrd");
+  EXPECT_EQ(*std::max_element(zero.data.begin(), zero.data.end()), 0.0f);
+  ASSERT_EQ(run(base + "--ensemble 3 -o " + dir + "/three.nrrd").status, 0);
+  const Volume mean = read_volume(dir + "/three.nrrd"), sd = read_volume(dir + "/three_std.nrrd");
+  EXPECT_EQ(sd.geometry, mean.geometry);
+  EXPECT_EQ(sd.channels, 1);
+  EXPECT_GT(*std::max_element(sd.data.begin(), sd.data.end()), 0.0f);
+  for (const Volume* v : {&mean, &sd}) {
+    EXPECT_EQ(v->key("nebula3d_ensemble"), "3");
+    EXPECT_NE(v->key("nebula3d_ensemble_varied").find("seed"), std::string::npos);
+  }
+  // Nothing of the members is left behind.
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    EXPECT_EQ(e.path().string().find(".m"), std::string::npos) << e.path();
+  std::filesystem::remove(dir + "/bad.nrrd");
+  const auto bad = run(base + "--ensemble -2 -o " + dir + "/bad.nrrd");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/bad.nrrd"));
+}
+
 // Masked pixels (issue #25): a symmetric phantom's Earth view with a hole of
 // NaN on one side of the axis comes back filled from its symmetry. The
 // volume's error along the hole's lines of sight is at most twice its error

@@ -26,6 +26,7 @@
 #include "nebula3d/photo/photo_metrics.h"
 #include "nebula3d/photo/prepare.h"
 #include "nebula3d/photo/stars.h"
+#include "nebula3d/schedule/ensemble.h"
 #include "nebula3d/schedule/options.h"
 #include "nebula3d/schedule/reconstruct.h"
 #include "nebula3d/schedule/reconstruction.h"
@@ -600,6 +601,82 @@ TEST(Reconstruction, SteppedEqualsOneRunAndReportsEachLevel) {
   ASSERT_EQ(stepped.part.residuals.size(), 3u);
   EXPECT_EQ(stepped.part.residuals, whole.part.residuals);
   EXPECT_THROW(run.iterate(), InputError);
+}
+
+// --ensemble K (issue #26): the mean is the members' mean and the std the
+// sample standard deviation of their luminance, member by member as
+// ensemble_member describes them; the members keep member 0's grid and
+// framing; K = 1 is the run itself with std 0.
+TEST(Ensemble, MeanAndStdAreTheMembersAndKOneIsTheRun) {
+  const int n = 40;
+  auto img = std::make_shared<Image>(n, n, 3);
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x)
+      for (int c = 0; c < 3; ++c) {
+        // An elongated blob and an off-axis knot (the part the symmetry cannot place).
+        const double r2 = (x - 19.5) * (x - 19.5) / 49.0 + (y - 19.5) * (y - 19.5) / 121.0;
+        const double knot = std::exp(-((x - 27.0) * (x - 27.0) + (y - 14.0) * (y - 14.0)) / 4.0);
+        img->at(x, y, c) = float((0.2 + 0.3 * c) * std::exp(-r2) + 0.4 * knot + 0.01);
+      }
+  ReconstructionOptions o;
+  o.size = "24";
+  o.views = 8;
+  o.iterations = 2;
+  o.quiet = true;
+  o.keep_stars = true;
+  o.axis_angle = "auto";
+  const PhotoInMemory photo{img, {}};
+  o.ensemble = 1;
+  const EnsembleOutput one = reconstruct_ensemble(o, Comm::world(), photo);
+  const ReconstructionOutput plain = reconstruct(o, Comm::world(), photo);
+  EXPECT_EQ(one.mean.part.data, plain.part.data);
+  EXPECT_EQ(*std::max_element(one.std.data.begin(), one.std.data.end()), 0.0f);
+  o.ensemble = 3;
+  const EnsembleOutput three = reconstruct_ensemble(o, Comm::world(), photo);
+  std::vector<std::vector<float>> members;
+  for (int i = 0; i < 3; ++i) {
+    const ReconstructionOptions m = ensemble_member(o, i, plain.part);
+    if (i > 0) {
+      EXPECT_NE(m.seed, o.seed);
+      EXPECT_NE(m.axis_angle, "auto");
+      EXPECT_NE(m.depth_tilt, 0.0);
+      EXPECT_EQ(m.size, "24");
+    }
+    members.push_back(reconstruct(m, Comm::world(), photo).part.data);
+  }
+  ASSERT_EQ(three.mean.part.data.size(), members[0].size());
+  ASSERT_EQ(three.std.data.size(), members[0].size() / 3);
+  double worst_mean = 0, worst_std = 0, max_std = 0;
+  for (std::size_t q = 0; q < three.std.data.size(); ++q) {
+    double y[3], ybar = 0;
+    for (int i = 0; i < 3; ++i) {
+      const float* v = members[i].data() + 3 * q;
+      y[i] = 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2];
+      ybar += y[i] / 3;
+      for (int c = 0; c < 3; ++c) {
+        const double mean = (members[0][3 * q + c] + members[1][3 * q + c] + members[2][3 * q + c]) / 3.0;
+        worst_mean = std::max(worst_mean, std::abs(three.mean.part.data[3 * q + c] - mean));
+      }
+    }
+    double ss = 0;
+    for (double v : y) ss += (v - ybar) * (v - ybar);
+    worst_std = std::max(worst_std, std::abs(three.std.data[q] - std::sqrt(ss / 2)));
+    max_std = std::max(max_std, double(three.std.data[q]));
+  }
+  EXPECT_LT(worst_mean, 1e-5);
+  EXPECT_LT(worst_std, 1e-5);
+  EXPECT_GT(max_std, 1e-3);  // the members differ
+  const auto key = [&](const char* k) {
+    for (const auto& [name, value] : three.mean.part.keys)
+      if (name == k) return value;
+    return std::string();
+  };
+  EXPECT_EQ(key("nebula3d_ensemble"), "3");
+  EXPECT_EQ(key("nebula3d_ensemble_varied"), three.varied);
+  EXPECT_NE(three.varied.find("axis_angle"), std::string::npos);
+  EXPECT_EQ(ensemble_std_path("out/v.nrrd"), "out/v_std.nrrd");
+  o.views_file = "x.json";
+  EXPECT_THROW(reconstruct_ensemble(o, Comm::world(), photo), InputError);
 }
 
 TEST(Jobs, CompareReplaysTheRecordedPreparation) {

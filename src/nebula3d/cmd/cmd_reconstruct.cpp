@@ -12,6 +12,7 @@
 #include "nebula3d/distributed/comm.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/volume_io.h"
+#include "nebula3d/schedule/ensemble.h"
 #include "nebula3d/schedule/jobs.h"
 #include "nebula3d/schedule/reconstruction.h"
 
@@ -28,12 +29,24 @@ void run(const ReconstructionOptions& o) {
     fail("failure injected for a test (NEB_TEST_FAIL_RANK)");
   require(!o.out.empty(), "-o OUT is required");
   check_writable(o.out);
+  if (o.ensemble > 0) check_writable(ensemble_std_path(o.out));
   require_volume_extension(o.out);
   require(!comm.distributed() || lower_extension(o.out) == ".nrrd", "an MPI run writes NRRD volumes: use -o OUT.nrrd");
-  ReconstructionOutput r = reconstruct(o, comm);
+  ReconstructionOutput r;
+  EnsembleOutput e;
+  if (o.ensemble > 0) {
+    e = reconstruct_ensemble(o, comm);
+    r = std::move(e.mean);
+  } else {
+    r = reconstruct(o, comm);
+  }
   VolumeWriteOptions wo;
   wo.fits_cards = std::move(r.fits_cards);
   wo.compress = o.compress;
+  if (o.ensemble > 0) {
+    // The std beside OUT, written first, so that OUT appears only when both are.
+    write_bricks(ensemble_std_path(o.out), std::move(e.std), comm, wo);
+  }
   const auto t_write = std::chrono::steady_clock::now();
   const int channels = r.part.channels;
   const double solver_seconds = r.part.solver_seconds;

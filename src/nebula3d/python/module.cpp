@@ -25,6 +25,7 @@
 #include "nebula3d/io/image.h"
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/photo/compare.h"
+#include "nebula3d/schedule/ensemble.h"
 #include "nebula3d/schedule/reconstruction.h"
 #include "nebula3d/render/render.h"
 #include "nebula3d/symmetry/cameras.h"
@@ -275,9 +276,10 @@ py::dict reconstruction_record(const ReconstructionOutput& r, const Volume& v) {
 class PyReconstruction {
  public:
   PyReconstruction(const py::object& image, py::object progress, const py::kwargs& kw)
+      : PyReconstruction(options_from(kw), image_argument(image), std::move(progress)) {}
+  PyReconstruction(ReconstructionOptions o, const ImageArgument& a, py::object progress)
       : progress_(std::move(progress)) {
-    ReconstructionOptions o = options_from(kw);
-    ImageArgument a = image_argument(image);
+    if (o.ensemble > 0) throw py::value_error("Reconstruction steps one run: use reconstruct(..., ensemble=K)");
     o.image = a.path;
     run_released([&] { rec_ = std::make_unique<Reconstruction>(o, Comm::world(), a.photo); }, progress_);
   }
@@ -503,9 +505,22 @@ PYBIND11_MODULE(nebula3d, m) {
   m.def(
       "reconstruct",
       [](const py::object& image, const py::object& progress, bool with_metadata, const py::kwargs& kw) -> py::object {
-        PyReconstruction rec(image, progress, kw);
-        py::tuple out = rec.finish();
-        return with_metadata ? py::object(out) : py::object(out[0]);
+        ReconstructionOptions o = options_from(kw);
+        const ImageArgument a = image_argument(image);
+        if (o.ensemble == 0) {
+          py::tuple out = PyReconstruction(o, a, progress).finish();
+          return with_metadata ? py::object(out) : py::object(out[0]);
+        }
+        // --ensemble K: the mean, and in the record the luminance's std.
+        o.image = a.path;
+        EnsembleOutput e;
+        run_released([&] { e = reconstruct_ensemble(o, Comm::world(), a.photo); }, progress);
+        const Volume mean = std::move(e.mean.part).to_volume();
+        if (!with_metadata) return from_volume(mean);
+        py::dict meta = reconstruction_record(e.mean, mean);
+        meta["std"] = from_volume(std::move(e.std).to_volume());
+        meta["ensemble_varied"] = e.varied;
+        return py::make_tuple(from_volume(mean), meta);
       },
       py::arg("image"), py::kw_only(), py::arg("progress") = py::none(), py::arg("with_metadata") = false,
       "`nebula3d reconstruct` in memory (no file is written) on a numpy image, a path or an astropy HDU: every CLI "

@@ -58,6 +58,10 @@ const std::vector<OptionSpec>& reconstruction_option_specs() {
        &O::saturation, false},
       {"--linear", "take 8/16-bit values as linear instead of decoding sRGB", &O::linear},
       {"--no-background", "keep the sky background", &O::no_background},
+      {"--ensemble",
+       "K runs that vary what the photograph leaves open (camera seed, jitter, axis angle, tau): OUT is their "
+       "mean, OUT_std.EXT the luminance's standard deviation (0: one run)",
+       &O::ensemble, false},
       {"--tolerance", "stop when the relative change of x falls below", &O::tolerance},
       {"--log-json", "write the per-iteration log as JSON", &O::log_json, false},
       {"--checkpoint", "checkpoint file (written atomically)", &O::checkpoint, false},

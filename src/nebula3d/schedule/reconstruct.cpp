@@ -123,6 +123,7 @@ std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
   mix(&job.options.cg_steps, sizeof(int));
   mix(&job.options.final_inner, sizeof(int));
   mix(&job.support_radius, sizeof(double));
+  if (job.depth_tilt != 0) mix(&job.depth_tilt, sizeof(double));
   mix(&job.options.emission_radius, sizeof(double));
   mix(&channel, sizeof(int));
   return h;
@@ -211,9 +212,10 @@ Level coarser_level(const Level& fine) {
 
 // The Earth-view constraint Bx = c of a level for one channel: c is the
 // constrained views' images in order (empty without a constraint operator).
-EqualityConstraint level_constraint(const Level& l, int ch, double support_radius) {
+EqualityConstraint level_constraint(const Level& l, int ch, const ReconstructJob& job) {
   EqualityConstraint con;
-  con.support_radius = support_radius;
+  con.support_radius = job.support_radius;
+  con.depth_tilt = job.depth_tilt;
   if (l.bop) {
     con.op = l.bop.get();
     for (int k : l.constrained)
@@ -605,7 +607,7 @@ class ScheduleRun {
   void measure_start(int ch, Field& x) {
     const Level& top = s_.levels[first_];
     if (!top.bop) return;
-    const EqualityConstraint con = level_constraint(top, ch, job_.support_radius);
+    const EqualityConstraint con = level_constraint(top, ch, job_);
     Field work = top.domain();
     const double residual = enforce_constraint(con, x, work, 0, 0);
     residual_ = residual;
@@ -646,7 +648,7 @@ class ScheduleRun {
     const int ch = ch_;
     const auto t_level = clock::now();
     const ImageStack b = level_data(lv, ch);
-    const EqualityConstraint con = level_constraint(lv, ch, job_.support_radius);
+    const EqualityConstraint con = level_constraint(lv, ch, job_);
     FistaOptions o = level_options(job_, s_, l, fine_options_, probe_vector_, probe_lambda_);
     o.warm_start = x_.storage_size() > 0 && (job_.initial || l < first_);
     const std::string where = n_levels_ > 1 || s_.hold ? fmt::format("{}³: ", lv.geometry.size.x) : "";
@@ -715,7 +717,7 @@ class ScheduleRun {
     }
     carry_up(x_, starts_.empty() ? nullptr : &starts_[0], job_.initial ? &fine : nullptr, fine);
     if (hv.bop) {
-      const EqualityConstraint con = level_constraint(hv, ch, job_.support_radius);
+      const EqualityConstraint con = level_constraint(hv, ch, job_);
       if (hold_work_.storage_size() == 0) hold_work_ = hv.domain();
       const auto tc = clock::now();
       const double held =

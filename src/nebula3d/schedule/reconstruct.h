@@ -55,6 +55,7 @@ struct ReconstructJob {
   // The Earth-view constraint fills empty voxels only inside this ball (world
   // units; EqualityConstraint::support_radius); 0: everywhere.
   double support_radius = 0;
+  double depth_tilt = 0;  // EqualityConstraint::depth_tilt (an ensemble member's depth prior)
   bool quiet = false;
   // The start of FISTA per channel (e.g. the symmetric inversion), filling a
   // zero field of this process's brick; empty: x = 0. With 0 iterations the

@@ -86,6 +86,7 @@ PhotoSetup photo_setup(const ReconstructionOptions& o) {
 void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) {
   job.quiet = o.quiet;
   job.log_json = o.log_json;
+  job.depth_tilt = o.depth_tilt;
   job.options.iterations = o.iterations >= 0 ? o.iterations : photo ? 6 : 1;
   job.options.inner = o.inner;
   job.options.cg_steps = o.cg_steps;
@@ -130,6 +131,7 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
 
 Reconstruction::Reconstruction(const ReconstructionOptions& o, const Comm& comm, const PhotoInMemory& photo) {
   require(o.iterations >= -1, "--iterations must not be negative");
+  require(o.ensemble >= 0 && o.ensemble <= 1000, "--ensemble must be between 0 (one run) and 1000");
   require(o.init == "abel" || o.init == "zero", "--init must be abel or zero, not '" + o.init + "'");
   require(o.iterations != 0 || (o.init == "abel" && o.views_file.empty()),
           "--iterations 0 writes the symmetric inversion (the preview): it needs an IMAGE and --init abel");

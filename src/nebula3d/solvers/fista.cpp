@@ -193,6 +193,14 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   // takes steps.
   const std::vector<std::uint8_t> inside =
       con.support_radius > 0 && inner > 0 ? ball_mask(x, con.support_radius) : std::vector<std::uint8_t>{};
+  // The depth prior's factor per storage slice (halo slices included).
+  std::vector<float> depth;
+  if (con.depth_tilt != 0 && inner > 0) {
+    const VolumeGeometry& g = x.geometry();
+    const double radius = con.support_radius > 0 ? con.support_radius : 0.5 * g.size.z * g.voxel_size;
+    for (int ks = 0; ks < x.padded_extent().z; ++ks)
+      depth.push_back(float(std::exp(con.depth_tilt * g.voxel_position(0, 0, ks - 1 + x.box().lo.z).z / radius)));
+  }
   auto residual = [&] {
     bop.apply(x, r.data());
     for (std::int64_t i = 0; i < n; ++i) r[i] = con.data[i] - r[i];
@@ -214,7 +222,12 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     double totals[2] = {bop.sum_domain(sum), bop.sum_domain(support)};
     const float eps = totals[1] > 0 ? float(0.1 * totals[0] / totals[1]) : 1.0f;
     const std::uint8_t* in_ball = inside.empty() ? nullptr : inside.data();
-    auto weight = [&](std::int64_t i) { return xd[i] + (in_ball && !in_ball[i] ? 0.0f : eps); };
+    const float* tilt = depth.empty() ? nullptr : depth.data();
+    const std::int64_t slice = x.stride_z();
+    auto weight = [&](std::int64_t i) {
+      const float w = xd[i] + (in_ball && !in_ball[i] ? 0.0f : eps);
+      return tilt ? w * tilt[i / slice] : w;
+    };
     auto apply_bdbt = [&](const std::vector<float>& in, std::vector<float>& out) {
       bop.adjoint(in.data(), work);
       float* w = work.data();

@@ -92,6 +92,13 @@ struct EqualityConstraint {
   // constraint puts no emission into empty voxels (docs/guide.md, "Solver
   // notes"); 0: everywhere.
   double support_radius = 0;
+  // The depth prior of the projection's correction (issue #26's ensemble):
+  // its weights are scaled by exp(depth_tilt · z / R), z the voxel's world
+  // coordinate along the Earth view's line of sight (+z toward the
+  // observer), R the support radius (or half the cube). 0: none. Where along
+  // its ray the photograph's asymmetric rest lies is unknown; members with
+  // other tilts place it nearer or farther.
+  double depth_tilt = 0;
 };
 
 // λmax(AᵀA) by power iteration from a fixed pseudo-random start: the last
