@@ -278,7 +278,12 @@ Volume read_vdb(const std::string& path) {
     std::signal(SIGINT, SIG_DFL);
     std::signal(SIGTERM, SIG_DFL);
     ::prctl(PR_SET_PDEATHSIG, SIGKILL);
-    if (const int null = ::open("/dev/null", O_WRONLY); null >= 0) ::dup2(null, 2);
+    // OpenVDB's own log lines (its console appender, on stdout) go too: the
+    // caller says one line.
+    if (const int null = ::open("/dev/null", O_WRONLY); null >= 0) {
+      ::dup2(null, 1);
+      ::dup2(null, 2);
+    }
     child_read(path, fds[1]);
   }
   ::close(fds[1]);
