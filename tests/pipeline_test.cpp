@@ -558,18 +558,27 @@ TEST(Options, EveryFieldIsReachableAndBadValuesAreOneLine) {
   }
 }
 
-// A run stepped level by level (issue #24: Python's Reconstruction) is the
-// run in one call, bit for bit: a photograph in memory at 32³, FISTA at the
-// solve size 16 and then the hold at 32, per colour channel.
-TEST(Reconstruction, SteppedEqualsOneRunAndReportsEachLevel) {
+// A 40² colour photograph in memory: an elongated Gaussian blob (semi-axes
+// a and b px, brighter in blue) on a faint sky, plus `knot` times an
+// off-axis knot (a part the symmetry cannot place).
+std::shared_ptr<Image> blob_photo(double a, double b, double knot) {
   const int n = 40;
   auto img = std::make_shared<Image>(n, n, 3);
   for (int y = 0; y < n; ++y)
     for (int x = 0; x < n; ++x)
       for (int c = 0; c < 3; ++c) {
-        const double r2 = (x - 19.5) * (x - 19.5) / 64.0 + (y - 19.5) * (y - 19.5) / 144.0;
-        img->at(x, y, c) = float((0.2 + 0.3 * c) * std::exp(-r2) + 0.01);
+        const double r2 = (x - 19.5) * (x - 19.5) / (a * a) + (y - 19.5) * (y - 19.5) / (b * b);
+        const double k = std::exp(-((x - 27.0) * (x - 27.0) + (y - 14.0) * (y - 14.0)) / 4.0);
+        img->at(x, y, c) = float((0.2 + 0.3 * c) * std::exp(-r2) + knot * k + 0.01);
       }
+  return img;
+}
+
+// A run stepped level by level (issue #24: Python's Reconstruction) is the
+// run in one call, bit for bit: a photograph in memory at 32³, FISTA at the
+// solve size 16 and then the hold at 32, per colour channel.
+TEST(Reconstruction, SteppedEqualsOneRunAndReportsEachLevel) {
+  const auto img = blob_photo(8, 12, 0);
   ReconstructionOptions o;
   o.size = "32";
   o.solve_size = 16;
@@ -608,16 +617,7 @@ TEST(Reconstruction, SteppedEqualsOneRunAndReportsEachLevel) {
 // ensemble_member describes them; the members keep member 0's grid and
 // framing; K = 1 is the run itself with std 0.
 TEST(Ensemble, MeanAndStdAreTheMembersAndKOneIsTheRun) {
-  const int n = 40;
-  auto img = std::make_shared<Image>(n, n, 3);
-  for (int y = 0; y < n; ++y)
-    for (int x = 0; x < n; ++x)
-      for (int c = 0; c < 3; ++c) {
-        // An elongated blob and an off-axis knot (the part the symmetry cannot place).
-        const double r2 = (x - 19.5) * (x - 19.5) / 49.0 + (y - 19.5) * (y - 19.5) / 121.0;
-        const double knot = std::exp(-((x - 27.0) * (x - 27.0) + (y - 14.0) * (y - 14.0)) / 4.0);
-        img->at(x, y, c) = float((0.2 + 0.3 * c) * std::exp(-r2) + 0.4 * knot + 0.01);
-      }
+  const auto img = blob_photo(7, 11, 0.4);
   ReconstructionOptions o;
   o.size = "24";
   o.views = 8;
