@@ -574,18 +574,24 @@ std::shared_ptr<Image> blob_photo(double a, double b, double knot) {
   return img;
 }
 
+// Quick options for it: N, 8 views, 2 iterations, quiet, the stars kept.
+ReconstructionOptions small_run(const std::string& size) {
+  ReconstructionOptions o;
+  o.size = size;
+  o.views = 8;
+  o.iterations = 2;
+  o.quiet = true;
+  o.keep_stars = true;
+  return o;
+}
+
 // A run stepped level by level (issue #24: Python's Reconstruction) is the
 // run in one call, bit for bit: a photograph in memory at 32³, FISTA at the
 // solve size 16 and then the hold at 32, per colour channel.
 TEST(Reconstruction, SteppedEqualsOneRunAndReportsEachLevel) {
   const auto img = blob_photo(8, 12, 0);
-  ReconstructionOptions o;
-  o.size = "32";
+  ReconstructionOptions o = small_run("32");
   o.solve_size = 16;
-  o.views = 8;
-  o.iterations = 2;
-  o.quiet = true;
-  o.keep_stars = true;
   const PhotoInMemory photo{img, {}};
   const ReconstructionOutput whole = reconstruct(o, Comm::world(), photo);
   Reconstruction rec(o, Comm::world(), photo);
@@ -618,12 +624,7 @@ TEST(Reconstruction, SteppedEqualsOneRunAndReportsEachLevel) {
 // framing; K = 1 is the run itself with std 0.
 TEST(Ensemble, MeanAndStdAreTheMembersAndKOneIsTheRun) {
   const auto img = blob_photo(7, 11, 0.4);
-  ReconstructionOptions o;
-  o.size = "24";
-  o.views = 8;
-  o.iterations = 2;
-  o.quiet = true;
-  o.keep_stars = true;
+  ReconstructionOptions o = small_run("24");
   o.axis_angle = "auto";
   const PhotoInMemory photo{img, {}};
   o.ensemble = 1;
