@@ -204,9 +204,32 @@ TEST(Cli, EnsembleWritesMeanAndStd) {
     EXPECT_EQ(v->key("nebula3d_ensemble"), "3");
     EXPECT_NE(v->key("nebula3d_ensemble_varied").find("seed"), std::string::npos);
   }
+  // compare reports the std against the mean; render --uncertainty tints
+  // the render where it is large, and needs the std.
+  ASSERT_EQ(run("compare " + std::string(NEB_SOURCE_DIR) + "/data/bipolar.png " + dir + "/three.nrrd -o " + dir +
+                "/sheet.png --json " + dir + "/c.json")
+                .status,
+            0);
+  const nlohmann::json c = nlohmann::json::parse(std::ifstream(dir + "/c.json"));
+  EXPECT_EQ(c.value("ensemble", 0), 3);
+  EXPECT_GT(c.value("ensemble_relative_std_p90", 0.0), c.value("ensemble_relative_std_mean", 1.0) * 0.999);
+  EXPECT_GT(c.value("ensemble_relative_std_mean", 0.0), 0.0);
+  ASSERT_EQ(run("render " + dir + "/three.nrrd --uncertainty --azimuth 90 -o " + dir + "/u.png").status, 0);
+  ASSERT_EQ(run("render " + dir + "/three.nrrd --azimuth 90 -o " + dir + "/plain.png").status, 0);
+  const Image tinted = read_image(dir + "/u.png", {true}), plain = read_image(dir + "/plain.png", {true});
+  const auto magenta = [](const Image& img) {  // red and blue over green; 0 for grey
+    double m = 0;
+    for (std::size_t p = 0; img.channels == 3 && p < img.data.size() / 3; ++p)
+      m += img.data[3 * p] + img.data[3 * p + 2] - 2 * img.data[3 * p + 1];
+    return m;
+  };
+  EXPECT_GT(magenta(tinted), magenta(plain) + 0.01 * tinted.width * tinted.height);
+  const auto no_std = run("render " + dir + "/plain.nrrd --uncertainty -o " + dir + "/none.png");
+  EXPECT_NE(no_std.status, 0);
+  EXPECT_NE(no_std.err.find("plain_std.nrrd"), std::string::npos) << no_std.err;
   // Nothing of the members is left behind.
   for (const auto& e : std::filesystem::directory_iterator(dir))
-    EXPECT_EQ(e.path().string().find(".m"), std::string::npos) << e.path();
+    EXPECT_EQ(e.path().filename().string().find(".m"), std::string::npos) << e.path();
   std::filesystem::remove(dir + "/bad.nrrd");
   const auto bad = run(base + "--ensemble -2 -o " + dir + "/bad.nrrd");
   EXPECT_NE(bad.status, 0);

@@ -7,6 +7,7 @@
 
 #include <cmath>
 
+#include "nebula3d/core/error.h"
 #include "nebula3d/phantoms/phantom.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/render/render.h"
@@ -24,6 +25,29 @@ Volume phantom_volume(const std::string& name, int n, int channels = 1, int only
   for (int c = 0; c < channels; ++c)
     if (only < 0 || c == only) v.set_channel(c, d);
   return v;
+}
+
+// render --uncertainty's tint: no tint where the std is 0, the shown colour
+// kept; full magenta at the pixel's own brightness from a relative std of
+// 50 %; halfway at 25 %; nothing where there is no emission.
+TEST(UncertaintyTint, ExactCases) {
+  Image shown(4, 1, 3), mean(4, 1, 3), sd(4, 1, 1);
+  for (int p = 0; p < 4; ++p)
+    for (int c = 0; c < 3; ++c) {
+      shown.at(p, 0, c) = 0.2f + 0.2f * c;  // luminance 0.2 + 0.2·(0.7152 + 2·0.0722)
+      mean.at(p, 0, c) = p == 3 ? 0.0f : 2.0f;
+    }
+  sd.data = {0.0f, 1.0f, 0.5f, 1.0f};  // relative 0, 50 %, 25 %; no emission
+  const Image out = uncertainty_tint(shown, mean, sd);
+  const float l = 0.2126f * 0.2f + 0.7152f * 0.4f + 0.0722f * 0.6f;
+  const float magenta[3] = {1.0f, 0.25f, 1.0f};
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_FLOAT_EQ(out.at(0, 0, c), shown.at(0, 0, c));
+    EXPECT_NEAR(out.at(1, 0, c), l * magenta[c], 1e-6);
+    EXPECT_NEAR(out.at(2, 0, c), 0.5f * shown.at(2, 0, c) + 0.5f * l * magenta[c], 1e-6);
+    EXPECT_FLOAT_EQ(out.at(3, 0, c), shown.at(3, 0, c));
+  }
+  EXPECT_THROW(uncertainty_tint(shown, mean, Image(3, 1, 1)), InputError);
 }
 
 TEST(Render, OrthographicEarthViewEqualsForwardProjection) {

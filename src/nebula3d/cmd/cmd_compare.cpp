@@ -47,6 +47,10 @@ void add_compare(CLI::App& app) {
     std::printf("point sources: %d in the photograph's box, %d left in the Earth view (%.1f %% gone); nebula flux "
                 "(the box's less its stars') kept %.1f %%\n",
                 in, left, in ? 100.0 * (in - left) / in : 100.0, 100.0 * c.nebula_flux_kept);
+    if (c.ensemble > 0)
+      std::printf("ensemble of %d: the std is %.1f %% of the luminance on average over the nebula, %.1f %% at the "
+                  "90th percentile\n",
+                  c.ensemble, 100.0 * c.ensemble_relative_std_mean, 100.0 * c.ensemble_relative_std_p90);
     for (const NovelViewScore& s : c.novel_views)
       std::printf("novel view azimuth %g, elevation %g: %.2f %% of the flux outside the nebula's disc (r = %.1f), "
                   "brightest pixel there %.1f %% of white; streaks (angular fine structure) %.2f× the Earth view's\n",

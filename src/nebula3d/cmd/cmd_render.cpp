@@ -1,4 +1,5 @@
 #include <cmath>
+#include <filesystem>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -20,6 +21,7 @@ void add_render(CLI::App& app) {
     RenderOptions render;
     ToneMap tone;
     int bits = 8;
+    bool uncertainty = false;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* sub = app.add_subcommand("render", "Render a volume from any vantage point (PNG tone-mapped, FITS/EXR raw floats)");
@@ -42,6 +44,8 @@ void add_render(CLI::App& app) {
   sub->add_option("--gamma", opt->tone.gamma, "display gamma instead of the sRGB curve (e.g. 2.2; 1: linear)");
   sub->add_flag("--log", opt->tone.log, "logarithmic stretch");
   sub->add_option("--bits", opt->bits, "PNG depth: 8 or 16");
+  sub->add_flag("--uncertainty", opt->uncertainty,
+                "PNG: tint magenta where the ensemble's std (VOLUME_std.EXT, from reconstruct --ensemble) is large");
   add_backend_option(sub, opt->backend);
   sub->callback([opt] {
     install_interrupt_handlers();  // before any work: a signal while reading stops cleanly too
@@ -53,8 +57,22 @@ void add_render(CLI::App& app) {
     const Backend backend = choose_backend(opt->backend);
     check_writable(opt->out);
     if (!opt->size.empty()) parse_image_size(opt->size, opt->render.camera.width, opt->render.camera.height);
+    const std::string std_path = ensemble_std_path(opt->volume);
+    require(!opt->uncertainty || ext == ".png", "--uncertainty draws a PNG");
+    require(!opt->uncertainty || std::filesystem::exists(std_path),
+            "--uncertainty needs '" + std_path + "' (reconstruct --ensemble K writes it)");
     const Volume v = read_volume(opt->volume);
     const Image raw = render(v, opt->render, backend);
+    if (opt->uncertainty) {
+      RenderOptions plain = opt->render;
+      plain.absorption = 0;
+      // Both the std and the luminance it is measured against without absorption.
+      const Image sd = render(read_volume(std_path), plain, backend);
+      const Image emitted = opt->render.absorption == 0 ? raw : render(v, plain, backend);
+      stop_if_interrupted("nothing written");
+      return write_png(opt->out, uncertainty_tint(tone_map(raw, opt->tone), emitted, sd), opt->bits,
+                       opt->tone.gamma == 0 && !opt->tone.log);
+    }
     stop_if_interrupted("nothing written");
     if (is_fits_path(opt->out))
       write_fits_image(opt->out, raw);

@@ -416,4 +416,9 @@ Volume read_volume(const std::string& path) {
   fail("cannot read volume '" + path + "': unknown extension '" + ext + "' (use .nrrd, .fits, .vti, .vdb or .rawvolume)");
 }
 
+std::string ensemble_std_path(const std::string& out) {
+  const std::filesystem::path p(out);
+  return (p.parent_path() / (p.stem().string() + "_std" + p.extension().string())).string();
+}
+
 }  // namespace neb

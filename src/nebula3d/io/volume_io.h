@@ -31,6 +31,10 @@ Volume read_volume(const std::string& path);
 // (called before any work, so that a long run does not fail at its end).
 void require_volume_extension(const std::string& path);
 
+// Where `reconstruct --ensemble` writes the std of OUT.EXT: OUT_std.EXT
+// beside it (CONTRACT §8); compare and render --uncertainty look there.
+std::string ensemble_std_path(const std::string& out);
+
 // The NRRD header (CONTRACT §5) of a volume, blank line included; the raw
 // little-endian floats follow it.
 std::string nrrd_header(const Volume& v, bool gzip = false);

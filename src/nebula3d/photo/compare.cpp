@@ -1,10 +1,14 @@
 #include "nebula3d/photo/compare.h"
 
 #include <algorithm>
+#include <cstdlib>
+#include <filesystem>
 #include <string>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/statistics.h"
 #include "nebula3d/io/image.h"
+#include "nebula3d/io/volume_io.h"
 #include "nebula3d/photo/recipe.h"
 #include "nebula3d/photo/photo_metrics.h"
 #include "nebula3d/render/render.h"
@@ -26,7 +30,7 @@ nlohmann::json Comparison::to_json() const {
                      {"clutter", s.clutter},
                      {"outside_peak", s.outside_peak},
                      {"streak_ratio", s.streak_ratio}});
-  return {{"earth_displayed_error", earth_displayed_error},
+  nlohmann::json j = {{"earth_displayed_error", earth_displayed_error},
           {"detail", detail},
           {"earth_displayed_error_sky_subtracted", earth_displayed_error_sky_subtracted},
           {"earth_displayed_error_input_as_reconstructed", earth_displayed_error_input_as_reconstructed},
@@ -38,6 +42,37 @@ nlohmann::json Comparison::to_json() const {
           {"worst_clutter", worst_clutter},
           {"worst_streak_ratio", worst_streak_ratio},
           {"input_box", input_box.as_array()}};
+  if (ensemble > 0) {
+    j["ensemble"] = ensemble;
+    j["ensemble_relative_std_mean"] = ensemble_relative_std_mean;
+    j["ensemble_relative_std_p90"] = ensemble_relative_std_p90;
+  }
+  return j;
+}
+
+void add_ensemble_figures(Comparison& c, const Volume& mean, const std::string& volume_path) {
+  const std::string k = mean.key("nebula3d_ensemble");
+  const std::string std_path = ensemble_std_path(volume_path);
+  if (k.empty() || !std::filesystem::exists(std_path)) return;
+  const Volume sd = read_volume(std_path);
+  require(sd.geometry == mean.geometry && sd.channels == 1,
+          "'" + std_path + "' is not the std of '" + volume_path + "' (another grid or more than one channel)");
+  const std::size_t n = sd.data.size();
+  std::vector<float> lum(n);
+  for (std::size_t q = 0; q < n; ++q) {
+    const float* v = mean.data.data() + q * std::size_t(mean.channels);
+    lum[q] = mean.channels == 3 ? 0.2126f * v[0] + 0.7152f * v[1] + 0.0722f * v[2] : v[0];
+  }
+  const float peak = n ? *std::max_element(lum.begin(), lum.end()) : 0.0f;
+  std::vector<float> relative;
+  for (std::size_t q = 0; q < n; ++q)
+    if (peak > 0 && lum[q] > 0.05f * peak) relative.push_back(sd.data[q] / lum[q]);
+  if (relative.empty()) return;
+  c.ensemble = std::atoi(k.c_str());
+  double sum = 0;
+  for (float r : relative) sum += r;
+  c.ensemble_relative_std_mean = sum / double(relative.size());
+  c.ensemble_relative_std_p90 = percentile_of(relative, 90);
 }
 
 Comparison compare_with_photograph(const std::string& image_path, const Volume& v, const std::string& volume_name,
@@ -110,6 +145,7 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
     tiles.push_back(tone_map(t == n ? view : renderer.render(tile_camera), {}));
   }
   c.sheet = side_by_side(tiles);
+  add_ensemble_figures(c, v, volume_name);
   return c;
 }
 

@@ -42,6 +42,11 @@ struct Comparison {
   double nebula_flux_kept = 0, nebula_radius = 0;
   std::vector<NovelViewScore> novel_views;  // azimuth 90°; 45° at 30°; elevation 90°
   double worst_clutter = 0, worst_streak_ratio = 0;
+  // An ensemble's volume (`reconstruct --ensemble K`, its std beside it):
+  // K, and the std relative to the mean's luminance over the nebula's
+  // voxels (luminance above 5 % of its peak), mean and 90th percentile.
+  int ensemble = 0;
+  double ensemble_relative_std_mean = 0, ensemble_relative_std_p90 = 0;
   CropBox input_box;
   Image sheet;  // sRGB: the photograph, the Earth view, the three novel views
 
@@ -53,5 +58,9 @@ struct Comparison {
 // messages). Throws InputError on sizes compare cannot score.
 Comparison compare_with_photograph(const std::string& image_path, const Volume& v, const std::string& volume_name,
                                    const CompareOptions& options = {});
+
+// Adds an ensemble's figures (above) when v records one and its std lies
+// beside `volume_path` (io/volume_io.h: ensemble_std_path); else nothing.
+void add_ensemble_figures(Comparison& c, const Volume& v, const std::string& volume_path);
 
 }  // namespace neb

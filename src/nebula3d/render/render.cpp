@@ -248,6 +248,25 @@ double ssim(const Image& reference, const Image& test) {
   return count ? total / count : 1.0;
 }
 
+Image uncertainty_tint(const Image& shown, const Image& mean_raw, const Image& std_raw) {
+  require(shown.width == mean_raw.width && shown.height == mean_raw.height && std_raw.width == shown.width &&
+              std_raw.height == shown.height && std_raw.channels == 1,
+          "the uncertainty render must match the render's size");
+  const Image lum = luminance(mean_raw), shown_lum = luminance(shown);
+  const float peak = *std::max_element(lum.data.begin(), lum.data.end());
+  Image out(shown.width, shown.height, 3);
+  const float magenta[3] = {1.0f, 0.25f, 1.0f};
+  for (std::size_t p = 0; p < lum.data.size(); ++p) {
+    const float l = lum.data[p];
+    const float u = l > 1e-3f * peak && peak > 0 ? std::clamp(2.0f * std_raw.data[p] / l, 0.0f, 1.0f) : 0.0f;
+    for (int c = 0; c < 3; ++c) {
+      const float base = shown.data[p * std::size_t(shown.channels) + std::size_t(shown.channels == 3 ? c : 0)];
+      out.data[p * 3 + std::size_t(c)] = (1.0f - u) * base + u * shown_lum.data[p] * magenta[c];
+    }
+  }
+  return out;
+}
+
 Image side_by_side(const std::vector<Image>& tiles) {
   int w = 0, h = 0, ch = 1;
   for (const Image& t : tiles) {

@@ -91,4 +91,12 @@ double ssim(const Image& reference, const Image& test);
 // Tiles images of equal height side by side.
 Image side_by_side(const std::vector<Image>& tiles);
 
+// `render --uncertainty` (issue #26): the displayed render `shown` (sRGB,
+// 1 or 3 channels) tinted magenta, at its own brightness, where an
+// ensemble's std rendered like the emission (std_raw, one channel) is large
+// against the rendered luminance (mean_raw): u = std / luminance, no tint at
+// 0, full tint from 50 %. A user sees at once what the run inferred rather
+// than observed. Test: render_test UncertaintyTint.*.
+Image uncertainty_tint(const Image& shown, const Image& mean_raw, const Image& std_raw);
+
 }  // namespace neb

@@ -3,7 +3,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <filesystem>
 #include <random>
 
 #include <fmt/core.h>
@@ -38,11 +37,6 @@ double luminance_at(const float* v, int channels) {
 }
 
 }  // namespace
-
-std::string ensemble_std_path(const std::string& out) {
-  const std::filesystem::path p(out);
-  return (p.parent_path() / (p.stem().string() + "_std" + p.extension().string())).string();
-}
 
 ReconstructionOptions ensemble_member(const ReconstructionOptions& o, int i, const BrickResult& first) {
   ReconstructionOptions m = o;

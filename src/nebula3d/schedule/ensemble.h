@@ -28,6 +28,7 @@
 #pragma once
 #include <string>
 
+#include "nebula3d/io/volume_io.h"  // ensemble_std_path
 #include "nebula3d/schedule/reconstruction.h"
 
 namespace neb {
@@ -37,9 +38,6 @@ struct EnsembleOutput {
   BrickResult std;            // one channel: the luminance's standard deviation (0 for K = 1)
   std::string varied;         // what was varied, comma-separated
 };
-
-// OUT_std.EXT beside OUT.EXT (CONTRACT §8).
-std::string ensemble_std_path(const std::string& out);
 
 // The options of member i (0: o itself) given member 0's result.
 ReconstructionOptions ensemble_member(const ReconstructionOptions& o, int i, const BrickResult& first);
