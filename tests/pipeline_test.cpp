@@ -424,6 +424,26 @@ TEST(Phantoms, BipolarClumpsIsTheBipolarPlusOffAxisClumps) {
   EXPECT_NEAR(extra(0, 0, 0), 0.0, 1e-6);
 }
 
+// The approximately symmetric phantoms of bench/validate_novel_views.py
+// depart from their symmetric bases as documented (phantom.cpp).
+TEST(Phantoms, ApproximatelySymmetricOnesDepartAsDocumented) {
+  // Lopsided: the bipolar × (1 + 0.45 x + 0.3 z), brighter toward +x than at the mirror point.
+  const double p[3] = {0.3, 0.42, 0.1};
+  EXPECT_NEAR(phantom_density("bipolar-lopsided", p[0], p[1], p[2]),
+              phantom_density("bipolar", p[0], p[1], p[2]) * (1 + 0.45 * 0.3 + 0.03), 1e-12);
+  EXPECT_GT(phantom_density("bipolar-lopsided", p[0], p[1], p[2]), phantom_density("bipolar-lopsided", -p[0], p[1], p[2]));
+  // The gap: nothing within 0.35 rad of its direction, the shell beyond 0.45 rad.
+  const double r = 0.55, a = std::atan2(0.574, 0.819);
+  EXPECT_EQ(phantom_density("shell-gap", r * std::cos(a), 0, r * std::sin(a)), 0.0);
+  EXPECT_GT(phantom_density("shell", r * std::cos(a), 0, r * std::sin(a)), 0.5);
+  EXPECT_EQ(phantom_density("shell-gap", -r, 0, 0), phantom_density("shell", -r, 0, 0));
+  EXPECT_EQ(phantom_density("shell-gap", 0, r, 0), phantom_density("shell", 0, r, 0));
+  // The ellipsoid's rim peaks at 0.85 of each semi-axis: 0.5525 in x, 0.34 in z.
+  EXPECT_NEAR(phantom_density("ellipsoid", 0.85 * 0.65, 0, 0), 1.0, 1e-9);
+  EXPECT_NEAR(phantom_density("ellipsoid", 0, 0, 0.85 * 0.4), phantom_density("ellipsoid", 0.85 * 0.65, 0, 0), 1e-12);
+  EXPECT_LT(phantom_density("ellipsoid", 0, 0, 0.5525), 0.05);
+}
+
 TEST(Reconstruct, PreviewIsHeldToTheEarthView) {
   // --iterations 0 on an object that is not symmetric (the bipolar phantom
   // plus three off-axis clumps): the inversion alone misses the clump's share of

@@ -28,7 +28,8 @@ double bump(double s, double width) {
 }  // namespace
 
 std::vector<std::string> phantom_names() {
-  return {"marschner-lobb", "ball", "box", "shell", "bipolar", "bipolar-clumps", "torus"};
+  return {"marschner-lobb", "ball", "box", "shell", "bipolar", "bipolar-clumps", "bipolar-lopsided", "shell-gap",
+          "ellipsoid", "torus"};
 }
 
 double phantom_density(const std::string& name, double x, double y, double z) {
@@ -56,6 +57,27 @@ double phantom_density(const std::string& name, double x, double y, double z) {
       v += 0.5 * std::exp(-d2 / (2 * s * s));
     }
     return v;
+  }
+  // Approximately symmetric objects with a known truth for the novel views
+  // (issue #23 item 7; bench/validate_novel_views.py): what a real nebula
+  // does to the symmetry that the reconstruction assumes.
+  // The bipolar nebula brighter toward +x and toward the observer (+z):
+  // lopsided brightness, as from a density gradient in the surrounding gas.
+  if (name == "bipolar-lopsided") return phantom_density("bipolar", x, y, z) * (1 + 0.45 * x + 0.3 * z);
+  // The shell with a gap: a cap 40° across, its centre tilted 35° toward the
+  // observer from +x (so that the Earth view sees it in part).
+  if (name == "shell-gap") {
+    const double c[3] = {0.819, 0.0, 0.574};  // (cos 35°, 0, sin 35°)
+    const double cosang = r > 0 ? (x * c[0] + y * c[1] + z * c[2]) / r : 0.0;
+    const double gap = cosang > std::cos(0.35) ? 0.0 : cosang > std::cos(0.45) ? (std::cos(0.35) - cosang) / (std::cos(0.35) - std::cos(0.45)) : 1.0;
+    return phantom_density("shell", x, y, z) * gap;
+  }
+  // An ellipsoidal shell, semi-axes 0.65 (x), 0.5 (y) and 0.4 (z, along the
+  // line of sight): elongated on the sky, flattened in depth, which a
+  // spherical setup cannot know.
+  if (name == "ellipsoid") {
+    const double q = std::sqrt(x * x / (0.65 * 0.65) + y * y / (0.5 * 0.5) + z * z / (0.4 * 0.4));
+    return bump(q - 0.85, 0.2) + 0.25 * bump(q, 0.5);
   }
   if (name == "torus") return bump(std::hypot(std::sqrt(x * x + z * z) - 0.5, y), 0.2);
   std::string known;
