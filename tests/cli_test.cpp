@@ -183,6 +183,27 @@ TEST(Cli, SigtermStopsAnimateAndRenderWithNoPartialFile) {
     EXPECT_EQ(e.path().string().find(".tmp-"), std::string::npos) << "left behind: " << e.path();
 }
 
+// --inclination (CONTRACT §8) is recorded in the NRRD header and the views
+// file, the views turn about the inclined axis, and it needs an axis.
+TEST(Cli, InclinationIsRecorded) {
+  const std::string dir = test_dir();
+  const std::string base = "reconstruct " + std::string(NEB_SOURCE_DIR) + "/data/bipolar.png --size 32 --views 16 -q ";
+  ASSERT_EQ(run(base + "--axis-angle 10 --inclination 20 --save-views " + dir + "/v.json -o " + dir + "/i.nrrd").status, 0);
+  EXPECT_EQ(read_volume(dir + "/i.nrrd").key("nebula3d_inclination_deg"), "20.000");
+  const ViewSet set = read_views_file(dir + "/v.json");
+  EXPECT_DOUBLE_EQ(set.inclination_deg, 20.0);
+  EXPECT_DOUBLE_EQ(set.axis_angle_deg, 10.0);
+  const double t = 10 * M_PI / 180, inc = 20 * M_PI / 180;
+  const Vec3 a{-std::sin(t) * std::cos(inc), std::cos(t) * std::cos(inc), std::sin(inc)};
+  for (const View& v : set.views) EXPECT_NEAR(dot(v.direction, a), -std::sin(inc), std::sin(4 * M_PI / 180) + 1e-9);
+  ASSERT_EQ(run(base + "-o " + dir + "/flat.nrrd").status, 0);
+  EXPECT_EQ(read_volume(dir + "/flat.nrrd").key("nebula3d_inclination_deg"), "");
+  const auto bad = run(base + "--symmetry spherical --inclination 20 -o " + dir + "/s.nrrd");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_NE(bad.err.find("--inclination"), std::string::npos) << bad.err;
+  EXPECT_NE(run(base + "--inclination 95 -o " + dir + "/s.nrrd").status, 0);
+}
+
 // `reconstruct --ensemble K` writes the mean to OUT and the luminance's std
 // to OUT_std.EXT beside it, same format and grid, with K and what was
 // varied in both headers (CONTRACT §8); K = 1 is the plain run, std 0.

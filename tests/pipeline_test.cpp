@@ -31,6 +31,7 @@
 #include "nebula3d/schedule/reconstruct.h"
 #include "nebula3d/schedule/reconstruction.h"
 #include "nebula3d/projectors/projector.h"
+#include "nebula3d/render/render.h"
 #include "nebula3d/symmetry/abel.h"
 #include "nebula3d/symmetry/cameras.h"
 #include "test_dir.h"
@@ -636,6 +637,52 @@ TEST(Reconstruction, SteppedEqualsOneRunAndReportsEachLevel) {
   ASSERT_EQ(stepped.part.residuals.size(), 3u);
   EXPECT_EQ(stepped.part.residuals, whole.part.residuals);
   EXPECT_THROW(run.iterate(), InputError);
+}
+
+// --inclination 30 on the bipolar whose axis leans 30° toward the observer
+// (issue #26's acceptance): its four novel views have at most half the
+// error of the same run at inclination 0 (measured at 32³: 0.29×;
+// bench/validate_inclination.py gives the 64³ figures).
+TEST(Inclination, TheRightInclinationHalvesTheNovelViewError) {
+  const int n = 32;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  const PhantomView pv = phantom_earth_view("bipolar-inclined", g);
+  auto img = std::make_shared<Image>(n, n, 1);
+  img->data = *pv.image;
+  Volume truth;
+  truth.geometry = g;
+  truth.data = pv.truth;
+  const Renderer truth_render(truth);
+  const double directions[4][2] = {{90, 0}, {45, 30}, {0, 90}, {135, -30}};
+  auto novel_error = [&](double inclination) {
+    ReconstructionOptions o = small_run(std::to_string(n));
+    o.views = 64;
+    o.iterations = -1;  // the default
+    o.crop = "none";
+    o.no_background = true;
+    o.linear = true;
+    o.inclination = inclination;
+    const Volume x = reconstruct(o, Comm::world(), PhotoInMemory{img, {}}).part.to_volume();
+    EXPECT_EQ(x.geometry, g);
+    const Renderer r(x);
+    double sum = 0;
+    for (const auto& d : directions) {
+      RenderOptions ro;
+      ro.camera.azimuth = d[0];
+      ro.camera.elevation = d[1];
+      const Image a = r.render(ro), b = truth_render.render(ro);
+      double num = 0, den = 0;
+      for (std::size_t p = 0; p < a.data.size(); ++p) {
+        num += (a.data[p] - b.data[p]) * (a.data[p] - b.data[p]);
+        den += double(b.data[p]) * b.data[p];
+      }
+      sum += std::sqrt(num / den) / 4;
+    }
+    return sum;
+  };
+  const double right = novel_error(30), flat = novel_error(0);
+  EXPECT_LT(right, 0.5 * flat) << right << " against " << flat;
+  EXPECT_LT(right, 0.3);
 }
 
 // --ensemble K (issue #26): the mean is the members' mean and the std the

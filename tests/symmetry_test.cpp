@@ -11,6 +11,7 @@
 #include <cmath>
 #include <random>
 
+#include "nebula3d/core/error.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/symmetry/abel.h"
 #include "nebula3d/symmetry/cameras.h"
@@ -38,6 +39,49 @@ TEST(Cameras, AxialViewsAreFrontViewsPerpendicularToTheAxis) {
         EXPECT_NEAR(dot(v.direction, v.up), 0.0, 1e-12);
       }
     }
+}
+
+// --inclination (issue #26): the cameras turn about the inclined axis
+// a = (−sin θ cos i, cos θ cos i, sin i), so every unjittered view keeps the
+// Earth view's angles to it (d·a = −sin i, up·a = cos θ cos i), the Earth
+// view is the first and the constraint; the turns cover the full circle; with jitter J the axis
+// of each lies within J of a. At i = 0 the views are today's.
+TEST(Cameras, ViewsTurnAboutTheInclinedAxis) {
+  for (double theta : {0.0, 40.0})
+    for (double incl : {30.0, -55.0}) {
+      CameraSetup s;
+      s.axis_angle_deg = theta;
+      s.inclination_deg = incl;
+      s.views = 200;
+      const auto views = make_symmetry_views(s);
+      ASSERT_EQ(views.size(), 200u);
+      EXPECT_TRUE(views[0].constraint);
+      EXPECT_NEAR(views[0].direction.z, -1.0, 1e-12);
+      const Vec3 a = axial_axis(theta, incl);
+      EXPECT_NEAR(norm(a), 1.0, 1e-12);
+      EXPECT_NEAR(a.z, std::sin(incl * M_PI / 180), 1e-12);  // +end toward the observer for i > 0
+      int behind = 0;
+      for (const View& v : views) {
+        EXPECT_NEAR(dot(v.direction, a), -std::sin(incl * M_PI / 180), 1e-9);
+        EXPECT_NEAR(dot(v.up, a), a.y, 1e-9);  // the Earth view's up (0, 1, 0)
+        behind += v.direction.z > 0;
+      }
+      // A turn by φ looks from behind (d_z > 0) where cos φ < −tan² i: for
+      // i = 30° the turns beyond ±109.5°, 39 % of a full circle.
+      if (std::abs(incl) < 45) EXPECT_GT(behind, 50);
+      s.jitter = 4;
+      for (const View& v : make_symmetry_views(s))
+        EXPECT_NEAR(dot(v.direction, a), -std::sin(incl * M_PI / 180), std::sin(4 * M_PI / 180) + 1e-9);
+    }
+  CameraSetup flat;
+  flat.axis_angle_deg = 25;
+  CameraSetup zero = flat;
+  zero.inclination_deg = 0;
+  const auto a = make_symmetry_views(flat), b = make_symmetry_views(zero);
+  for (std::size_t k = 0; k < a.size(); ++k) EXPECT_EQ(a[k].direction.x, b[k].direction.x);
+  EXPECT_EQ(axial_axis(25).x, axial_axis(25, 0).x);
+  zero.inclination_deg = 90;
+  EXPECT_THROW(make_symmetry_views(zero), InputError);
 }
 
 TEST(Cameras, UniformAxialViewsAreEvenlySpaced) {

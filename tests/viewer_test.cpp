@@ -49,7 +49,7 @@ Volume test_volume() {
           const double g = std::exp(-dot(p, p) / (2 * blobs[b][3] * blobs[b][3]));
           for (int c = 0; c < 3; ++c) v.data[((std::size_t(k) * n + j) * n + i) * 3 + c] += float(g * colour[b][c]);
         }
-  v.keys = {{"nebula3d_symmetry", "axial"}, {"nebula3d_axis_angle", "30.000"}};
+  v.keys = {{"nebula3d_symmetry", "axial"}, {"nebula3d_axis_angle", "30.000"}, {"nebula3d_inclination_deg", "25.000"}};
   return v;
 }
 
@@ -169,6 +169,7 @@ TEST(Viewer, PayloadQuantisesWithinHalfAStep) {
   }
   EXPECT_EQ(p.meta["symmetry"], "axial");
   EXPECT_DOUBLE_EQ(p.meta["axis_angle"].get<double>(), 30.0);
+  EXPECT_DOUBLE_EQ(p.meta["inclination"].get<double>(), 25.0);
   // Halved until the longest edge fits: 48 → 24 → 12, the voxel 4× larger.
   const ViewerPayload s = viewer_payload(v, "t", 8, 16);
   EXPECT_EQ(s.meta["size"][0], 12);
@@ -214,13 +215,14 @@ TEST(Viewer, ServedPageMatchesRenderAndAPresetChangesTheView) {
   const std::string earth = dir + "/earth.png", side = dir + "/side.png", axis = dir + "/axis.png";
   ASSERT_TRUE(screenshot(s.url + "#ui=0", earth));
   ASSERT_TRUE(screenshot(s.url + "#azimuth=60&elevation=20&ui=0", side));
-  // The preset's own click handler: the view along the axis at 30°.
+  // The preset's own click handler: the view along the axis at 30°, inclined 25°.
   ASSERT_TRUE(screenshot(s.url + "#ui=0&click=preset-axis", axis));
   EXPECT_EQ(s.stop(), 0);
   const double r_earth = correlation(earth, render_reference(vol, dir + "/ref_earth.png", 0, 0, 0));
   const double r_side = correlation(side, render_reference(vol, dir + "/ref_side.png", 60, 20, 0));
-  // Along a = (−sin 30°, cos 30°, 0): elevation 60°, azimuth −90°.
-  const double r_axis = correlation(axis, render_reference(vol, dir + "/ref_axis.png", -90, 60, 0));
+  // Along a = (−sin 30° cos 25°, cos 30° cos 25°, sin 25°): elevation
+  // asin(a_y) = 51.71°, azimuth atan2(a_x, a_z) = −47.00°.
+  const double r_axis = correlation(axis, render_reference(vol, dir + "/ref_axis.png", -46.997, 51.710, 0));
   const double r_moved = correlation(axis, earth);
   std::printf("served page: correlation with render %.4f (Earth), %.4f (60, 20), %.4f (axis preset); "
               "axis preset against the Earth view %.4f\n", r_earth, r_side, r_axis, r_moved);

@@ -82,6 +82,13 @@ ViewSet read_views_file(const std::string& path) {
               path + ": 'support_radius' must be a non-negative number");
       set.support_radius = doc["support_radius"].get<double>();
     }
+    for (const auto& [key, field] : {std::pair{"axis_angle_deg", &set.axis_angle_deg},
+                                     std::pair{"inclination_deg", &set.inclination_deg}})
+      if (doc.contains(key)) {
+        require(doc[key].is_number() && std::isfinite(doc[key].get<double>()),
+                path + ": '" + key + "' must be a number of degrees");
+        *field = doc[key].get<double>();
+      }
     if (doc.contains("earth_columns")) {
       require(doc["earth_columns"].is_boolean(), path + ": 'earth_columns' must be true or false");
       set.earth_columns = doc["earth_columns"].get<bool>();
@@ -144,6 +151,8 @@ void write_views_file(const std::string& path, const ViewSet& set) {
   if (set.support_radius > 0) doc["support_radius"] = set.support_radius;
   if (set.emission_radius > 0) doc["emission_radius"] = set.emission_radius;
   if (set.earth_columns) doc["earth_columns"] = true;
+  if (std::isfinite(set.axis_angle_deg)) doc["axis_angle_deg"] = set.axis_angle_deg;
+  if (std::isfinite(set.inclination_deg)) doc["inclination_deg"] = set.inclination_deg;
   const std::string text = doc.dump(1) + "\n";
   write_file_atomically(path, text.data(), text.size());
 }

@@ -2,6 +2,7 @@
 // symmetry setups generate them, the views file stores them, the projector
 // consumes them (ASTRA's GeometryUtil3D).
 #pragma once
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -51,6 +52,12 @@ struct ViewSet {
   // photograph's 2 final steps (projectors/earth_columns.h), as the
   // photograph's run that saved the file did; false: the projector and CG.
   bool earth_columns = false;
+  // Optional "symmetry" record of a photograph's run (what made the views;
+  // the views themselves are what counts): its axis angle and its
+  // inclination out of the sky plane, degrees (CONTRACT §8). Written for
+  // axial runs; NaN when absent.
+  double axis_angle_deg = std::nan("");
+  double inclination_deg = std::nan("");
 };
 
 // Views file (CONTRACT §4). Paths in "image" stay as written; resolve them

@@ -29,7 +29,7 @@ double bump(double s, double width) {
 
 std::vector<std::string> phantom_names() {
   return {"marschner-lobb", "ball", "box", "shell", "bipolar", "bipolar-clumps", "bipolar-lopsided", "shell-gap",
-          "ellipsoid", "torus"};
+          "ellipsoid", "bipolar-inclined", "torus"};
 }
 
 double phantom_density(const std::string& name, double x, double y, double z) {
@@ -78,6 +78,14 @@ double phantom_density(const std::string& name, double x, double y, double z) {
   if (name == "ellipsoid") {
     const double q = std::sqrt(x * x / (0.65 * 0.65) + y * y / (0.5 * 0.5) + z * z / (0.4 * 0.4));
     return bump(q - 0.85, 0.2) + 0.25 * bump(q, 0.5);
+  }
+  // The bipolar nebula with its axis leaning 30° out of the sky plane, its
+  // +y end toward the observer (+z): `reconstruct --inclination 30`'s
+  // object (issue #26; bench/validate_inclination.py). Axisymmetric about
+  // (0, cos 30°, sin 30°).
+  if (name == "bipolar-inclined") {
+    const double c = std::sqrt(3.0) / 2, s = 0.5;  // cos 30°, sin 30°
+    return phantom_density("bipolar", x, c * y + s * z, -s * y + c * z);
   }
   if (name == "torus") return bump(std::hypot(std::sqrt(x * x + z * z) - 0.5, y), 0.2);
   std::string known;

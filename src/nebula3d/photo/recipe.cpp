@@ -16,7 +16,7 @@ const char* flag(bool b) { return b ? "1" : "0"; }
 
 std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoRecipe& s, const PreparedImage& p) {
   const CropBox& b = p.input_box;
-  return {{"nebula3d_input_box", fmt::format("{} {} {} {}", b.x0, b.y0, b.x1, b.y1)},
+  std::vector<std::pair<std::string, std::string>> keys = {{"nebula3d_input_box", fmt::format("{} {} {} {}", b.x0, b.y0, b.x1, b.y1)},
           {"nebula3d_symmetry", s.axial ? "axial" : "spherical"},
           {"nebula3d_axis_angle", fmt::format("{:.3f}", p.axis_angle)},
           {"nebula3d_centre", fmt::format("{:.2f} {:.2f}", p.centre_x, p.centre_y)},
@@ -26,6 +26,8 @@ std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoRec
           {"nebula3d_linear", flag(s.linear)},
           {"nebula3d_channels", s.luma ? "luma" : "rgb"},
           {"nebula3d_source", s.source}};
+  if (s.inclination_deg != 0) keys.emplace_back("nebula3d_inclination_deg", fmt::format("{:.3f}", s.inclination_deg));
+  return keys;
 }
 
 Replay replay_preparation(const Volume& v, const std::string& name, int photo_width, int photo_height) {

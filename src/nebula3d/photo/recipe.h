@@ -21,6 +21,7 @@ struct PhotoRecipe {
   bool linear = false;      // 8/16-bit values taken as linear
   bool luma = false;        // the luminance alone
   std::string source;       // the photograph's absolute path, or "(in memory)"
+  double inclination_deg = 0;  // recorded when not 0 (nebula3d_inclination_deg)
 };
 
 // The header keys of a photograph's volume (nebula3d_input_box, ...).

@@ -179,11 +179,15 @@ std::function<void(int, Field&)> abel_start(const Image& img, bool axial, double
 // --save-views: the prepared image (and FISTA's start) beside the views
 // file, so that `reconstruct --views-file` reproduces this run exactly.
 void save_photo_views(const PhotoSetup& s, const ReconstructJob& job, const Image& img,
-                      const std::vector<std::string>& fits_cards) {
+                      const std::vector<std::string>& fits_cards, double job_axis_angle) {
   const std::filesystem::path vf(s.save_views);
   const std::string name = vf.stem().string() + "_input.fits";
   write_fits_image((vf.parent_path() / name).string(), img, fits_cards);
   ViewSet set{job.geometry, job.views, "", job.support_radius, job.options.emission_radius, job.exact_earth};
+  if (s.cameras.symmetry == Symmetry::axial) {
+    set.axis_angle_deg = job_axis_angle;
+    set.inclination_deg = s.cameras.inclination_deg;
+  }
   for (View& v : set.views) v.image = name;
   if (job.initial) {
     // FISTA's start too, so the replay starts where this run did.
@@ -226,7 +230,8 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
       out.fits_cards = resample_wcs_cards(wcs, box.x0, box.y1, double(box.width()) / n, prep.cleaned.height);
   }
   out.keys = preparation_keys({s.cameras.symmetry == Symmetry::axial, s.prepare.background, s.prepare.keep_stars, s.linear,
-                               s.luma, s.pixels ? std::string("(in memory)") : std::filesystem::absolute(s.image).string()},
+                               s.luma, s.pixels ? std::string("(in memory)") : std::filesystem::absolute(s.image).string(),
+                               s.cameras.inclination_deg},
                               prep);
   job.log_extra = {{"input_box", {box.x0, box.y0, box.x1, box.y1}},
                    {"axis_angle_deg", prep.axis_angle},
@@ -274,14 +279,16 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   // 0.57/0.62/0.56 %, their Earth-view errors unchanged (0.016, 0.021).
   if (job.options.emission_radius > 0) job.support_radius = job.options.emission_radius;
   out.axial = axial;
-  out.axis = axial_axis(prep.axis_angle);
+  out.axis = axial_axis(prep.axis_angle, cs.inclination_deg);
   if (talk)
-    std::fprintf(stderr, "%s symmetry, axis angle %.2f deg, %zu views (%s), jitter %g\n",
-                 axial ? "axial" : "spherical", prep.axis_angle, job.views.size(),
+    std::fprintf(stderr, "%s symmetry, axis angle %.2f deg%s, %zu views (%s), jitter %g\n",
+                 axial ? "axial" : "spherical", prep.axis_angle,
+                 cs.inclination_deg != 0 ? fmt::format(", inclined {:.1f} deg", cs.inclination_deg).c_str() : "",
+                 job.views.size(),
                  cs.distribution == Distribution::uniform ? "uniform" : "random", cs.jitter);
   photo_data(job, prep, comm);
   if (s.abel_start) job.initial = abel_start(img, axial, prep.axis_angle);
-  if (!s.save_views.empty() && comm.rank() == 0) save_photo_views(s, job, img, out.fits_cards);
+  if (!s.save_views.empty() && comm.rank() == 0) save_photo_views(s, job, img, out.fits_cards, prep.axis_angle);
   return out;
 }
 

@@ -23,6 +23,10 @@ const std::vector<OptionSpec>& reconstruction_option_specs() {
       {"--views-file", "general tomography: views and images from a views file", &O::views_file, false},
       {"--symmetry", "axial or spherical", &O::symmetry},
       {"--axis-angle", "axial: degrees counter-clockwise from image up, or 'auto'", &O::axis_angle},
+      {"--inclination",
+       "axial: the axis' tilt out of the sky plane, degrees; positive brings its +end (the end at --axis-angle) "
+       "toward the observer",
+       &O::inclination},
       {"--views", "number of virtual cameras", &O::views},
       {"--size", "volume edge N (N³ voxels), or auto: the nebula's region in pixels, rounded up to 16", &O::size},
       {"--max-size", "the largest N that --size auto takes", &O::max_size},
@@ -36,7 +40,10 @@ const std::vector<OptionSpec>& reconstruction_option_specs() {
        &O::iterations, false},
       {"--levels", "coarse to fine: levels in all (1: the full size only), or auto", &O::levels},
       {"--coarse-iterations", "FISTA iterations at each coarser level", &O::coarse_iterations},
-      {"--init", "FISTA's start: abel (the symmetric inversion) or zero", &O::init},
+      {"--init",
+       "FISTA's start: abel (the symmetric inversion), zero, or auto (abel; zero with --inclination, whose axis the "
+       "inversion does not fit)",
+       &O::init},
       {"--inner", "Earth-view constraint iterations (0: none)", &O::inner},
       {"--final-inner",
        "extra Earth-view constraint iterations after the last one (default 2 for a photograph, 8 for a views file)",

@@ -31,6 +31,16 @@ int parse_size(const std::string& text) {
 }
 
 
+// --init auto: the symmetric inversion, except for an inclined axis, which
+// the inversion (an axis in the sky plane) does not fit: there FISTA starts
+// from zero (the 30°-inclined bipolar: novel-view error 0.19 from zero
+// against 0.32 from the inversion, bench/validate_inclination.py). The
+// preview (no iteration) is the inversion itself.
+std::string resolved_init(const ReconstructionOptions& o) {
+  if (o.init != "auto") return o.init;
+  return o.inclination != 0 && o.iterations != 0 ? "zero" : "abel";
+}
+
 // The photograph's preparation and virtual cameras from the options (the
 // strings of --crop, --centre and --axis-angle parsed here, the work done by
 // schedule/jobs.h).
@@ -41,7 +51,7 @@ PhotoSetup photo_setup(const ReconstructionOptions& o) {
   require(o.saturation >= 0 && std::isfinite(o.saturation), "--saturation must be a non-negative level");
   s.saturation = o.saturation;
   s.luma = o.channels == "luma";
-  s.abel_start = o.init == "abel";
+  s.abel_start = resolved_init(o) == "abel";
   s.save_views = o.save_views;
   PrepareOptions& p = s.prepare;
   p.size = parse_size(o.size);
@@ -75,6 +85,10 @@ PhotoSetup photo_setup(const ReconstructionOptions& o) {
   cs.symmetry = parse_symmetry(o.symmetry);
   cs.distribution = parse_distribution(o.distribution);
   cs.views = o.views;
+  require(std::isfinite(o.inclination) && std::abs(o.inclination) < 90,
+          "--inclination must lie between -90 and 90 degrees");
+  require(o.inclination == 0 || cs.symmetry == Symmetry::axial, "--inclination tilts an axis: it needs --symmetry axial");
+  cs.inclination_deg = o.inclination;
   cs.jitter = o.jitter;
   cs.seed = o.seed;
   return s;
@@ -132,8 +146,9 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
 Reconstruction::Reconstruction(const ReconstructionOptions& o, const Comm& comm, const PhotoInMemory& photo) {
   require(o.iterations >= -1, "--iterations must not be negative");
   require(o.ensemble >= 0 && o.ensemble <= 1000, "--ensemble must be between 0 (one run) and 1000");
-  require(o.init == "abel" || o.init == "zero", "--init must be abel or zero, not '" + o.init + "'");
-  require(o.iterations != 0 || (o.init == "abel" && o.views_file.empty()),
+  require(o.init == "auto" || o.init == "abel" || o.init == "zero",
+          "--init must be auto, abel or zero, not '" + o.init + "'");
+  require(o.iterations != 0 || (resolved_init(o) == "abel" && o.views_file.empty()),
           "--iterations 0 writes the symmetric inversion (the preview): it needs an IMAGE and --init abel");
   require(o.inner >= 0, "--inner must not be negative");
   require(o.final_inner >= -1, "--final-inner must not be negative");
@@ -145,7 +160,7 @@ Reconstruction::Reconstruction(const ReconstructionOptions& o, const Comm& comm,
   Vec3 axis{0, 1, 0};
   if (!o.views_file.empty()) {
     require(o.image.empty() && !photo.pixels, "give either IMAGE or --views-file, not both");
-    job = views_file_job(o.views_file, o.init == "abel", comm);
+    job = views_file_job(o.views_file, resolved_init(o) == "abel", comm);
     if (o.channels == "luma")
       require(job.channel_images.size() == 1, "--channels luma needs a single-channel views file");
   } else {

@@ -51,9 +51,9 @@ Distribution parse_distribution(const std::string& s) {
   fail("unknown distribution '" + s + "' (use random or uniform)");
 }
 
-Vec3 axial_axis(double deg) {
-  const double t = deg * kPi / 180.0;
-  return {-std::sin(t), std::cos(t), 0.0};
+Vec3 axial_axis(double deg, double inclination_deg) {
+  const double t = deg * kPi / 180.0, i = inclination_deg * kPi / 180.0;
+  return {-std::sin(t) * std::cos(i), std::cos(t) * std::cos(i), std::sin(i)};
 }
 
 std::vector<View> make_symmetry_views(const CameraSetup& s) {
@@ -68,16 +68,21 @@ std::vector<View> make_symmetry_views(const CameraSetup& s) {
   views.push_back(earth);
   const int n = s.views;
   if (s.symmetry == Symmetry::axial) {
-    const Vec3 a = axial_axis(s.axis_angle_deg);
+    require(std::abs(s.inclination_deg) < 90, "--inclination must lie between -90 and 90 degrees");
+    const Vec3 a = axial_axis(s.axis_angle_deg, s.inclination_deg);
+    // Turns about an axis in the sky plane by φ and φ + 180° see the same
+    // lines (the second from behind), so [−90°, 90°) covers them; about an
+    // inclined axis they do not, and the turns cover [−180°, 180°).
+    const double span = s.inclination_deg == 0 ? kPi : 2 * kPi;
     for (int k = 0; k < n; ++k) {
       double phi;
       if (s.distribution == Distribution::uniform) {
-        const int idx = k - n / 2;  // evenly spaced in [−90°, 90°), 0 at k = n/2
+        const int idx = k - n / 2;  // evenly spaced over the span, 0 at k = n/2
         if (idx == 0) continue;     // that one is the Earth view
-        phi = kPi * idx / n;
+        phi = span * idx / n;
       } else {
         if (k == 0) continue;
-        phi = kPi * (rng.uniform() - 0.5);
+        phi = span * (rng.uniform() - 0.5);
       }
       // R_k = (rotation by φ about the tilted axis) · (the tilt T taking a to
       // the tilted axis), so every camera is a front view perpendicular to

@@ -17,6 +17,9 @@ struct CameraSetup {
   Symmetry symmetry = Symmetry::axial;
   Distribution distribution = Distribution::random;
   double axis_angle_deg = 0;  // axial: counter-clockwise from image up
+  // axial: the axis' tilt out of the sky plane, degrees; positive brings its
+  // +end (the end at axis_angle_deg) toward the observer (+z).
+  double inclination_deg = 0;
   int views = 128;
   double jitter = 0;          // axial: axis tilt, degrees; spherical: centre shift, voxels
   std::uint64_t seed = 1;
@@ -27,8 +30,10 @@ struct CameraSetup {
 
 Symmetry parse_symmetry(const std::string& s);
 Distribution parse_distribution(const std::string& s);
-// The symmetry axis a = (−sin θ, cos θ, 0) in world coordinates.
-Vec3 axial_axis(double axis_angle_deg);
+// The symmetry axis a = (−sin θ cos i, cos θ cos i, sin i) in world
+// coordinates (θ the axis angle, i the inclination; the Earth camera looks
+// along −z, so +z is toward the observer).
+Vec3 axial_axis(double axis_angle_deg, double inclination_deg = 0);
 
 // views[0] is the Earth view (marked as the constraint view); the others
 // follow the distribution. The same seed gives the same views everywhere: the

@@ -114,6 +114,7 @@ ViewerPayload viewer_payload(const Volume& input, const std::string& name, int b
   if (!(n == n0)) p.meta["downsampled_from"] = {n0.x, n0.y, n0.z};
   if (const std::string s = input.key("nebula3d_symmetry"); !s.empty()) p.meta["symmetry"] = s;
   if (const std::string a = input.key("nebula3d_axis_angle"); !a.empty()) p.meta["axis_angle"] = std::atof(a.c_str());
+  if (const std::string i = input.key("nebula3d_inclination_deg"); !i.empty()) p.meta["inclination"] = std::atof(i.c_str());
   return p;
 }
 
