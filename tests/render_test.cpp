@@ -27,6 +27,24 @@ Volume phantom_volume(const std::string& name, int n, int channels = 1, int only
   return v;
 }
 
+// render --view axis looks along the recorded axis, inclination included
+// (the viewer's button computes the same, viewer_test); the other names are
+// fixed cameras; a bad name is one line.
+TEST(NamedViews, AxisFollowsTheRecordedInclination) {
+  Volume v;
+  v.keys = {{"nebula3d_axis_angle", "30.000"}, {"nebula3d_inclination_deg", "25.000"}};
+  const Camera c = named_view("axis", v);
+  EXPECT_NEAR(c.elevation, 51.710096, 1e-5);
+  EXPECT_NEAR(c.azimuth, -46.996928, 1e-5);
+  v.keys = {{"nebula3d_axis_angle", "30.000"}};
+  EXPECT_NEAR(named_view("axis", v).elevation, 60.0, 1e-9);
+  EXPECT_NEAR(named_view("axis", v).azimuth, -90.0, 1e-9);
+  EXPECT_EQ(named_view("side", v).azimuth, 90.0);
+  EXPECT_EQ(named_view("top", v).elevation, 90.0);
+  EXPECT_EQ(named_view("earth", v).azimuth, 0.0);
+  EXPECT_THROW(named_view("front", v), InputError);
+}
+
 // render --uncertainty's tint: no tint where the std is 0, the shown colour
 // kept; full magenta at the pixel's own brightness from a relative std of
 // 50 %; halfway at 25 %; nothing where there is no emission.

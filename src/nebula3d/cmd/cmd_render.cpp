@@ -22,13 +22,18 @@ void add_render(CLI::App& app) {
     ToneMap tone;
     int bits = 8;
     bool uncertainty = false;
+    std::string view;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* sub = app.add_subcommand("render", "Render a volume from any vantage point (PNG tone-mapped, FITS/EXR raw floats)");
   sub->add_option("volume", opt->volume, "volume (.nrrd or .fits)")->required();
   sub->add_option("-o,--output", opt->out, "image (.png, .fits or .exr)")->required();
-  sub->add_option("--azimuth", opt->render.camera.azimuth, "degrees about +y, toward +x");
-  sub->add_option("--elevation", opt->render.camera.elevation, "degrees toward +y (looking down)");
+  CLI::Option* az = sub->add_option("--azimuth", opt->render.camera.azimuth, "degrees about +y, toward +x");
+  CLI::Option* el = sub->add_option("--elevation", opt->render.camera.elevation, "degrees toward +y (looking down)");
+  sub->add_option("--view", opt->view,
+                  "earth, side, top, or axis: along the recorded symmetry axis (--axis-angle, --inclination)")
+      ->excludes(az)
+      ->excludes(el);
   sub->add_option("--roll", opt->render.camera.roll, "degrees about the viewing direction");
   sub->add_option("--size", opt->size, "WxH pixels (default: one pixel per voxel)");
   sub->add_flag_callback("--perspective", [opt] { opt->render.camera.projection = Projection::perspective; },
@@ -62,6 +67,11 @@ void add_render(CLI::App& app) {
     require(!opt->uncertainty || std::filesystem::exists(std_path),
             "--uncertainty needs '" + std_path + "' (reconstruct --ensemble K writes it)");
     const Volume v = read_volume(opt->volume);
+    if (!opt->view.empty()) {
+      const Camera named = named_view(opt->view, v);
+      opt->render.camera.azimuth = named.azimuth;
+      opt->render.camera.elevation = named.elevation;
+    }
     const Image raw = render(v, opt->render, backend);
     if (opt->uncertainty) {
       RenderOptions plain = opt->render;

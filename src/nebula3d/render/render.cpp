@@ -1,6 +1,7 @@
 #include "nebula3d/render/render.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <cfloat>
 #include <cmath>
 
@@ -246,6 +247,27 @@ double ssim(const Image& reference, const Image& test) {
       ++count;
     }
   return count ? total / count : 1.0;
+}
+
+Camera named_view(const std::string& name, const Volume& v) {
+  Camera c;
+  if (name == "earth") return c;
+  if (name == "side") {
+    c.azimuth = 90;
+    return c;
+  }
+  if (name == "top") {
+    c.elevation = 90;
+    return c;
+  }
+  require(name == "axis", "--view must be earth, axis, side or top, not '" + name + "'");
+  constexpr double deg = 3.14159265358979323846 / 180;
+  const double t = std::atof(v.key("nebula3d_axis_angle").c_str()) * deg;
+  const double i = std::atof(v.key("nebula3d_inclination_deg").c_str()) * deg;
+  const double ax = -std::sin(t) * std::cos(i), ay = std::cos(t) * std::cos(i), az = std::sin(i);
+  c.elevation = std::asin(std::clamp(ay, -1.0, 1.0)) / deg;
+  c.azimuth = std::abs(ay) > 0.999999 ? 0.0 : std::atan2(ax, az) / deg;
+  return c;
 }
 
 Image uncertainty_tint(const Image& shown, const Image& mean_raw, const Image& std_raw) {

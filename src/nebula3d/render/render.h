@@ -91,6 +91,14 @@ double ssim(const Image& reference, const Image& test);
 // Tiles images of equal height side by side.
 Image side_by_side(const std::vector<Image>& tiles);
 
+// The named views of `render --view` and the viewer's buttons: "earth"
+// (azimuth 0, elevation 0), "side" (azimuth 90), "top" (elevation 90) and
+// "axis", along the volume's recorded symmetry axis a = (−sin θ cos i,
+// cos θ cos i, sin i) from nebula3d_axis_angle and nebula3d_inclination_deg
+// (elevation asin a_y, azimuth atan2(a_x, a_z)), as the viewer computes it.
+// Throws InputError on another name. Test: render_test NamedViews.*.
+Camera named_view(const std::string& name, const Volume& v);
+
 // `render --uncertainty` (issue #26): the displayed render `shown` (sRGB,
 // 1 or 3 channels) tinted magenta, at its own brightness, where an
 // ensemble's std rendered like the emission (std_raw, one channel) is large
