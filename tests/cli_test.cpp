@@ -216,27 +216,27 @@ TEST(Cli, EnsembleWritesMeanAndStd) {
   EXPECT_EQ(read_volume(dir + "/one.nrrd").data, read_volume(dir + "/plain.nrrd").data);
   const Volume zero = read_volume(dir + "/one_std.nrrd");
   EXPECT_EQ(*std::max_element(zero.data.begin(), zero.data.end()), 0.0f);
-  ASSERT_EQ(run(base + "--ensemble 3 -o " + dir + "/three.nrrd").status, 0);
-  const Volume mean = read_volume(dir + "/three.nrrd"), sd = read_volume(dir + "/three_std.nrrd");
+  ASSERT_EQ(run(base + "--ensemble 4 -o " + dir + "/four.nrrd").status, 0);
+  const Volume mean = read_volume(dir + "/four.nrrd"), sd = read_volume(dir + "/four_std.nrrd");  // K = 4
   EXPECT_EQ(sd.geometry, mean.geometry);
   EXPECT_EQ(sd.channels, 1);
   EXPECT_GT(*std::max_element(sd.data.begin(), sd.data.end()), 0.0f);
   for (const Volume* v : {&mean, &sd}) {
-    EXPECT_EQ(v->key("nebula3d_ensemble"), "3");
+    EXPECT_EQ(v->key("nebula3d_ensemble"), "4");
     EXPECT_NE(v->key("nebula3d_ensemble_varied").find("seed"), std::string::npos);
   }
   // compare reports the std against the mean; render --uncertainty tints
   // the render where it is large, and needs the std.
-  ASSERT_EQ(run("compare " + std::string(NEB_SOURCE_DIR) + "/data/bipolar.png " + dir + "/three.nrrd -o " + dir +
+  ASSERT_EQ(run("compare " + std::string(NEB_SOURCE_DIR) + "/data/bipolar.png " + dir + "/four.nrrd -o " + dir +
                 "/sheet.png --json " + dir + "/c.json")
                 .status,
             0);
   const nlohmann::json c = nlohmann::json::parse(std::ifstream(dir + "/c.json"));
-  EXPECT_EQ(c.value("ensemble", 0), 3);
+  EXPECT_EQ(c.value("ensemble", 0), 4);
   EXPECT_GT(c.value("ensemble_relative_std_p90", 0.0), c.value("ensemble_relative_std_mean", 1.0) * 0.999);
   EXPECT_GT(c.value("ensemble_relative_std_mean", 0.0), 0.0);
-  ASSERT_EQ(run("render " + dir + "/three.nrrd --uncertainty --azimuth 90 -o " + dir + "/u.png").status, 0);
-  ASSERT_EQ(run("render " + dir + "/three.nrrd --azimuth 90 -o " + dir + "/plain.png").status, 0);
+  ASSERT_EQ(run("render " + dir + "/four.nrrd --uncertainty --azimuth 90 -o " + dir + "/u.png").status, 0);
+  ASSERT_EQ(run("render " + dir + "/four.nrrd --azimuth 90 -o " + dir + "/plain.png").status, 0);
   const Image tinted = read_image(dir + "/u.png", {true}), plain = read_image(dir + "/plain.png", {true});
   const auto magenta = [](const Image& img) {  // red and blue over green; 0 for grey
     double m = 0;
