@@ -68,7 +68,9 @@ TEST(Cameras, ViewsTurnAboutTheInclinedAxis) {
       }
       // A turn by φ looks from behind (d_z > 0) where cos φ < −tan² i: for
       // i = 30° the turns beyond ±109.5°, 39 % of a full circle.
-      if (std::abs(incl) < 45) EXPECT_GT(behind, 50);
+      if (std::abs(incl) < 45) {
+        EXPECT_GT(behind, 50);
+      }
       s.jitter = 4;
       for (const View& v : make_symmetry_views(s))
         EXPECT_NEAR(dot(v.direction, a), -std::sin(incl * M_PI / 180), std::sin(4 * M_PI / 180) + 1e-9);

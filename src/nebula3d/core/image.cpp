@@ -9,7 +9,7 @@ Image luminance(const Image& img) {
   if (img.channels == 1) return img;
   Image out(img.width, img.height, 1);
   for (std::size_t i = 0; i < out.data.size(); ++i)
-    out.data[i] = 0.2126f * img.data[3 * i] + 0.7152f * img.data[3 * i + 1] + 0.0722f * img.data[3 * i + 2];
+    out.data[i] = luminance_of(img.data.data() + 3 * i, 3);
   return out;
 }
 

@@ -25,6 +25,10 @@ struct Image {
 // Rec. 709 luminance (0.2126 R + 0.7152 G + 0.0722 B) of an RGB image; a
 // grey image is returned as it is.
 Image luminance(const Image& img);
+// The same of one pixel or voxel of `channels` (1 or 3) interleaved values.
+inline float luminance_of(const float* v, int channels) {
+  return channels == 3 ? 0.2126f * v[0] + 0.7152f * v[1] + 0.0722f * v[2] : v[0];
+}
 // The mean of the channels, pixel by pixel.
 Image channel_mean(const Image& img);
 

@@ -59,10 +59,7 @@ void add_ensemble_figures(Comparison& c, const Volume& mean, const std::string& 
           "'" + std_path + "' is not the std of '" + volume_path + "' (another grid or more than one channel)");
   const std::size_t n = sd.data.size();
   std::vector<float> lum(n);
-  for (std::size_t q = 0; q < n; ++q) {
-    const float* v = mean.data.data() + q * std::size_t(mean.channels);
-    lum[q] = mean.channels == 3 ? 0.2126f * v[0] + 0.7152f * v[1] + 0.0722f * v[2] : v[0];
-  }
+  for (std::size_t q = 0; q < n; ++q) lum[q] = luminance_of(mean.data.data() + q * std::size_t(mean.channels), mean.channels);
   const float peak = n ? *std::max_element(lum.begin(), lum.end()) : 0.0f;
   std::vector<float> relative;
   for (std::size_t q = 0; q < n; ++q)

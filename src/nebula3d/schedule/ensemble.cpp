@@ -8,6 +8,7 @@
 #include <fmt/core.h>
 
 #include "nebula3d/core/error.h"
+#include "nebula3d/core/image.h"
 #include "nebula3d/schedule/jobs.h"
 
 namespace neb {
@@ -30,10 +31,6 @@ std::string key_of(const BrickResult& r, const std::string& name) {
   for (const auto& [k, v] : r.keys)
     if (k == name) return v;
   return "";
-}
-
-double luminance_at(const float* v, int channels) {
-  return channels == 3 ? 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2] : v[0];
 }
 
 }  // namespace
@@ -100,7 +97,7 @@ EnsembleOutput reconstruct_ensemble(const ReconstructionOptions& o, const Comm& 
     }
     const BrickResult& src = i == 0 ? out.mean.part : p;
     for (std::size_t q = 0; q < n; ++q) {
-      const double y = luminance_at(src.data.data() + q * std::size_t(src.channels), src.channels);
+      const double y = luminance_of(src.data.data() + q * std::size_t(src.channels), src.channels);
       const double delta = y - lmean[q];
       lmean[q] += float(delta / (i + 1));
       lm2[q] += float(delta * (y - lmean[q]));
