@@ -5,7 +5,8 @@
 // same seed gives the same views. The symmetric (Abel) inversion: the
 // transforms of a Gaussian and of a uniform ball against their closed forms,
 // exact round trips, and axisymmetric fields at any axis angle recovered from
-// their Earth view, whose exact projection they then reproduce.
+// their Earth view, whose exact projection they then reproduce; the average
+// over the cameras' axis tilts against a Monte Carlo of tilted axes.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -226,6 +227,65 @@ TEST(Abel, AxisymmetricFieldRecoveredAtAnyAngle) {
     }
     EXPECT_LT(std::sqrt(d2 / i2), 0.02) << theta;
   }
+}
+
+// A profile table f(s, ρ) (profiles[reach + s][ρ], node units) from a function.
+template <class F>
+std::vector<std::vector<double>> profile_table(int reach, F f) {
+  std::vector<std::vector<double>> t(std::size_t(2 * reach + 1), std::vector<double>(std::size_t(reach + 1)));
+  for (int l = 0; l <= 2 * reach; ++l)
+    for (int k = 0; k <= reach; ++k) t[std::size_t(l)][std::size_t(k)] = f(double(l - reach), double(k));
+  return t;
+}
+
+TEST(Abel, TiltAverageLeavesFieldsOfTheRadiusAlone) {
+  // A field of r = √(s² + ρ²) alone is spherically symmetric: no tilt of the
+  // axis changes it. No jitter leaves any table as it is.
+  const int reach = 60;
+  const auto ball = profile_table(reach, [](double s, double rho) { return std::exp(-(s * s + rho * rho) / 800); });
+  const auto averaged = tilt_averaged(ball, reach, 4.0);
+  double worst = 0;
+  for (std::size_t l = 0; l < ball.size(); ++l)
+    for (std::size_t k = 0; k < ball[l].size(); ++k) {
+      const double s = double(l) - reach;
+      if (s * s + double(k * k) <= 50.0 * 50.0)  // circles that stay inside the table
+        worst = std::max(worst, std::abs(averaged[l][k] - ball[l][k]));
+    }
+  EXPECT_LT(worst, 1e-3);  // interpolation along the circles
+  EXPECT_EQ(tilt_averaged(ball, reach, 0.0), ball);
+}
+
+TEST(Abel, TiltAverageIsTheMeanOverTheCamerasTiltedAxes) {
+  // A ring (a blob in the meridional plane at s = 25, ρ = 25, σ 2 nodes),
+  // averaged over axes tilted by θ uniform in [0, 4°] toward a uniform
+  // direction (cameras.h), by Monte Carlo with the exact rotation: p = (ρ, 0,
+  // s) about the tilted axis a′ lies at s′ = p·a′ and ρ′ = √(|p|² − s′²).
+  const int reach = 60;
+  const auto blob = [](double s, double rho) {
+    return std::exp(-((s - 25) * (s - 25) + (rho - 25) * (rho - 25)) / 8);
+  };
+  const auto table = profile_table(reach, blob);
+  const auto averaged = tilt_averaged(table, reach, 4.0);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double jitter = 4.0 * M_PI / 180;
+  double worst = 0, unaveraged = 0;
+  for (int s = 19; s <= 31; s += 3)
+    for (int rho = 19; rho <= 31; rho += 3) {
+      const int samples = 40000;
+      double mean = 0;
+      for (int m = 0; m < samples; ++m) {
+        const double theta = jitter * u(rng), psi = 2 * M_PI * u(rng);
+        const double along = rho * std::sin(theta) * std::cos(psi) + s * std::cos(theta);
+        mean += blob(along, std::sqrt(std::max(0.0, double(rho * rho + s * s) - along * along)));
+      }
+      mean /= samples;
+      const double got = averaged[std::size_t(s + reach)][std::size_t(rho)];
+      worst = std::max(worst, std::abs(got - mean));
+      unaveraged = std::max(unaveraged, std::abs(table[std::size_t(s + reach)][std::size_t(rho)] - mean));
+    }
+  EXPECT_LT(worst, 0.01);       // first order in θ, interpolation, 40 000 samples
+  EXPECT_GT(unaveraged, 0.08);  // the blur is real: the peak falls by about a tenth
 }
 
 TEST(Abel, SphericalFieldRecovered) {

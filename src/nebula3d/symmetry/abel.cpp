@@ -84,7 +84,73 @@ std::vector<double> abel_invert(const std::vector<double>& p, const std::vector<
   return f;
 }
 
-void axial_inversion(const Image& image, double axis_angle_deg, Field& x) {
+std::vector<std::vector<double>> tilt_averaged(const std::vector<std::vector<double>>& profiles, int reach,
+                                               double jitter_deg) {
+  const int lines = int(profiles.size()), nodes = profiles.empty() ? 0 : int(profiles.front().size());
+  const double J = jitter_deg * 3.14159265358979323846 / 180;
+  if (!(J > 0) || nodes < 2) return profiles;
+  // α = θ sin ω, θ uniform on [0, J], ω uniform: its density is
+  // arccosh(J/|α|)/(πJ) on |α| < J, whose integral from 0 to a is
+  // G(a) = (a·arccosh(J/a) + J·arcsin(a/J))/(πJ) (G(J) = ½).
+  const auto G = [J](double a) {
+    const double m = std::min(std::abs(a), J);
+    const double v = m > 0 ? (m * std::acosh(J / m) + J * std::asin(m / J)) / (3.14159265358979323846 * J) : 0.0;
+    return a < 0 ? -v : v;
+  };
+  // The table's value at s along the axis and ρ from it (node units), by
+  // Catmull–Rom in both (bilinear interpolation would add a blur of its own,
+  // variance up to ⅙ node² a direction); beyond the table the profile is 0,
+  // and ρ < 0 is the meridional plane's other half (the field is axisymmetric).
+  const auto taps = [](double t, double w[4]) {
+    const double t2 = t * t, t3 = t2 * t;
+    w[0] = 0.5 * (-t3 + 2 * t2 - t);
+    w[1] = 0.5 * (3 * t3 - 5 * t2 + 2);
+    w[2] = 0.5 * (-3 * t3 + 4 * t2 + t);
+    w[3] = 0.5 * (t3 - t2);
+  };
+  const auto at = [&](double s, double rho) {
+    const double u = s + reach, v = std::abs(rho);
+    const int l = int(std::floor(u)), k = int(std::floor(v));
+    if (l < -1 || l + 1 >= lines + 1 || k + 1 >= nodes + 1) return 0.0;
+    double wu[4], wv[4];
+    taps(u - l, wu);
+    taps(v - k, wv);
+    double sum = 0;
+    for (int a = 0; a < 4; ++a) {
+      const int li = l - 1 + a;
+      if (li < 0 || li >= lines) continue;
+      const std::vector<double>& line = profiles[std::size_t(li)];
+      for (int b = 0; b < 4; ++b) {
+        const int ki = std::abs(k - 1 + b);
+        if (ki < nodes) sum += wu[a] * wv[b] * line[std::size_t(ki)];
+      }
+    }
+    return sum;
+  };
+  std::vector<std::vector<double>> out(std::size_t(lines), std::vector<double>(std::size_t(nodes), 0.0));
+  parallel_for(lines, [&](std::int64_t l) {
+    const double s = double(l - reach);
+    for (int k = 0; k < nodes; ++k) {
+      const double radius = std::hypot(s, double(k)), beta = std::atan2(double(k), s);
+      // Bins of α at most ½ node of arc wide, each weighted by its exact mass.
+      const int half = int(std::ceil(J * radius / 0.5));
+      if (half == 0) {
+        out[std::size_t(l)][std::size_t(k)] = profiles[std::size_t(l)][std::size_t(k)];
+        continue;
+      }
+      const double step = J / (half + 0.5);
+      double sum = 0;
+      for (int q = -half; q <= half; ++q) {
+        const double a = q * step, w = G(a + 0.5 * step) - G(a - 0.5 * step);
+        sum += w * at(radius * std::cos(beta + a), radius * std::sin(beta + a));
+      }
+      out[std::size_t(l)][std::size_t(k)] = std::max(0.0, sum);  // the masses sum to 1
+    }
+  });
+  return out;
+}
+
+void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double jitter_deg) {
   require(image.channels == 1, "axial_inversion takes one channel");
   const VolumeGeometry& g = x.geometry();
   const double h = g.voxel_size, t = axis_angle_deg * 3.14159265358979323846 / 180;
@@ -113,6 +179,7 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x) {
     // volume's units follows with Δ = h.
     profiles[l] = abel_invert(p, m);
   }, 1);
+  profiles = tilt_averaged(profiles, reach, jitter_deg);
   // The sweep: voxel (i, j, k) lies at s along the axis and at ρ = √(d² + z²)
   // from it, where s and the in-plane distance d depend on (i, j) alone
   // (the axis lies in the sky plane): both come from a table per (i, j), so

@@ -43,8 +43,32 @@ std::vector<double> abel_invert(const std::vector<double>& p, const std::vector<
 
 // Fills `x` (any brick of the volume) with the axisymmetric field whose Earth
 // view is `image` (one channel, n × n, the volume's pixel grid), about the
-// axis at `axis_angle_deg` through the volume's centre.
-void axial_inversion(const Image& image, double axis_angle_deg, Field& x);
+// axis at `axis_angle_deg` through the volume's centre, averaged over the
+// virtual cameras' axis tilts of up to `jitter_deg` (tilt_averaged; 0: the
+// exact inversion).
+void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double jitter_deg = 0);
+
+// The axisymmetric profiles f(s, ρ) (profiles[reach + s][ρ], node units)
+// averaged over the cameras' axis jitter (symmetry/cameras.h: a tilt θ
+// uniform in [0, J] toward a uniform direction ψ). The mean of the tilted
+// fields, E[f(R p)], is what the jittered views agree on, and what FISTA at
+// full size converges toward. To first order a tilt moves a point p by
+// θ n × p; its component along the axis is θρ sin(ψ − φ) and its radial one
+// −θs sin(ψ − φ) (the azimuthal one leaves an axisymmetric field as it is),
+// so in the meridional (s, ρ) plane p turns about the centre by
+// α = θ sin(ψ − φ) (exactly: p keeps its distance r from the centre, so it
+// stays on its circle in that plane), with density arccosh(J/|α|)/(πJ) on
+// |α| < J and variance J²/6. The average is therefore a blur along circles
+// about the centre of that plane by that density, in bins of at most half a
+// voxel of arc: none at the centre, an rms of 0.0285·r at J = 4° (10 px at
+// r = 360). First order in θ: on the axis itself a tilt moves p off by θ·r,
+// where α gives θ·|cos ω| (a blur up to 2× narrower there).
+// A photograph's fine structure along and across the axis, which the exact
+// inversion turns into sharp rings and sheets about the axis (issue #23
+// item 5), is averaged as the views average it; the Earth view's own detail
+// is restored by the hold. Test: symmetry_test Abel.TiltAverage*.
+std::vector<std::vector<double>> tilt_averaged(const std::vector<std::vector<double>>& profiles, int reach,
+                                               double jitter_deg);
 // The same for a spherically symmetric field about the centre.
 void spherical_inversion(const Image& image, Field& x);
 
