@@ -127,13 +127,22 @@ std::vector<std::vector<double>> tilt_averaged(const std::vector<std::vector<dou
     }
     return sum;
   };
+  // The turn keeps each point's distance from the centre, so a node farther
+  // out than every non-zero one (and the interpolation's reach) stays 0: most
+  // of a framed table, whose lines reach the image's corners.
+  double outermost = -1;
+  for (int l = 0; l < lines; ++l)
+    for (int k = 0; k < nodes; ++k)
+      if (profiles[std::size_t(l)][std::size_t(k)] != 0) outermost = std::max(outermost, std::hypot(l - reach, k));
   std::vector<std::vector<double>> out(std::size_t(lines), std::vector<double>(std::size_t(nodes), 0.0));
   parallel_for(lines, [&](std::int64_t l) {
     const double s = double(l - reach);
     for (int k = 0; k < nodes; ++k) {
       const double radius = std::hypot(s, double(k)), beta = std::atan2(double(k), s);
-      // Bins of α at most ½ node of arc wide, each weighted by its exact mass.
-      const int half = int(std::ceil(J * radius / 0.5));
+      if (radius > outermost + 3) continue;
+      // Bins of α at most one node of arc wide (Catmull–Rom between them),
+      // each weighted by its exact mass.
+      const int half = int(std::ceil(J * radius));
       if (half == 0) {
         out[std::size_t(l)][std::size_t(k)] = profiles[std::size_t(l)][std::size_t(k)];
         continue;

@@ -59,7 +59,7 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double
 // α = θ sin(ψ − φ) (exactly: p keeps its distance r from the centre, so it
 // stays on its circle in that plane), with density arccosh(J/|α|)/(πJ) on
 // |α| < J and variance J²/6. The average is therefore a blur along circles
-// about the centre of that plane by that density, in bins of at most half a
+// about the centre of that plane by that density, in bins of at most one
 // voxel of arc: none at the centre, an rms of 0.0285·r at J = 4° (10 px at
 // r = 360). First order in θ: on the axis itself a tilt moves p off by θ·r,
 // where α gives θ·|cos ω| (a blur up to 2× narrower there).
