@@ -36,7 +36,7 @@ with tempfile.TemporaryDirectory() as tmp:
             results[(inclination, init)] = float(np.mean(errors[1:]))
             print(f"inclination {inclination:2d}, init {init}: Earth {errors[0]:.3f}  novel " +
                   " ".join(f"{v:.3f}" for v in errors[1:]) + f"  mean {results[(inclination, init)]:.3f}")
-print(f"the defaults (init auto: zero when inclined, abel at 0): {results[(30, 'auto')]:.3f} against "
+print(f"the defaults (init auto: the inversion, swept about the inclined axis): {results[(30, 'auto')]:.3f} against "
       f"{results[(0, 'auto')]:.3f}, {results[(30, 'auto')] / results[(0, 'auto')]:.2f}x")
 print(f"novel-view error with the right inclination over the same run at 0: abel {results[(30, 'abel')] / results[(0, 'abel')]:.2f}, "
       f"zero {results[(30, 'zero')] / results[(0, 'zero')]:.2f} (asked: at most 0.5)")

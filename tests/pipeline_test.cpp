@@ -670,8 +670,9 @@ TEST(Reconstruction, SteppedEqualsOneRunAndReportsEachLevel) {
 
 // --inclination 30 on the bipolar whose axis leans 30° toward the observer
 // (issue #26's acceptance): its four novel views have at most half the
-// error of the same run at inclination 0 (measured at 32³: 0.29×;
-// bench/validate_inclination.py gives the 64³ figures).
+// error of the same run at inclination 0 (measured at 32³; since the start
+// is the inversion swept about the inclined axis, 2026-12-21;
+// bench/validate_inclination.py gives the 64³ figures: 0.12×).
 TEST(Inclination, TheRightInclinationHalvesTheNovelViewError) {
   const int n = 32;
   const VolumeGeometry g{{n, n, n}, 1.0};

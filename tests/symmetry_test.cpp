@@ -288,6 +288,41 @@ TEST(Abel, TiltAverageIsTheMeanOverTheCamerasTiltedAxes) {
   EXPECT_GT(unaveraged, 0.08);  // the blur is real: the peak falls by about a tenth
 }
 
+TEST(Abel, InclinedSweepPutsAKnotWhereTheAxisLeans) {
+  // A Gaussian knot on an axis leaning i toward the observer, at s0 along it:
+  // its Earth view is a Gaussian at s0·cos i along the projected axis. The
+  // inclined sweep stretches by 1/cos i, so the start's brightest voxel lies
+  // at s0·a (a = axial_axis: +z toward the observer), not at s0·cos i in the
+  // sky plane.
+  const int n = 48;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  for (double inclination : {30.0, -30.0}) {
+    const double theta = 20, s0 = 14, sigma = 2.5;
+    const Vec3 a = axial_axis(theta, inclination), a0 = axial_axis(theta, 0);
+    const double ci = std::cos(inclination * M_PI / 180);
+    Image img(n, n, 1);
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) {
+        const double x = c - (n - 1) / 2.0 - s0 * ci * a0.x, y = (n - 1) / 2.0 - r - s0 * ci * a0.y;
+        img.at(c, r) = float(std::exp(-(x * x + y * y) / (2 * sigma * sigma)));
+      }
+    Field f(g, Box3::whole(g));
+    axial_inversion(img, theta, f, 0.0, inclination);
+    Vec3 best{};
+    float top = -1;
+    for (int k = 0; k < n; ++k)
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i)
+          if (f.at(i, j, k) > top) {
+            top = f.at(i, j, k);
+            best = g.voxel_position(i, j, k);
+          }
+    const Vec3 want = s0 * a;
+    EXPECT_LT(std::sqrt(dot(best - want, best - want)), 1.5) << inclination << ": " << best.x << " " << best.y << " "
+                                                           << best.z;
+  }
+}
+
 TEST(Abel, SphericalFieldRecovered) {
   // A Gaussian ball of σ 6 voxels: its Earth view is √(2π)·6·exp(−r²/72).
   const int n = 40;

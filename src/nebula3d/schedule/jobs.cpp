@@ -159,9 +159,10 @@ void photo_data(ReconstructJob& job, const PreparedImage& prep, const Comm& comm
 // FISTA's start: the symmetric inversion of each channel (symmetry/abel.h),
 // at any level's size; axial ones averaged over the cameras' axis jitter
 // (tilt_averaged), spherical ones exact (their jitter shifts the centre).
-std::function<void(int, Field&)> abel_start(const Image& img, bool axial, double axis_angle, double jitter) {
+std::function<void(int, Field&)> abel_start(const Image& img, bool axial, double axis_angle, double jitter,
+                                           double inclination) {
   const auto shared_img = std::make_shared<const Image>(img);
-  return [shared_img, axial, angle = axis_angle, jitter](int ch, Field& x) {
+  return [shared_img, axial, angle = axis_angle, jitter, inclination](int ch, Field& x) {
     Image plane = shared_img->channel(ch);
     const int m = x.geometry().size.x;
     if (m != plane.width) {
@@ -171,7 +172,7 @@ std::function<void(int, Field&)> abel_start(const Image& img, bool axial, double
       plane = std::move(small);
     }
     if (axial)
-      axial_inversion(plane, angle, x, jitter);
+      axial_inversion(plane, angle, x, jitter, inclination);
     else
       spherical_inversion(plane, x);
   };
@@ -288,7 +289,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
                  job.views.size(),
                  cs.distribution == Distribution::uniform ? "uniform" : "random", cs.jitter);
   photo_data(job, prep, comm);
-  if (s.abel_start) job.initial = abel_start(img, axial, prep.axis_angle, axial ? cs.jitter : 0.0);
+  if (s.abel_start) job.initial = abel_start(img, axial, prep.axis_angle, axial ? cs.jitter : 0.0, cs.inclination_deg);
   if (!s.save_views.empty() && comm.rank() == 0) save_photo_views(s, job, img, out.fits_cards, prep.axis_angle);
   return out;
 }

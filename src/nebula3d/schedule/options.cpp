@@ -41,8 +41,7 @@ const std::vector<OptionSpec>& reconstruction_option_specs() {
       {"--levels", "coarse to fine: levels in all (1: the full size only), or auto", &O::levels},
       {"--coarse-iterations", "FISTA iterations at each coarser level", &O::coarse_iterations},
       {"--init",
-       "FISTA's start: abel (the symmetric inversion), zero, or auto (abel; zero with --inclination, whose axis the "
-       "inversion does not fit)",
+       "FISTA's start: abel (the symmetric inversion, swept about an inclined axis), zero, or auto (abel)",
        &O::init},
       {"--inner", "Earth-view constraint iterations (0: none)", &O::inner},
       {"--final-inner",

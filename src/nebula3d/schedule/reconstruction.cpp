@@ -31,15 +31,11 @@ int parse_size(const std::string& text) {
 }
 
 
-// --init auto: the symmetric inversion, except for an inclined axis, which
-// the inversion (an axis in the sky plane) does not fit: there FISTA starts
-// from zero (the 30°-inclined bipolar: novel-view error 0.19 from zero
-// against 0.32 from the inversion, bench/validate_inclination.py). The
-// preview (no iteration) is the inversion itself.
-std::string resolved_init(const ReconstructionOptions& o) {
-  if (o.init != "auto") return o.init;
-  return o.inclination != 0 && o.iterations != 0 ? "zero" : "abel";
-}
+// --init auto: the symmetric inversion, swept about the inclined axis when
+// there is one (symmetry/abel.h). On the 30°-inclined bipolar its novel-view
+// error is 0.088, against 0.19 from zero and 0.31 from the inversion about
+// an axis in the sky plane (bench/validate_inclination.py, 2026-12-21).
+std::string resolved_init(const ReconstructionOptions& o) { return o.init != "auto" ? o.init : "abel"; }
 
 // The photograph's preparation and virtual cameras from the options (the
 // strings of --crop, --centre and --axis-angle parsed here, the work done by

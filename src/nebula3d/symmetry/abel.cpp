@@ -159,7 +159,7 @@ std::vector<std::vector<double>> tilt_averaged(const std::vector<std::vector<dou
   return out;
 }
 
-void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double jitter_deg) {
+void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double jitter_deg, double inclination_deg) {
   require(image.channels == 1, "axial_inversion takes one channel");
   const VolumeGeometry& g = x.geometry();
   const double h = g.voxel_size, t = axis_angle_deg * 3.14159265358979323846 / 180;
@@ -189,12 +189,44 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double
     profiles[l] = abel_invert(p, m);
   }, 1);
   profiles = tilt_averaged(profiles, reach, jitter_deg);
+  const Box3 b = x.box();
+  const Index3 e = b.extent();
+  if (inclination_deg != 0) {
+    // The axis leans out of the sky plane (cameras.h axial_axis): a voxel
+    // lies at s = p·a along it and ρ = √(|p|² − s²) from it, and takes the
+    // profile of the line across the projected axis at s·cos i, where its
+    // cross-section projects. The nebula is stretched along its axis by
+    // 1/cos i, so that its projected length is the photograph's; each
+    // cross-section keeps its width across the axis, which the tilt does
+    // not foreshorten. The chord of a line across the projected axis then
+    // meets neighbouring cross-sections too, so this is an approximate
+    // start (the hold fixes the Earth view).
+    const double ci = std::cos(inclination_deg * 3.14159265358979323846 / 180);
+    const double si = std::sin(inclination_deg * 3.14159265358979323846 / 180);
+    const double a[3] = {ax * ci, ay * ci, si};
+    parallel_for(std::int64_t(e.z) * e.y, [&](std::int64_t r) {
+      const int k = b.lo.z + int(r / e.y), j = b.lo.y + int(r % e.y);
+      float* out = x.data() + x.index(b.lo.x, j, k);
+      for (int ii = 0; ii < e.x; ++ii) {
+        const Vec3 p = g.voxel_position(b.lo.x + ii, j, k);
+        const double along = p.x * a[0] + p.y * a[1] + p.z * a[2];
+        const double rho = std::sqrt(std::max(0.0, p.x * p.x + p.y * p.y + p.z * p.z - along * along));
+        const double u = along * ci / h + reach;
+        const int l = int(std::floor(u));
+        double v = 0;
+        if (l >= 0 && l + 1 < lines) {
+          const double f = u - l;
+          v = (1 - f) * profile_at(profiles[std::size_t(l)], rho, h) + f * profile_at(profiles[std::size_t(l) + 1], rho, h);
+        }
+        out[ii] = float(v);
+      }
+    }, 16);
+    return;
+  }
   // The sweep: voxel (i, j, k) lies at s along the axis and at ρ = √(d² + z²)
   // from it, where s and the in-plane distance d depend on (i, j) alone
   // (the axis lies in the sky plane): both come from a table per (i, j), so
   // that each voxel costs one square root and two profile look-ups.
-  const Box3 b = x.box();
-  const Index3 e = b.extent();
   struct Column {
     int line;     // profiles[line], profiles[line + 1]; −1: outside
     float frac;   // weight of profiles[line + 1]

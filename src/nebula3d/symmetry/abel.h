@@ -45,8 +45,11 @@ std::vector<double> abel_invert(const std::vector<double>& p, const std::vector<
 // view is `image` (one channel, n × n, the volume's pixel grid), about the
 // axis at `axis_angle_deg` through the volume's centre, averaged over the
 // virtual cameras' axis tilts of up to `jitter_deg` (tilt_averaged; 0: the
-// exact inversion).
-void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double jitter_deg = 0);
+// exact inversion). With `inclination_deg` the axis leans out of the sky
+// plane (cameras.h axial_axis) and the profiles are swept about it,
+// stretched by 1/cos i along it: an approximate start, not an inversion.
+void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double jitter_deg = 0,
+                     double inclination_deg = 0);
 
 // The axisymmetric profiles f(s, ρ) (profiles[reach + s][ρ], node units)
 // averaged over the cameras' axis jitter (symmetry/cameras.h: a tilt θ
