@@ -8,6 +8,8 @@
 // bipolar phantom; spherical: a shell) to measured errors.
 #include <gtest/gtest.h>
 
+#include <array>
+
 #include <thread>
 
 #include <algorithm>
@@ -152,6 +154,48 @@ TEST(Stars, PlantedStarsRemovedNebulaKept) {
         EXPECT_EQ(removed.data[i], img.data[i]);
       }
     }
+}
+
+// Issue #23 item 1: a point source whose excess over its surroundings is
+// red line emission stays (NGC 7009's ansae: R ≫ G ≈ B), while stars of
+// every colour go: white, orange, a reddened giant (R > G > B, G/B ≈ 3) and
+// a cyan one (as processed photographs show hot stars), on dark sky and on
+// the nebula alike.
+TEST(Stars, EmissionKnotsKeptByTheirColour) {
+  const int n = 256;
+  const Image grey = nebula_image(n, 0.0, 0.002, 5);
+  Image img(n, n, 3);
+  const float tint[3] = {0.5f, 0.6f, 0.7f};
+  for (std::size_t i = 0; i < grey.data.size(); ++i)
+    for (int c = 0; c < 3; ++c) img.data[i * 3 + c] = std::max(0.0f, grey.data[i] * tint[c]);
+  auto plant = [&](double x, double y, double peak, std::array<double, 3> colour) {
+    for (int r = int(y) - 8; r <= int(y) + 8; ++r)
+      for (int c = int(x) - 8; c <= int(x) + 8; ++c) {
+        const double d2 = (c - x) * (c - x) + (r - y) * (r - y);
+        for (int ch = 0; ch < 3; ++ch) img.at(c, r, ch) += float(peak * colour[std::size_t(ch)] * std::exp(-d2 / 2.42));
+      }
+  };
+  const std::array<std::array<double, 3>, 4> stars = {{{1, 1, 1}, {1, 0.7, 0.45}, {1, 0.35, 0.12}, {0.05, 0.85, 1}}};
+  std::vector<std::pair<double, double>> star_at, knot_at;
+  const double on_nebula[4] = {80.4, 110.4, 140.4, 200.4};
+  for (std::size_t k = 0; k < stars.size(); ++k) {
+    star_at.push_back({30.3 + 50 * double(k), 30.6});  // dark sky
+    star_at.push_back({on_nebula[k], 185.2});          // on the nebula's flank (0.2–0.4 under it)
+    plant(star_at[star_at.size() - 2].first, 30.6, 0.4, stars[k]);
+    plant(star_at.back().first, 185.2, 0.5, stars[k]);
+  }
+  knot_at = {{100.5, 100.5}, {160.5, 160.5}, {60.5, 200.5}};
+  plant(100.5, 100.5, 0.5, {1, 0.2, 0.17});  // Hα + [N II], on the nebula
+  plant(160.5, 160.5, 0.5, {1, 0.15, 0.15});
+  plant(60.5, 200.5, 0.5, {1, 0.1, 0.12});   // on its faint outskirts
+  for (float& v : img.data) v = std::min(v, 1.0f);
+  const StarField field = detect_stars(img);
+  auto found = [&](double x, double y) {
+    return std::any_of(field.stars.begin(), field.stars.end(),
+                       [&](const Star& s) { return std::hypot(s.x - x, s.y - y) <= 2.0; });
+  };
+  for (const auto& [x, y] : star_at) EXPECT_TRUE(found(x, y)) << "star at " << x << ", " << y;
+  for (const auto& [x, y] : knot_at) EXPECT_FALSE(found(x, y)) << "knot at " << x << ", " << y;
 }
 
 TEST(Stars, CentralStarKeptNebulaKnotsKept) {

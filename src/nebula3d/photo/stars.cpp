@@ -299,6 +299,58 @@ class StarDetector {
   StarField* field_ = nullptr;
 };
 
+// Keeps the stars for which keep(star) holds, renumbering the footprints.
+template <class Keep>
+void keep_stars_if(StarField& field, Keep keep) {
+  std::vector<int> renumber(field.stars.size() + 1, 0);
+  std::vector<Star> kept;
+  for (std::size_t i = 0; i < field.stars.size(); ++i)
+    if (keep(field.stars[i])) {
+      kept.push_back(field.stars[i]);
+      renumber[i + 1] = int(kept.size());
+    }
+  for (int& o : field.owner) o = renumber[o];
+  field.stars.swap(kept);
+}
+
+// Whether a detection's light above its surroundings is line emission
+// rather than a star's continuum (issue #23 item 1): its excess per channel
+// over the median of a ring just outside its footprint, over its core.
+// A star is broadband: from the hottest to a reddened giant (R > G > B,
+// G/B ≥ 2), its green excess is never small beside both of the others. An
+// Hα + [N II] knot is red with G ≈ B (NGC 7009's ansae: 0.78 / 0.18 / 0.14).
+// [O III] knots (green–blue, little red) are not told apart: processed
+// photographs render many stars cyan (NGC 2346's field stars are 0.0 /
+// 0.05 / 0.06), and kept, such stars drew lines through the novel views.
+// The test needs an excess of 0.04 (linear, white 1) in some channel, where
+// the colours are well above an 8-bit photograph's steps.
+bool line_dominated(const Image& img, const Star& s) {
+  const double core = std::max(1.5, 0.5 * s.radius), outside = s.radius + 1;
+  double excess[3];
+  for (int c = 0; c < 3; ++c) {
+    double sum = 0;
+    int n = 0;
+    const int r = int(std::ceil(core));
+    for (int dy = -r; dy <= r; ++dy)
+      for (int dx = -r; dx <= r; ++dx) {
+        const int x = int(s.x) + dx, y = int(s.y) + dy;
+        if (x < 0 || y < 0 || x >= img.width || y >= img.height || dx * dx + dy * dy > core * core) continue;
+        sum += img.at(x, y, c);
+        ++n;
+      }
+    std::vector<float> around(32);
+    for (int k = 0; k < 32; ++k) {
+      const int x = std::clamp(int(std::lround(s.x + outside * std::cos(2 * kPi * k / 32))), 0, img.width - 1);
+      const int y = std::clamp(int(std::lround(s.y + outside * std::sin(2 * kPi * k / 32))), 0, img.height - 1);
+      around[std::size_t(k)] = img.at(x, y, c);
+    }
+    excess[c] = std::max(0.0, (n ? sum / n : 0.0) - median_of(around));
+  }
+  const double r = excess[0], g = excess[1], b = excess[2];
+  if (std::max({r, g, b}) < 0.04) return false;
+  return r >= 3 * std::max(g, b) && g <= 2 * b + 0.01;
+}
+
 }  // namespace
 
 StarField detect_stars(const Image& img, const StarOptions& o) {
@@ -312,6 +364,7 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
   const double white = p999 > 0 ? p999 : *std::max_element(lum.data.begin(), lum.data.end());
   if (!(white > 0)) return field;
   StarDetector(std::move(lum), o, white).run(field);
+  if (img.channels == 3) keep_stars_if(field, [&](const Star& s) { return !line_dominated(img, s); });
   return field;
 }
 
@@ -322,15 +375,10 @@ std::vector<std::uint8_t> StarField::mask() const {
 }
 
 void keep_stars_near(StarField& field, double x, double y, double radius) {
-  std::vector<int> renumber(field.stars.size() + 1, 0);
-  std::vector<Star> kept;
-  for (std::size_t i = 0; i < field.stars.size(); ++i)
-    if (const double d = std::hypot(field.stars[i].x - x, field.stars[i].y - y); d > radius && d > field.stars[i].radius) {
-      kept.push_back(field.stars[i]);
-      renumber[i + 1] = int(kept.size());
-    }
-  for (int& o : field.owner) o = renumber[o];
-  field.stars.swap(kept);
+  keep_stars_if(field, [&](const Star& s) {
+    const double d = std::hypot(s.x - x, s.y - y);
+    return d > radius && d > s.radius;
+  });
 }
 
 void inpaint(Image& img, const std::vector<std::uint8_t>& mask) {

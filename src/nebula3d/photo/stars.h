@@ -21,14 +21,18 @@
 //     connected top-hat pixels near it (halo and diffraction spikes).
 //  4. Saturated stars wider than the disc (a flat core the top-hat misses)
 //     are the round saturated blobs.
-//  5. The footprints are filled per channel from the surrounding nebula
+//  5. Colour: a detection whose excess over its surroundings is red line
+//     emission (R ≫ G ≈ B, from Hα + [N II]) is a nebular knot, not a star,
+//     and stays (issue #23 item 1; stars are broadband, their green never
+//     small beside both other channels).
+//  6. The footprints are filled per channel from the surrounding nebula
 //     (multi-scale normalized convolution, Knutsson & Westin 1993).
 // Detection works on the luminance as displayed (sRGB-encoded), where a
 // processed photograph's noise is even and a star is what the eye sees.
 //
 // Tests: pipeline_test Stars.* (planted stars of known flux on a known
 // nebula, bright stars with spikes, the central star kept, knots on a sharp
-// rim kept).
+// rim kept, emission knots kept by their colour).
 #pragma once
 #include <cstdint>
 #include <optional>
