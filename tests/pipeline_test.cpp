@@ -227,6 +227,75 @@ TEST(Stars, CentralStarKeptNebulaKnotsKept) {
   EXPECT_LT(kept.at(170, 20), 0.05f);
 }
 
+// Issue #23 item 2: a kept central star loses its diffraction spikes and
+// keeps its core. A bright saturated star in a Gaussian nebula, with four
+// arms (two perpendicular pairs, 25° off the grid, fading over 45 px); after
+// remove_stars with the centre kept, the arms are the nebula's level again,
+// the core is as it was, and a nebula with a radial cross of broad features
+// but no star spikes keeps them.
+TEST(Stars, KeptCentralStarLosesItsSpikes) {
+  const int n = 200;
+  Image nebula(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      nebula.at(c, r) = float(0.3 * std::exp(-(std::pow(c - 100.0, 2) + std::pow(r - 100.0, 2)) / (2 * 40.0 * 40.0)));
+  Image img = nebula;
+  add_star(img, 100.2, 99.7, 4.0);
+  const double cx = 100.2, cy = 99.7;
+  auto arm_point = [&](int arm, double rho) {
+    const double phi = (25 + 90 * arm) * M_PI / 180;
+    return std::pair{cx + rho * std::cos(phi), cy - rho * std::sin(phi)};
+  };
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      for (int arm = 0; arm < 4; ++arm) {
+        const double phi = (25 + 90 * arm) * M_PI / 180, dx = std::cos(phi), dy = -std::sin(phi);
+        const double along = (c - cx) * dx + (r - cy) * dy, across = (c - cx) * dy - (r - cy) * dx;
+        if (along > 2 && along < 45)
+          img.at(c, r) += float(0.35 * (1 - along / 45) * std::exp(-across * across / (2 * 0.7 * 0.7)));
+      }
+  for (float& v : img.data) v = std::min(v, 1.0f);
+  Image kept = img;
+  remove_stars(kept, {}, std::make_pair(cx, cy));
+  EXPECT_NEAR(kept.at(100, 100), img.at(100, 100), 1e-6);  // the core stays
+  // Beyond four core radii the fill is the nebula's level; nearer, the
+  // harmonic fill meets the saturated core at the arm's root, and at 10 px
+  // (three core radii) keeps under a fifth of the arm.
+  double before = 0, after = 0, root_before = 0, root_after = 0;
+  for (int arm = 0; arm < 4; ++arm)
+    for (double rho = 10; rho <= 35; rho += 5) {
+      const auto [x, y] = arm_point(arm, rho);
+      const int c = int(std::lround(x)), r = int(std::lround(y));
+      const double b = img.at(c, r) - nebula.at(c, r), a = std::abs(kept.at(c, r) - nebula.at(c, r));
+      if (rho < 15) {
+        root_before = std::max(root_before, b);
+        root_after = std::max(root_after, a);
+      } else {
+        before = std::max(before, b);
+        after = std::max(after, a);
+      }
+    }
+  EXPECT_GT(before, 0.15);  // the arms are there
+  EXPECT_LT(after, 0.01) << "spike left after the fill";
+  EXPECT_LT(root_after, 0.2 * root_before);
+  // Without the star's spikes: four broad radial features (σ 4 px across)
+  // in the same cross are the nebula's and stay.
+  Image cross = nebula;
+  add_star(cross, 100.2, 99.7, 4.0);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      for (int arm = 0; arm < 4; ++arm) {
+        const double phi = (25 + 90 * arm) * M_PI / 180, dx = std::cos(phi), dy = -std::sin(phi);
+        const double along = (c - cx) * dx + (r - cy) * dy, across = (c - cx) * dy - (r - cy) * dx;
+        if (along > 2 && along < 45) cross.at(c, r) += float(0.2 * std::exp(-across * across / (2 * 4.0 * 4.0)));
+      }
+  for (float& v : cross.data) v = std::min(v, 1.0f);
+  Image cross_kept = cross;
+  remove_stars(cross_kept, {}, std::make_pair(cx, cy));
+  const auto [x, y] = arm_point(1, 25);
+  EXPECT_NEAR(cross_kept.at(int(std::lround(x)), int(std::lround(y))), cross.at(int(std::lround(x)), int(std::lround(y))), 1e-6);
+}
+
 TEST(Stars, FillFollowsItsRimNotAShellNearby) {
   // A crowd of stars (one hole 28 px across) on a dark interior at 0.05,
   // 8 px inside a bright shell at 1.0 (issue #23 item 3): the fill is the

@@ -426,13 +426,13 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   out.centre_y = cy;
 
   if (!o.keep_stars) {
-    keep_stars_near(stars, cx, cy, std::max(4.0, 3 * stars.fwhm));
+    const std::vector<std::uint8_t> mask = keep_central_star(stars, img, cx, cy);
     out.stars_removed = int(stars.stars.size());
     // The starless image serves unless a central star stays.
     if (out.stars_removed == out.stars_found)
       img = starless;
     else
-      inpaint(img, stars.mask());
+      inpaint(img, mask);
   }
   out.cleaned = img;
 

@@ -353,6 +353,89 @@ bool line_dominated(const Image& img, const Star& s) {
 
 }  // namespace
 
+std::vector<std::uint8_t> spike_mask(const Image& img, const Star& star, double fwhm) {
+  std::vector<std::uint8_t> mask(std::size_t(img.width) * img.height, 0);
+  Image lum = luminance(img);
+  cv::Mat L(lum.height, lum.width, CV_32F, lum.data.data());
+  const double white = percentile_of(lum.data, 99.9);
+  // Only a bright star diffracts visibly.
+  if (!(white > 0) || L.at<float>(int(star.y), int(star.x)) < 0.5 * white) return mask;
+  // The arms are as narrow as the point-spread function: the top-hat at its
+  // scale keeps them and drops the nebula's broader structure under them.
+  const cv::Mat t = top_hat(L, std::max(1.5, fwhm));
+  const double sigma = noise_of(t);
+  // The core: out to where the ring median falls to half the centre's value
+  // (the footprint reaches further, over the halo, and holds the spikes'
+  // roots).
+  const float centre = bilinear(L, star.x, star.y);
+  double core = 1;
+  while (core < star.radius && ring_median(L, star.x, star.y, core) >= 0.5 * centre) core += 0.5;
+  core += 1;
+  const double r0 = core + 1, r1 = r0 + std::max(6.0, 6 * fwhm);
+  // The angular profile just outside the core: per half-degree, the median
+  // of the top-hat over [r0, r1] along that direction.
+  const int m = 720;
+  std::vector<float> profile(m);
+  for (int k = 0; k < m; ++k) {
+    const double phi = 2 * kPi * k / m;
+    std::vector<float> along;
+    for (double rho = r0; rho <= r1; rho += 1)
+      along.push_back(bilinear(t, star.x + rho * std::cos(phi), star.y - rho * std::sin(phi)));
+    profile[std::size_t(k)] = float(median_of(along));
+  }
+  const double level = median_of(profile);
+  std::vector<float> dev(profile.size());
+  for (std::size_t k = 0; k < profile.size(); ++k) dev[k] = std::abs(profile[k] - float(level));
+  const double spread = 1.4826 * median_of(dev);
+  const double threshold = std::max(level + 8 * spread, 3 * sigma);
+  const auto at = [&](int k) { return profile[std::size_t(((k % m) + m) % m)]; };
+  std::vector<int> peaks;
+  for (int k = 0; k < m; ++k)
+    if (at(k) >= threshold && at(k) >= at(k - 1) && at(k) > at(k + 1)) peaks.push_back(k);
+  const auto peak_near = [&](int k, int tolerance) {
+    for (int p : peaks) {
+      const int d = std::abs(((p - k) % m + m + m / 2) % m - m / 2);
+      if (d <= tolerance) return true;
+    }
+    return false;
+  };
+  // Diffraction by a four-vane spider: two opposite pairs, perpendicular
+  // (within 3°). A nebula's own radial features do not form that cross.
+  std::vector<int> arms;
+  for (int p : peaks)
+    if (peak_near(p + m / 2, 6) && peak_near(p + m / 4, 6) && peak_near(p - m / 4, 6)) arms.push_back(p);
+  if (arms.size() < 4) return mask;
+  const double width = std::max(2.0, fwhm + 0.5);  // the arms' wings too
+  for (int p : arms) {
+    const double phi = 2 * kPi * p / m, dx = std::cos(phi), dy = -std::sin(phi);
+    // Out along the arm while its crest (the top-hat's largest value within
+    // a pixel across), averaged over 5 px along it, stands 2σ over the
+    // top-hat's noise: faint outer arms are below σ pixel by pixel.
+    std::vector<float> crest;
+    for (double rho = r0; rho < 0.5 * std::max(img.width, img.height); rho += 1) {
+      float here = 0;
+      for (double off : {-1.0, 0.0, 1.0})
+        here = std::max(here, bilinear(t, star.x + rho * dx + off * dy, star.y + rho * dy - off * dx));
+      crest.push_back(here);
+    }
+    double end = r0;
+    for (std::size_t i = 0; i + 5 <= crest.size(); ++i) {
+      double mean = 0;
+      for (std::size_t j = i; j < i + 5; ++j) mean += crest[j] / 5;
+      if (mean < 2 * sigma) break;
+      end = r0 + double(i) + 4;
+    }
+    const int reach = int(std::ceil(end + width));
+    for (int y = std::max(0, int(star.y) - reach); y <= std::min(img.height - 1, int(star.y) + reach); ++y)
+      for (int x = std::max(0, int(star.x) - reach); x <= std::min(img.width - 1, int(star.x) + reach); ++x) {
+        const double ox = x - star.x, oy = y - star.y, along = ox * dx + oy * dy;
+        const double across = std::abs(ox * dy - oy * dx);
+        if (along >= core && along <= end + 1 && across <= width) mask[std::size_t(y) * img.width + x] = 1;
+      }
+  }
+  return mask;
+}
+
 StarField detect_stars(const Image& img, const StarOptions& o) {
   Image lum = luminance(img);
   StarField field;
@@ -472,10 +555,26 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask) {
   }
 }
 
+std::vector<std::uint8_t> keep_central_star(StarField& field, const Image& img, double x, double y) {
+  const double radius = std::max(4.0, 3 * field.fwhm);
+  const Star* central = nullptr;
+  for (const Star& s : field.stars)
+    if (const double d = std::hypot(s.x - x, s.y - y); (d <= radius || d <= s.radius) &&
+                                                        (!central || s.peak > central->peak))
+      central = &s;
+  const std::vector<std::uint8_t> spikes =
+      central ? spike_mask(img, *central, field.fwhm) : std::vector<std::uint8_t>(field.owner.size(), 0);
+  keep_stars_near(field, x, y, radius);
+  std::vector<std::uint8_t> mask = field.mask();
+  for (std::size_t i = 0; i < mask.size(); ++i) mask[i] |= spikes[i];
+  return mask;
+}
+
 int remove_stars(Image& img, const StarOptions& options, std::optional<std::pair<double, double>> keep_centre) {
   StarField field = detect_stars(img, options);
-  if (keep_centre) keep_stars_near(field, keep_centre->first, keep_centre->second, std::max(4.0, 3 * field.fwhm));
-  inpaint(img, field.mask());
+  const std::vector<std::uint8_t> mask =
+      keep_centre ? keep_central_star(field, img, keep_centre->first, keep_centre->second) : field.mask();
+  inpaint(img, mask);
   return int(field.stars.size());
 }
 

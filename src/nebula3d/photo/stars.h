@@ -71,6 +71,23 @@ StarField detect_stars(const Image& img, const StarOptions& options = {});
 // it, and their footprints (a planetary nebula's central star).
 void keep_stars_near(StarField& field, double x, double y, double radius);
 
+// The diffraction spikes of a bright star kept in the image (a planetary
+// nebula's central star, issue #23 item 2): in 3D every view would carry
+// them, so they become bright planes through the nebula. Found in the
+// angular profile of the top-hat just outside the star's core (where the
+// ring median falls to half the centre's value; the median over 6 FWHM of
+// radius, per half-degree): a four-vane spider's two opposite,
+// perpendicular pairs of narrow arms standing 8 robust σ over the profile's
+// level. Each arm is followed out while its crest, averaged over 5 px,
+// stands 2σ over the top-hat's noise; the mask holds the arms (FWHM + ½ px either side, 2 px at least) beyond the
+// core, so the core stays. Empty without four arms.
+std::vector<std::uint8_t> spike_mask(const Image& img, const Star& star, double fwhm);
+
+// Drops the star at (x, y) from the field (keep_stars_near, the radius
+// max(4, 3 FWHM)) and returns the mask to fill: the other footprints and the
+// kept star's spikes.
+std::vector<std::uint8_t> keep_central_star(StarField& field, const Image& img, double x, double y);
+
 // Fills the masked pixels of every channel from their surroundings: each
 // takes the Gaussian-weighted mean of the valid pixels about it at the finest
 // scale (1.5 to 192 px) whose window is at least a quarter valid, relaxed
