@@ -179,6 +179,20 @@ std::vector<std::uint8_t> ball_mask(const Field& x, double radius) {
   return inside;
 }
 
+std::vector<std::uint8_t> ball_taper(const Field& x, double radius) {
+  std::vector<std::uint8_t> taper(x.storage_size(), 0);
+  const VolumeGeometry& g = x.geometry();
+  const double r2 = radius * radius;
+  for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t at) {
+    for (int i = i0; i < i1; ++i) {
+      const Vec3 p = g.voxel_position(i, j, k);
+      const double q = dot(p, p) / r2;
+      if (q <= 1) taper[at + i - i0] = std::uint8_t(std::max(1.0, std::round(255 * (1 - q))));
+    }
+  });
+  return taper;
+}
+
 double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, int inner, int cg_steps) {
   const LinearOperator& bop = *con.op;
   const std::int64_t n = bop.range_size();
@@ -186,13 +200,18 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   std::vector<float> r(n), p(n), q(n), z(n);
   const double cnorm = std::sqrt(dot(con.data.data(), con.data.data(), n));
   if (cnorm == 0) return 0;
-  // The support ball as a mask (1 inside; empty: everywhere): ε is zero
-  // outside it, where a voxel that holds nothing stays empty (a ray's
+  // The support ball as a taper (ball_taper; empty: ε everywhere): ε is
+  // zero outside it, where a voxel that holds nothing stays empty (a ray's
   // residual would otherwise spread along the whole ray, e.g. a line through
-  // a star, out of the nebula). One byte a voxel, made once per call that
-  // takes steps.
+  // a star, out of the nebula), and falls as 1 − r²/R² inside it, so that the
+  // part of a ray's residual that ε places fades toward the ball's edge
+  // instead of ending there: a band with hard ends, and the square-edged
+  // haze where the ball meets the cube, in the novel views (issue #23 items
+  // 4 and 5; NGC 3132's worst clutter 0.46 → 0.34 % and its Earth error
+  // 0.0048 → 0.0028, docs/gallery.md). One byte a voxel, made once per call
+  // that takes steps.
   const std::vector<std::uint8_t> inside =
-      con.support_radius > 0 && inner > 0 ? ball_mask(x, con.support_radius) : std::vector<std::uint8_t>{};
+      con.support_radius > 0 && inner > 0 ? ball_taper(x, con.support_radius) : std::vector<std::uint8_t>{};
   // The depth prior's factor per storage slice (halo slices included).
   std::vector<float> depth;
   if (con.depth_tilt != 0 && inner > 0) {
@@ -225,7 +244,7 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     const float* tilt = depth.empty() ? nullptr : depth.data();
     const std::int64_t slice = x.stride_z();
     auto weight = [&](std::int64_t i) {
-      const float w = xd[i] + (in_ball && !in_ball[i] ? 0.0f : eps);
+      const float w = xd[i] + (in_ball ? eps * (1.0f / 255) * float(in_ball[i]) : eps);
       return tilt ? w * tilt[i / slice] : w;
     };
     auto apply_bdbt = [&](const std::vector<float>& in, std::vector<float>& out) {
