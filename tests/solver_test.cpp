@@ -315,6 +315,29 @@ TEST(Constraint, SupportRadiusKeepsEmptyVoxelsOutsideItEmpty) {
   EXPECT_GT(y.at(10, 10, 0), 0.0f);
 }
 
+TEST(Constraint, EpsilonTapersInsideTheSupportBall) {
+  // From x = 0 the correction is ε alone, so along one Earth ray through the
+  // ball it follows the taper 1 − r²/R²: largest at the centre plane, falling
+  // to a sliver at the ball's edge (it used to be flat up to the edge).
+  const VolumeGeometry g{{24, 24, 24}, 1.0};
+  EarthColumnOperator bop(g, Box3::whole(g));
+  EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()), 0.0f)};
+  con.data[std::size_t(12) * 24 + 12] = 10.0f;  // one pixel, its column through the centre
+  con.support_radius = 10.0;
+  Field x(g, Box3::whole(g)), work = bop.make_domain();
+  enforce_constraint(con, x, work, 1, 0);
+  const int j = 24 - 1 - 12, i = 12;
+  double centre = x.at(i, j, 12), sum = 0;
+  for (int k = 0; k < 24; ++k) sum += x.at(i, j, k);
+  EXPECT_NEAR(sum * g.voxel_size, 10.0, 1e-3);  // the pixel is met exactly
+  for (int k = 0; k < 24; ++k) {
+    const Vec3 p = g.voxel_position(i, j, k);
+    const double q = dot(p, p) / 100.0, want = q <= 1 ? std::max(1.0, std::round(255 * (1 - q))) / 255 : 0.0;
+    EXPECT_NEAR(x.at(i, j, k) / centre, want / (std::round(255 * (1 - dot(g.voxel_position(i, j, 12), g.voxel_position(i, j, 12)) / 100.0)) / 255), 1e-4) << k;
+  }
+  EXPECT_LT(x.at(i, j, 2), 0.15 * centre);  // 9.5 from the centre of a ball of 10
+}
+
 TEST(Fista, EmissionRadiusKeepsXZeroOutsideItsBall) {
   // Inconsistent data (each view sees a different ball) leave emission all
   // over the cube; with an emission radius x is exactly 0 beyond it, the

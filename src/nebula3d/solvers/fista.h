@@ -118,7 +118,8 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
 // volume's centre, 0 elsewhere.
 std::vector<std::uint8_t> ball_mask(const Field& x, double radius);
 // round(255 (1 − r²/radius²)), at least 1, within `radius` of the centre; 0
-// beyond: the constraint's ε within its support ball.
+// beyond: the constraint's ε within its support ball. Test: solver_test
+// Constraint.EpsilonTapersInsideTheSupportBall.
 std::vector<std::uint8_t> ball_taper(const Field& x, double radius);
 
 double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, int inner, int cg_steps);
