@@ -299,6 +299,13 @@ class StarDetector {
   StarField* field_ = nullptr;
 };
 
+// Whether (x, y) is within `radius` of the star or inside its footprint
+// (keep_stars_near's test).
+bool near_point(const Star& s, double x, double y, double radius) {
+  const double d = std::hypot(s.x - x, s.y - y);
+  return d <= radius || d <= s.radius;
+}
+
 // Keeps the stars for which keep(star) holds, renumbering the footprints.
 template <class Keep>
 void keep_stars_if(StarField& field, Keep keep) {
@@ -458,10 +465,7 @@ std::vector<std::uint8_t> StarField::mask() const {
 }
 
 void keep_stars_near(StarField& field, double x, double y, double radius) {
-  keep_stars_if(field, [&](const Star& s) {
-    const double d = std::hypot(s.x - x, s.y - y);
-    return d > radius && d > s.radius;
-  });
+  keep_stars_if(field, [&](const Star& s) { return !near_point(s, x, y, radius); });
 }
 
 void inpaint(Image& img, const std::vector<std::uint8_t>& mask) {
@@ -559,12 +563,10 @@ std::vector<std::uint8_t> keep_central_star(StarField& field, const Image& img, 
   const double radius = std::max(4.0, 3 * field.fwhm);
   const Star* central = nullptr;
   for (const Star& s : field.stars)
-    if (const double d = std::hypot(s.x - x, s.y - y); (d <= radius || d <= s.radius) &&
-                                                        (!central || s.peak > central->peak))
-      central = &s;
+    if (near_point(s, x, y, radius) && (!central || s.peak > central->peak)) central = &s;
   const std::vector<std::uint8_t> spikes =
       central ? spike_mask(img, *central, field.fwhm) : std::vector<std::uint8_t>(field.owner.size(), 0);
-  keep_stars_near(field, x, y, radius);
+  keep_stars_if(field, [&](const Star& s) { return !near_point(s, x, y, radius); });
   std::vector<std::uint8_t> mask = field.mask();
   for (std::size_t i = 0; i < mask.size(); ++i) mask[i] |= spikes[i];
   return mask;

@@ -111,7 +111,7 @@ std::vector<std::vector<double>> tilt_averaged(const std::vector<std::vector<dou
   const auto at = [&](double s, double rho) {
     const double u = s + reach, v = std::abs(rho);
     const int l = int(std::floor(u)), k = int(std::floor(v));
-    if (l < -1 || l + 1 >= lines + 1 || k + 1 >= nodes + 1) return 0.0;
+    if (l < -1 || l >= lines || k >= nodes) return 0.0;  // every tap beyond the table
     double wu[4], wv[4];
     taps(u - l, wu);
     taps(v - k, wv);
@@ -191,6 +191,11 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double
   profiles = tilt_averaged(profiles, reach, jitter_deg);
   const Box3 b = x.box();
   const Index3 e = b.extent();
+  // The field at ρ from the axis, between lines `line` and `line` + 1.
+  const auto between = [&](int line, double frac, double rho) {
+    return (1 - frac) * profile_at(profiles[std::size_t(line)], rho, h) +
+           frac * profile_at(profiles[std::size_t(line) + 1], rho, h);
+  };
   if (inclination_deg != 0) {
     // The axis leans out of the sky plane (cameras.h axial_axis): a voxel
     // lies at s = p·a along it and ρ = √(|p|² − s²) from it, and takes the
@@ -213,12 +218,7 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double
         const double rho = std::sqrt(std::max(0.0, p.x * p.x + p.y * p.y + p.z * p.z - along * along));
         const double u = along * ci / h + reach;
         const int l = int(std::floor(u));
-        double v = 0;
-        if (l >= 0 && l + 1 < lines) {
-          const double f = u - l;
-          v = (1 - f) * profile_at(profiles[std::size_t(l)], rho, h) + f * profile_at(profiles[std::size_t(l) + 1], rho, h);
-        }
-        out[ii] = float(v);
+        out[ii] = l >= 0 && l + 1 < lines ? float(between(l, u - l, rho)) : 0.0f;
       }
     }, 16);
     return;
@@ -253,8 +253,7 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double
       double v = 0;
       if (c.line >= 0) {
         const double rho = std::sqrt(c.d2 + z2);
-        v = (1 - c.frac) * profile_at(profiles[std::size_t(c.line)], rho, h) +
-            c.frac * profile_at(profiles[std::size_t(c.line) + 1], rho, h);
+        v = between(c.line, c.frac, rho);
       }
       out[ii] = float(v);
     }
