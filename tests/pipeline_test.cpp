@@ -978,5 +978,57 @@ TEST(PhotoMetrics, DetailRatioFallsWithBlur) {
   EXPECT_EQ(detail_ratio(blurred, photo, all), 0.0);
 }
 
+// Line artefacts (issue #23 item 6): against a textured disc as its Earth
+// view, horizontal stripes and radial hair score high, the same texture
+// elsewhere and a sprinkling of stars do not, and the view itself scores 0.
+TEST(PhotoMetrics, LineArtefactsSeeStripesAndHairNotTextureOrStars) {
+  constexpr int kSide = 256;
+  constexpr double kPi = 3.14159265358979323846, kRadius = 100;
+  auto textured = [&](unsigned seed) {
+    Image img(kSide, kSide, 1);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::vector<std::array<double, 3>> blobs(400);
+    for (auto& b : blobs) b = {u(rng) * kSide, u(rng) * kSide, u(rng) < 0.5 ? -1.0 : 1.0};
+    for (int y = 0; y < kSide; ++y)
+      for (int x = 0; x < kSide; ++x) {
+        const double r = std::hypot(x - 127.5, y - 127.5);
+        if (r > kRadius) continue;
+        double t = 0;
+        for (const auto& b : blobs) t += b[2] * std::exp(-(std::pow(x - b[0], 2) + std::pow(y - b[1], 2)) / 18.0);
+        img.at(x, y) = float(0.4 + 0.05 * t);
+      }
+    return img;
+  };
+  auto energy = [&](const Image& img) { return line_energy(img, 0.95 * kRadius, 0.7 * kRadius); };
+  const Image earth = textured(1);
+  const LineEnergy e = energy(earth);
+  Image stripes = earth, hair = earth, stars = earth;
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::vector<std::array<double, 2>> points(25);
+  for (auto& p : points) p = {28 + 200 * u(rng), 28 + 200 * u(rng)};
+  for (int y = 0; y < kSide; ++y)
+    for (int x = 0; x < kSide; ++x) {
+      const double r = std::hypot(x - 127.5, y - 127.5);
+      if (r > kRadius) continue;
+      stripes.at(x, y) += float(0.06 * std::cos(2 * kPi * y / 8.0));
+      const double phi = std::atan2(y - 127.5, x - 127.5) * 180 / kPi + 180;
+      if (r > 30 && std::abs(std::remainder(phi, 10.0)) < 0.3 * 180 / kPi / r) hair.at(x, y) += 0.15f;
+      for (const auto& p : points)
+        stars.at(x, y) += float(0.3 * std::exp(-(std::pow(x - p[0], 2) + std::pow(y - p[1], 2)) / 2.0));
+    }
+  EXPECT_EQ(line_artefacts(e, e), 0.0);
+  const double s = line_artefacts(energy(stripes), e), h = line_artefacts(energy(hair), e);
+  const double other = line_artefacts(energy(textured(7)), e), points_only = line_artefacts(energy(stars), e);
+  std::printf("lines: stripes %.3f, hair %.3f, other texture %.3f, stars %.3f\n", s, h, other, points_only);
+  EXPECT_GT(energy(stripes).bands, 5 * e.bands);
+  EXPECT_GT(energy(hair).radial, e.radial + 0.5 * e.all);
+  EXPECT_GT(s, 2.0);
+  EXPECT_GT(h, 0.5);
+  EXPECT_LT(other, 0.25);
+  EXPECT_LT(points_only, 0.25);
+}
+
 }  // namespace
 }  // namespace neb

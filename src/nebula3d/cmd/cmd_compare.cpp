@@ -56,8 +56,9 @@ void add_compare(CLI::App& app) {
     for (const NovelViewScore& s : c.novel_views)
       std::printf("novel view azimuth %g, elevation %g: %.2f %% of the flux outside the disc (%.2f %% beyond the Earth "
                   "view's), brightest pixel there %.1f %% of white; streaks (angular fine structure) %.2f× the Earth "
-                  "view's\n",
-                  s.azimuth, s.elevation, 100 * s.clutter, 100 * s.clutter_excess, 100 * s.outside_peak, s.streak_ratio);
+                  "view's; lines (bands, stripes, hair beyond the Earth view's) %.3f\n",
+                  s.azimuth, s.elevation, 100 * s.clutter, 100 * s.clutter_excess, 100 * s.outside_peak, s.streak_ratio,
+                  s.lines);
     write_png(opt->out, c.sheet, 8, true);
     if (!opt->json.empty()) {
       const std::string text = c.to_json().dump(1) + "\n";

@@ -19,6 +19,7 @@ namespace {
 
 // The novel views that compare scores and shows (azimuth, elevation).
 constexpr double kNovelViews[3][2] = {{90, 0}, {45, 30}, {0, 90}};
+constexpr int kJudgedSize = 256;
 
 }  // namespace
 
@@ -30,7 +31,8 @@ nlohmann::json Comparison::to_json() const {
                      {"clutter", s.clutter},
                      {"clutter_excess", s.clutter_excess},
                      {"outside_peak", s.outside_peak},
-                     {"streak_ratio", s.streak_ratio}});
+                     {"streak_ratio", s.streak_ratio},
+                     {"lines", s.lines}});
   nlohmann::json j = {{"earth_displayed_error", earth_displayed_error},
           {"detail", detail},
           {"earth_displayed_error_sky_subtracted", earth_displayed_error_sky_subtracted},
@@ -44,6 +46,7 @@ nlohmann::json Comparison::to_json() const {
           {"earth_outside", earth_outside},
           {"worst_clutter_excess", worst_clutter_excess},
           {"worst_streak_ratio", worst_streak_ratio},
+          {"worst_lines", worst_lines},
           {"input_box", input_box.as_array()}};
   if (ensemble > 0) {
     j["ensemble"] = ensemble;
@@ -133,6 +136,14 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   tile_camera.camera.width = tile_camera.camera.height = t;
   std::vector<Image> tiles = {shown, tone_map(t == n ? earth : renderer.render(tile_camera), {})};
   const double earth_fine = angular_fine_structure(earth, c.nebula_radius);
+  // Lines are scored as a person sees them, at 256² whatever N (issue #23
+  // item 6), along segments of 0.7 of the nebula's radius (the length that
+  // ranked the gallery's pictures best, docs/gallery.md "Lines").
+  RenderOptions judged = ro;
+  judged.camera.width = judged.camera.height = kJudgedSize;
+  const double judged_radius = c.nebula_radius * kJudgedSize / n;
+  const double line_length = 0.7 * judged_radius;
+  const LineEnergy earth_lines = line_energy(renderer.render(judged), judged_radius, line_length);
   c.earth_outside = outside_flux_fraction(earth, c.nebula_radius);
   for (const auto& nv : kNovelViews) {
     ro.camera.azimuth = tile_camera.camera.azimuth = nv[0];
@@ -141,6 +152,10 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
     NovelViewScore s{nv[0], nv[1], outside_flux_fraction(view, c.nebula_radius), outside_peak(view, c.nebula_radius),
                      angular_fine_structure(view, c.nebula_radius) / std::max(1e-12, earth_fine)};
     s.clutter_excess = std::max(0.0, s.clutter - c.earth_outside);
+    judged.camera.azimuth = nv[0];
+    judged.camera.elevation = nv[1];
+    s.lines = line_artefacts(line_energy(renderer.render(judged), judged_radius, line_length), earth_lines);
+    c.worst_lines = std::max(c.worst_lines, s.lines);
     c.worst_clutter = std::max(c.worst_clutter, s.clutter);
     c.worst_clutter_excess = std::max(c.worst_clutter_excess, s.clutter_excess);
     c.worst_streak_ratio = std::max(c.worst_streak_ratio, s.streak_ratio);

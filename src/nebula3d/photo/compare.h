@@ -35,6 +35,9 @@ struct NovelViewScore {
   // that flux outside the disc in every view, rightly; what exceeds it is
   // what the reconstruction added (rings, streaks, haze).
   double clutter_excess = 0;
+  // Line artefacts (photo_metrics.h line_artefacts) at 256²: bands, stripes
+  // and hair beyond the Earth view's share.
+  double lines = 0;
 };
 
 struct Comparison {
@@ -49,6 +52,7 @@ struct Comparison {
   double worst_clutter = 0, worst_streak_ratio = 0;
   double earth_outside = 0;  // the Earth view's share of flux outside the nebula's disc
   double worst_clutter_excess = 0;
+  double worst_lines = 0;
   // An ensemble's volume (`reconstruct --ensemble K`, its std beside it):
   // K, and the std relative to the mean's luminance over the nebula's
   // voxels (luminance above 5 % of its peak), mean and 90th percentile.

@@ -96,6 +96,94 @@ double angular_fine_structure(const Image& view, double radius) {
   return all > 0 ? fine / all : 0.0;
 }
 
+LineEnergy line_energy(const Image& view, double radius, double length) {
+  const Image lum = luminance(view);
+  const float white = float(auto_white(view, ToneMap{}.percentile));
+  cv::Mat shown(lum.height, lum.width, CV_32F), fine, coarse, band;
+  for (int y = 0; y < lum.height; ++y)
+    for (int x = 0; x < lum.width; ++x)
+      shown.at<float>(y, x) = white > 0 ? linear_to_srgb(std::clamp(lum.at(x, y) / white, 0.0f, 1.0f)) : 0.0f;
+  cv::GaussianBlur(shown, fine, cv::Size(0, 0), 1.0, 1.0, cv::BORDER_REPLICATE);
+  cv::GaussianBlur(shown, coarse, cv::Size(0, 0), 3.0, 3.0, cv::BORDER_REPLICATE);
+  band = fine - coarse;
+  // Each segment in thirds, each third's kernel points every ¼ pixel along
+  // it, splatted bilinearly, the weights summing to 1.
+  constexpr int kOrientations = 16;
+  constexpr double kPi = 3.14159265358979323846;
+  const int half = std::max(2, int(std::lround(0.5 * length)));
+  const int side = 2 * half + 1;
+  std::vector<cv::Mat> energy(kOrientations);
+  for (int k = 0; k < kOrientations; ++k) {
+    const double theta = kPi * k / kOrientations;
+    cv::Mat third[3];
+    for (int part = 0; part < 3; ++part) {
+      cv::Mat kernel = cv::Mat::zeros(side, side, CV_32F);
+      const double from = -half + part * (2.0 * half / 3), to = from + 2.0 * half / 3;
+      for (double t = from + 0.125; t < to; t += 0.25) {
+        const double x = half + t * std::cos(theta), y = half + t * std::sin(theta);
+        const int c = std::min(side - 2, int(std::floor(x))), r = std::min(side - 2, int(std::floor(y)));
+        const float fx = float(x - c), fy = float(y - r);
+        kernel.at<float>(r, c) += (1 - fx) * (1 - fy);
+        kernel.at<float>(r, c + 1) += fx * (1 - fy);
+        kernel.at<float>(r + 1, c) += (1 - fx) * fy;
+        kernel.at<float>(r + 1, c + 1) += fx * fy;
+      }
+      kernel /= cv::sum(kernel)[0];
+      cv::filter2D(band, third[part], CV_32F, kernel, cv::Point(-1, -1), 0, cv::BORDER_CONSTANT);
+    }
+    // A line runs through all three thirds with one sign; a point or a blob
+    // lies in one.
+    energy[k] = cv::Mat::zeros(band.size(), CV_32F);
+    for (int y = 0; y < band.rows; ++y)
+      for (int x = 0; x < band.cols; ++x) {
+        const float a = third[0].at<float>(y, x), b = third[1].at<float>(y, x), c = third[2].at<float>(y, x);
+        if ((a > 0 && b > 0 && c > 0) || (a < 0 && b < 0 && c < 0)) {
+          const float m = std::min({std::abs(a), std::abs(b), std::abs(c)});
+          energy[k].at<float>(y, x) = m * m;
+        }
+      }
+  }
+  const double cx = 0.5 * (lum.width - 1), cy = 0.5 * (lum.height - 1);
+  std::vector<double> global(kOrientations, 0.0);
+  double radial = 0, any = 0;
+  long count = 0;
+  for (int y = 0; y < lum.height; ++y)
+    for (int x = 0; x < lum.width; ++x) {
+      const double rho = std::hypot(x - cx, y - cy);
+      if (rho > radius) continue;
+      double mean = 0;
+      for (int k = 0; k < kOrientations; ++k) {
+        const double e = energy[k].at<float>(y, x);
+        global[k] += e;
+        mean += e / kOrientations;
+      }
+      // The orientation of the radius through the pixel (image rows run down).
+      double phi = std::atan2(y - cy, x - cx);
+      if (phi < 0) phi += kPi;
+      const int kr = int(std::lround(phi / kPi * kOrientations)) % kOrientations;
+      if (rho >= 2) radial += energy[kr].at<float>(y, x) - mean;
+      any += mean;
+      ++count;
+    }
+  LineEnergy out;
+  if (count == 0) return out;
+  double peak = 0, mean = 0;
+  for (double g : global) {
+    peak = std::max(peak, g);
+    mean += g / kOrientations;
+  }
+  out.bands = (peak - mean) / count;
+  out.radial = radial / count;
+  out.all = any / count;
+  return out;
+}
+
+double line_artefacts(const LineEnergy& view, const LineEnergy& earth) {
+  auto share = [](double part, double all) { return all > 0 ? part / all : 0.0; };
+  return std::max(0.0, share(view.bands, view.all) - share(earth.bands, earth.all)) +
+         std::max(0.0, share(view.radial, view.all) - share(earth.radial, earth.all));
+}
+
 double detail_ratio(const Image& render, const Image& photo, const std::vector<std::uint8_t>& exclude) {
   require(render.width == photo.width && render.height == photo.height,
           "detail_ratio: the render and the photograph differ in size");

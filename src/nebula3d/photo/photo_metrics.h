@@ -37,6 +37,34 @@ double outside_peak(const Image& view, double radius);
 // view, so the ratio of the two measures the streaks.
 double angular_fine_structure(const Image& view, double radius);
 
+// Lines (issue #23 item 6): the artefacts that a person sees in a novel view
+// are thin straight structures that run further than the nebula's own
+// texture: bands along the Earth view's rays, rings about the axis seen
+// edge-on (parallel stripes), radial hair, the edges of the cube. The view's
+// displayed values (sRGB after the default exposure, as its PNG shows them)
+// are band-passed (difference of Gaussians, σ 1 and 3 pixels: what can be
+// seen at 256²). At 16 orientations the band-pass is averaged over the three
+// thirds of a segment of `length` pixels centred on each pixel; where all
+// three have one sign, the smallest squared is that orientation's energy (a
+// line runs through all three thirds, a point or a knot lies in one).
+// Over the disc of `radius` pixels:
+//  - bands: the energy of the strongest orientation summed over the disc,
+//    less the mean over orientations (parallel stripes share one);
+//  - radial: the energy along each pixel's radius less its mean over
+//    orientations (hair);
+//  - all: the mean over orientations (every segment-long structure).
+// Each is per pixel of the disc, in displayed units squared.
+struct LineEnergy {
+  double bands = 0, radial = 0, all = 0;
+};
+LineEnergy line_energy(const Image& view, double radius, double length);
+// A novel view's line artefacts against its Earth view: the shares of bands
+// and of radial energy in all its segment energy, each beyond the Earth
+// view's share (the photograph's own elongation and filaments), summed.
+// 0: no more lines than the photograph; docs/gallery.md "Lines" shows how it
+// ranks pictures against a person's judgements.
+double line_artefacts(const LineEnergy& view, const LineEnergy& earth);
+
 // Fine detail kept (CONTRACT §8 "detail", issue #22): the band-pass energy
 // (difference of Gaussians, σ 0.7 and 2 pixels) of the luminance of
 // `render` over that of `photo`, both at the photograph's resolution and
