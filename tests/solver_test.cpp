@@ -338,6 +338,31 @@ TEST(Constraint, EpsilonTapersInsideTheSupportBall) {
   EXPECT_LT(x.at(i, j, 2), 0.15 * centre);  // 9.5 from the centre of a ball of 10
 }
 
+TEST(Constraint, SquaredWeightsGatherTheCorrectionOntoBrightVoxels) {
+  // One ray holds two voxels of x (1 and 3; x̄ = 2, ε = 0.1 x̄ = 0.2). Its
+  // pixel's residual is placed in proportion to x + ε (p = 1: 1.2 against
+  // 3.2) or to x²/x̄ + ε (p = 2: 0.7 against 4.7), and met exactly.
+  const VolumeGeometry g{{16, 16, 16}, 1.0};
+  EarthColumnOperator bop(g, Box3::whole(g));
+  const int i = 8, j = 16 - 1 - 8;
+  for (int power : {1, 2}) {
+    EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()), 0.0f)};
+    con.weight_power = power;
+    con.data[std::size_t(8) * 16 + 8] = 14.0f;  // the column's sum: 4 now, 14 wanted
+    Field x(g, Box3::whole(g)), work = bop.make_domain();
+    x.at(i, j, 4) = 1.0f;
+    x.at(i, j, 11) = 3.0f;
+    enforce_constraint(con, x, work, 1, 0);
+    double sum = 0;
+    for (int k = 0; k < 16; ++k) sum += x.at(i, j, k);
+    EXPECT_NEAR(sum * g.voxel_size, 14.0, 1e-4) << power;
+    const double dim = x.at(i, j, 4) - 1.0, bright = x.at(i, j, 11) - 3.0, empty = x.at(i, j, 0);
+    const double want = power == 1 ? 3.2 / 1.2 : 4.7 / 0.7;
+    EXPECT_NEAR(bright / dim, want, 1e-3 * want) << power;
+    EXPECT_NEAR(empty / dim, power == 1 ? 0.2 / 1.2 : 0.2 / 0.7, 1e-3) << power;
+  }
+}
+
 TEST(Fista, EmissionRadiusKeepsXZeroOutsideItsBall) {
   // Inconsistent data (each view sees a different ball) leave emission all
   // over the cube; with an emission radius x is exactly 0 beyond it, the

@@ -93,6 +93,12 @@ ViewSet read_views_file(const std::string& path) {
       require(doc["earth_columns"].is_boolean(), path + ": 'earth_columns' must be true or false");
       set.earth_columns = doc["earth_columns"].get<bool>();
     }
+    if (doc.contains("constraint_power")) {
+      require(doc["constraint_power"].is_number_integer() &&
+                  (doc["constraint_power"].get<int>() == 1 || doc["constraint_power"].get<int>() == 2),
+              path + ": 'constraint_power' must be 1 or 2");
+      set.constraint_power = doc["constraint_power"].get<int>();
+    }
     if (doc.contains("emission_radius")) {
       require(doc["emission_radius"].is_number() && doc["emission_radius"].get<double>() >= 0,
               path + ": 'emission_radius' must be a non-negative number");
@@ -151,6 +157,7 @@ void write_views_file(const std::string& path, const ViewSet& set) {
   if (set.support_radius > 0) doc["support_radius"] = set.support_radius;
   if (set.emission_radius > 0) doc["emission_radius"] = set.emission_radius;
   if (set.earth_columns) doc["earth_columns"] = true;
+  if (set.constraint_power != 1) doc["constraint_power"] = set.constraint_power;
   if (std::isfinite(set.axis_angle_deg)) doc["axis_angle_deg"] = set.axis_angle_deg;
   if (std::isfinite(set.inclination_deg)) doc["inclination_deg"] = set.inclination_deg;
   const std::string text = doc.dump(1) + "\n";

@@ -52,6 +52,10 @@ struct ViewSet {
   // photograph's 2 final steps (projectors/earth_columns.h), as the
   // photograph's run that saved the file did; false: the projector and CG.
   bool earth_columns = false;
+  // Optional "constraint_power" (1 or 2): the metric of the Earth-view
+  // constraint's correction, x + ε or x²/x̄ + ε (EqualityConstraint::
+  // weight_power); a photograph's run writes 2.
+  int constraint_power = 1;
   // Optional "symmetry" record of a photograph's run (what made the views;
   // the views themselves are what counts): its axis angle and its
   // inclination out of the sky plane, degrees (CONTRACT §8). Written for

@@ -186,6 +186,7 @@ void save_photo_views(const PhotoSetup& s, const ReconstructJob& job, const Imag
   const std::string name = vf.stem().string() + "_input.fits";
   write_fits_image((vf.parent_path() / name).string(), img, fits_cards);
   ViewSet set{job.geometry, job.views, "", job.support_radius, job.options.emission_radius, job.exact_earth};
+  set.constraint_power = job.constraint_power;
   if (s.cameras.symmetry == Symmetry::axial) {
     set.axis_angle_deg = job_axis_angle;
     set.inclination_deg = s.cameras.inclination_deg;
@@ -255,6 +256,12 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   cs.width = cs.height = n;
   job.geometry = {{n, n, n}, 1.0};
   job.exact_earth = true;  // the Earth view is grid-aligned: exact column sums
+  // The photograph's asymmetric rest gathered onto the symmetric model's
+  // bright voxels along each ray (x²/x̄ + ε, EqualityConstraint::
+  // weight_power): 35 % less line artefact over 32 photographs, the
+  // phantoms' novel views within 0.001, the gallery's Earth error 0.0154 →
+  // 0.0162 (docs/gallery.md "Gathered on the shells").
+  job.constraint_power = 2;
   job.views = make_symmetry_views(cs);
   // Every point of a nebula symmetric about an axis in the sky plane (or a
   // centre) projects within its largest projected distance R from the
@@ -322,6 +329,7 @@ ReconstructJob views_file_job(const std::string& path, bool use_start, const Com
   job.support_radius = set.support_radius;
   job.options.emission_radius = set.emission_radius;
   job.exact_earth = set.earth_columns;
+  job.constraint_power = set.constraint_power;
   if (!set.start.empty() && use_start) {
     // The run this views file was saved from started here.
     const auto start = std::make_shared<const Volume>(read_volume(resolve_image_path(path, set.start)));

@@ -126,6 +126,7 @@ std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
   mix(&job.options.final_inner, sizeof(int));
   mix(&job.support_radius, sizeof(double));
   if (job.depth_tilt != 0) mix(&job.depth_tilt, sizeof(double));
+  if (job.constraint_power != 1) mix(&job.constraint_power, sizeof(int));
   mix(&job.options.emission_radius, sizeof(double));
   mix(&channel, sizeof(int));
   return h;
@@ -218,6 +219,7 @@ EqualityConstraint level_constraint(const Level& l, int ch, const ReconstructJob
   EqualityConstraint con;
   con.support_radius = job.support_radius;
   con.depth_tilt = job.depth_tilt;
+  con.weight_power = job.constraint_power;
   if (l.bop) {
     con.op = l.bop.get();
     for (int k : l.constrained)

@@ -56,6 +56,7 @@ struct ReconstructJob {
   // units; EqualityConstraint::support_radius); 0: everywhere.
   double support_radius = 0;
   double depth_tilt = 0;  // EqualityConstraint::depth_tilt (an ensemble member's depth prior)
+  int constraint_power = 1;  // EqualityConstraint::weight_power (photographs: 2)
   // > 1: the run is one of an ensemble's members, beside which the ensemble
   // holds its mean (all channels) and the luminance's mean and sum of
   // squares (schedule/ensemble.cpp), counted in job_memory_bytes.

@@ -194,6 +194,7 @@ std::vector<std::uint8_t> ball_taper(const Field& x, double radius) {
 }
 
 double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, int inner, int cg_steps) {
+  require(con.weight_power == 1 || con.weight_power == 2, "the constraint's weight power must be 1 or 2");
   const LinearOperator& bop = *con.op;
   const std::int64_t n = bop.range_size();
   const std::int64_t m = std::int64_t(x.storage_size());
@@ -227,7 +228,8 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   };
   double rel = residual();
   for (int it = 0; it < inner && rel > 0; ++it) {
-    // Projection onto {Bx = c} in the metric of D⁻¹, D = diag(x + ε):
+    // Projection onto {Bx = c} in the metric of D⁻¹, D = diag(x + ε) (or
+    // x²/x̄ + ε, EqualityConstraint::weight_power):
     //     x ← x + D Bᵀ z,   (B D Bᵀ) z = c − Bx,
     // with z from a few conjugate-gradient steps in image space (B D Bᵀ is
     // symmetric positive semi-definite). Weighting the correction by x keeps
@@ -239,12 +241,15 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     const auto [sum, support] =
         parallel_sum2(m, [&](std::int64_t i) { return std::pair{double(xd[i]), xd[i] > 0 ? 1.0 : 0.0}; });
     double totals[2] = {bop.sum_domain(sum), bop.sum_domain(support)};
-    const float eps = totals[1] > 0 ? float(0.1 * totals[0] / totals[1]) : 1.0f;
+    const float mean_x = totals[1] > 0 ? float(totals[0] / totals[1]) : 1.0f;
+    const float eps = totals[1] > 0 ? 0.1f * mean_x : 1.0f;
+    const float gather = con.weight_power == 2 && mean_x > 0 ? 1.0f / mean_x : 0.0f;
     const std::uint8_t* in_ball = inside.empty() ? nullptr : inside.data();
     const float* tilt = depth.empty() ? nullptr : depth.data();
     const std::int64_t slice = x.stride_z();
     auto weight = [&](std::int64_t i) {
-      const float w = xd[i] + (in_ball ? eps * (1.0f / 255) * float(in_ball[i]) : eps);
+      const float v = gather > 0 ? xd[i] * xd[i] * gather : xd[i];
+      const float w = v + (in_ball ? eps * (1.0f / 255) * float(in_ball[i]) : eps);
       return tilt ? w * tilt[i / slice] : w;
     };
     auto apply_bdbt = [&](const std::vector<float>& in, std::vector<float>& out) {

@@ -99,6 +99,13 @@ struct EqualityConstraint {
   // its ray the photograph's asymmetric rest lies is unknown; members with
   // other tilts place it nearer or farther.
   double depth_tilt = 0;
+  // The metric of the projection's correction is D = diag(x^p / x̄^(p−1) + ε),
+  // x̄ the mean of x over its support: p = 1 is x + ε; p = 2 gathers a
+  // ray's residual onto the brightest voxels along it (a photograph's
+  // asymmetric rest onto the symmetric model's shells rather than along the
+  // whole chord, which novel views show as bands; docs/gallery.md "Gathered
+  // on the shells"). 1 or 2.
+  int weight_power = 1;
 };
 
 // λmax(AᵀA) by power iteration from a fixed pseudo-random start: the last
