@@ -49,6 +49,7 @@ ReconstructionOptions ensemble_member(const ReconstructionOptions& o, int i, con
   }
   if (o.tau == "auto" || o.tau == "r*auto") m.tau_scale = o.tau_scale * std::exp(0.25 * d.normal());
   m.depth_tilt = 1.5 * d.normal();
+  m.constraint_power = d.uniform() < 0.5 ? 1 : 2;
   // Member 0's framing and N, so that the volumes share their grid.
   const std::string box = key_of(first, "nebula3d_input_box");
   if (!box.empty()) {
@@ -72,7 +73,7 @@ EnsembleOutput reconstruct_ensemble(const ReconstructionOptions& o, const Comm& 
   require(o.views_file.empty(), "--ensemble needs an IMAGE (a views file fixes its views)");
   const bool talk = !o.quiet && comm.rank() == 0;
   EnsembleOutput out;
-  out.varied = o.symmetry != "spherical" ? "seed,jitter,axis_angle,depth" : "seed,jitter,depth";
+  out.varied = o.symmetry != "spherical" ? "seed,jitter,axis_angle,depth,placement" : "seed,jitter,depth,placement";
   if (o.tau == "auto" || o.tau == "r*auto") out.varied += ",tau_scale";
   std::vector<float> lmean, lm2;  // Welford's running mean and sum of squares, per voxel
   for (int i = 0; i < k; ++i) {

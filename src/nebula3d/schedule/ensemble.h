@@ -18,7 +18,12 @@
 //  - the depth prior of the Earth-view constraint's correction: weights
 //    × exp(t·z/R), t ~ N(0, 1.5) (EqualityConstraint::depth_tilt), so that
 //    the photograph's asymmetric rest, whose place along its line of sight
-//    is unknown, lies nearer or farther from member to member.
+//    is unknown, lies nearer or farther from member to member;
+//  - how that rest is placed along its ray: gathered onto the symmetric
+//    model's bright voxels (weight x²/x̄ + ε, a photograph's default) or
+//    spread along the chord (x + ε), with even odds ("placement"; on the
+//    shell phantoms the std's correlation with the actual error rose from
+//    0.49–0.54 to 0.54–0.60 with the clumps (K = 16, five seeds), docs/validation.md).
 // The centre moves only with the framing's whole-pixel box (the box's centre
 // is the symmetry centre): up to half a pixel from member 0's estimate.
 //

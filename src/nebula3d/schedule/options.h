@@ -25,8 +25,10 @@ struct ReconstructionOptions {
   double jitter = -1, tolerance = 0, tau_scale = 0.02, saturation = 0, inclination = 0;
   std::uint64_t seed = 1;
   bool compress = false, keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;
-  // Not a flag: an ensemble member's depth prior (schedule/ensemble.h).
+  // Not flags: an ensemble member's depth prior and the weight of its
+  // Earth-view correction (schedule/ensemble.h; 0: the job's own).
   double depth_tilt = 0;
+  int constraint_power = 0;
 };
 
 // One option: its flags as CLI11 spells them ("image" is the positional

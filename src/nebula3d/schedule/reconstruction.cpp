@@ -97,6 +97,7 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
   job.quiet = o.quiet;
   job.log_json = o.log_json;
   job.depth_tilt = o.depth_tilt;
+  if (o.constraint_power > 0) job.constraint_power = o.constraint_power;
   job.ensemble_members = o.ensemble;
   job.options.iterations = o.iterations >= 0 ? o.iterations : photo ? 6 : 1;
   job.options.inner = o.inner;
