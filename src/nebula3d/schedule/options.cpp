@@ -65,7 +65,8 @@ const std::vector<OptionSpec>& reconstruction_option_specs() {
       {"--linear", "take 8/16-bit values as linear instead of decoding sRGB", &O::linear},
       {"--no-background", "keep the sky background", &O::no_background},
       {"--ensemble",
-       "K runs that vary what the photograph leaves open (camera seed, jitter, axis angle, tau): OUT is their "
+       "K runs that vary what the photograph leaves open (camera seed, jitter, axis angle, tau, where "
+       "along each ray the asymmetric rest lies): OUT is their "
        "mean, OUT_std.EXT the luminance's standard deviation (0: one run)",
        &O::ensemble, false},
       {"--tolerance", "stop when the relative change of x falls below", &O::tolerance},
