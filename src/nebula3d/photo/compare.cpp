@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <utility>
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/statistics.h"
@@ -132,35 +133,44 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   Image shown = resample_box(photo, box, t);
   if (shown.channels != v.channels) shown = channel_mean(shown);
   for (float& x : shown.data) x = linear_to_srgb(x);
-  RenderOptions tile_camera;
-  tile_camera.camera.width = tile_camera.camera.height = t;
-  std::vector<Image> tiles = {shown, tone_map(t == n ? earth : renderer.render(tile_camera), {})};
+  // A view at the sheet's tile size and at the size lines are judged at,
+  // from its render at N (ro's camera): each size is rendered once.
+  const auto resized = [&](const Image& native) {
+    const auto sized = [&](int size) {
+      if (size == n) return native;
+      RenderOptions at = ro;
+      at.camera.width = at.camera.height = size;
+      return renderer.render(at);
+    };
+    Image tile = sized(t);
+    Image judged = kJudgedSize == t ? tile : sized(kJudgedSize);
+    return std::pair{std::move(tile), std::move(judged)};
+  };
+  const auto [earth_tile, earth_judged] = resized(earth);
+  std::vector<Image> tiles = {shown, tone_map(earth_tile, {})};
   const double earth_fine = angular_fine_structure(earth, c.nebula_radius);
   // Lines are scored as a person sees them, at 256² whatever N (issue #23
   // item 6), along segments of 0.7 of the nebula's radius (the length that
   // ranked the gallery's pictures best, docs/gallery.md "Lines").
-  RenderOptions judged = ro;
-  judged.camera.width = judged.camera.height = kJudgedSize;
   const double judged_radius = c.nebula_radius * kJudgedSize / n;
   const double line_length = 0.7 * judged_radius;
-  const LineEnergy earth_lines = line_energy(renderer.render(judged), judged_radius, line_length);
+  const LineEnergy earth_lines = line_energy(earth_judged, judged_radius, line_length);
   c.earth_outside = outside_flux_fraction(earth, c.nebula_radius);
   for (const auto& nv : kNovelViews) {
-    ro.camera.azimuth = tile_camera.camera.azimuth = nv[0];
-    ro.camera.elevation = tile_camera.camera.elevation = nv[1];
+    ro.camera.azimuth = nv[0];
+    ro.camera.elevation = nv[1];
     const Image view = renderer.render(ro);
+    const auto [tile, judged] = resized(view);
     NovelViewScore s{nv[0], nv[1], outside_flux_fraction(view, c.nebula_radius), outside_peak(view, c.nebula_radius),
                      angular_fine_structure(view, c.nebula_radius) / std::max(1e-12, earth_fine)};
     s.clutter_excess = std::max(0.0, s.clutter - c.earth_outside);
-    judged.camera.azimuth = nv[0];
-    judged.camera.elevation = nv[1];
-    s.lines = line_artefacts(line_energy(renderer.render(judged), judged_radius, line_length), earth_lines);
+    s.lines = line_artefacts(line_energy(judged, judged_radius, line_length), earth_lines);
     c.worst_lines = std::max(c.worst_lines, s.lines);
     c.worst_clutter = std::max(c.worst_clutter, s.clutter);
     c.worst_clutter_excess = std::max(c.worst_clutter_excess, s.clutter_excess);
     c.worst_streak_ratio = std::max(c.worst_streak_ratio, s.streak_ratio);
     c.novel_views.push_back(s);
-    tiles.push_back(tone_map(t == n ? view : renderer.render(tile_camera), {}));
+    tiles.push_back(tone_map(tile, {}));
   }
   c.sheet = side_by_side(tiles);
   add_ensemble_figures(c, v, volume_name);

@@ -566,7 +566,7 @@ std::vector<std::uint8_t> keep_central_star(StarField& field, const Image& img, 
     if (near_point(s, x, y, radius) && (!central || s.peak > central->peak)) central = &s;
   const std::vector<std::uint8_t> spikes =
       central ? spike_mask(img, *central, field.fwhm) : std::vector<std::uint8_t>(field.owner.size(), 0);
-  keep_stars_if(field, [&](const Star& s) { return !near_point(s, x, y, radius); });
+  keep_stars_near(field, x, y, radius);
   std::vector<std::uint8_t> mask = field.mask();
   for (std::size_t i = 0; i < mask.size(); ++i) mask[i] |= spikes[i];
   return mask;
