@@ -505,9 +505,11 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   s.views.push_back(w);
   s.support_radius = 3.25;
   s.emission_radius = 2.5;
+  s.constraint_power = 2;
   write_views_file(dir + "/views.json", s);
   const ViewSet back = read_views_file(dir + "/views.json");
   ASSERT_EQ(back.views.size(), 2u);
+  EXPECT_EQ(back.constraint_power, 2);
   EXPECT_EQ(back.support_radius, 3.25);
   EXPECT_EQ(back.emission_radius, 2.5);
   EXPECT_EQ(back.volume.size, s.volume.size);
@@ -539,6 +541,11 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
             std::string::npos);
   EXPECT_NE(bad(R"({"volume": {"size": [4, 1e12, 4]}, "views": [{)" + view + "}]}").find("whole numbers"),
             std::string::npos);
+  for (const char* power : {"3", "0", "1.5", "4294967298"})
+    EXPECT_NE(bad("{" + vol + R"(, "constraint_power": )" + power + ", \"views\": [{" + view + "}]}")
+                  .find("'constraint_power' must be a whole number from 1 to 2"),
+              std::string::npos)
+        << power;
   EXPECT_NE(bad(R"({"views": []})").find("volume"), std::string::npos);
   EXPECT_NE(bad("{" + vol + R"(, "views": []})").find("empty"), std::string::npos);
   EXPECT_NE(bad("{ not json").find("JSON"), std::string::npos);

@@ -93,12 +93,7 @@ ViewSet read_views_file(const std::string& path) {
       require(doc["earth_columns"].is_boolean(), path + ": 'earth_columns' must be true or false");
       set.earth_columns = doc["earth_columns"].get<bool>();
     }
-    if (doc.contains("constraint_power")) {
-      require(doc["constraint_power"].is_number_integer() &&
-                  (doc["constraint_power"].get<int>() == 1 || doc["constraint_power"].get<int>() == 2),
-              path + ": 'constraint_power' must be 1 or 2");
-      set.constraint_power = doc["constraint_power"].get<int>();
-    }
+    set.constraint_power = whole_field(doc, "constraint_power", 1, 2, path);
     if (doc.contains("emission_radius")) {
       require(doc["emission_radius"].is_number() && doc["emission_radius"].get<double>() >= 0,
               path + ": 'emission_radius' must be a non-negative number");
