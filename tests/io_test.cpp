@@ -506,10 +506,26 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   s.support_radius = 3.25;
   s.emission_radius = 2.5;
   s.constraint_power = 2;
+  PointSource ps;
+  ps.centre = {0.5, -1.25, 0};
+  ps.spacing = 0.5;
+  ps.profile = {{3, 2, 1, 0}, {1.5, 1, 0.5, 0}};
+  ps.x0 = 2;
+  ps.y0 = 1;
+  ps.size = 2;
+  ps.columns = {{1, 2, 3, 4}, {0.5, 1, 1.5, 2}};
+  s.point_sources = {ps};
   write_views_file(dir + "/views.json", s);
   const ViewSet back = read_views_file(dir + "/views.json");
   ASSERT_EQ(back.views.size(), 2u);
   EXPECT_EQ(back.constraint_power, 2);
+  ASSERT_EQ(back.point_sources.size(), 1u);
+  EXPECT_EQ(back.point_sources[0].centre.y, -1.25);
+  EXPECT_EQ(back.point_sources[0].spacing, 0.5);
+  EXPECT_EQ(back.point_sources[0].profile, ps.profile);
+  EXPECT_EQ(back.point_sources[0].x0, 2);
+  EXPECT_EQ(back.point_sources[0].size, 2);
+  EXPECT_EQ(back.point_sources[0].columns, ps.columns);
   EXPECT_EQ(back.support_radius, 3.25);
   EXPECT_EQ(back.emission_radius, 2.5);
   EXPECT_EQ(back.volume.size, s.volume.size);
@@ -546,6 +562,13 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
                   .find("'constraint_power' must be a whole number from 1 to 2"),
               std::string::npos)
         << power;
+  const std::string source = R"("centre": [0,0,0], "spacing": 0.5, "profile": [[1, 0]])";
+  for (const std::string& points :
+       std::vector<std::string>{std::string("{}"), R"([{"centre": [0,0,0], "spacing": -1, "profile": [[1, 0]]}])", R"([{"centre": [0,0,0], "spacing": 1, "profile": [[-1]]}])",
+        "[{" + source + R"(, "columns": {"x0": 0, "y0": 0, "size": 2, "sums": [[1, 2, 3]]}}])"})
+    EXPECT_NE(bad("{" + vol + R"(, "point_sources": )" + points + ", \"views\": [{" + view + "}]}").find("point source"),
+              std::string::npos)
+        << points;
   EXPECT_NE(bad(R"({"views": []})").find("volume"), std::string::npos);
   EXPECT_NE(bad("{" + vol + R"(, "views": []})").find("empty"), std::string::npos);
   EXPECT_NE(bad("{ not json").find("JSON"), std::string::npos);

@@ -890,6 +890,100 @@ TEST(Ensemble, MeanAndStdAreTheMembersAndKOneIsTheRun) {
   EXPECT_THROW(reconstruct_ensemble(o, Comm::world(), photo), InputError);
 }
 
+// Issue #23 item 4: a kept central star 3.6 px off its ring's centre (the
+// whole image framed about its own centre, near enough to be kept) is held apart
+// from the tomography and comes back as a ball. The Earth view is the
+// prepared photograph, star included; from the side the star's light lies
+// within 4 px of where its Earth-view ray meets the sky plane (the solver
+// had laid most of it along that ray onto the ring's front and back, a line
+// through the side view); and the saved views carry the ball.
+TEST(Jobs, KeptCentralStarIsHeldApartAsABall) {
+  const int n = 120;
+  auto ring = [&](bool star) {
+    std::mt19937 rng(5);
+    std::normal_distribution<float> noise(0.0f, 0.002f);
+    Image img(n, n, 1);
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) {
+        const double rad = std::hypot(c - 60.0, r - 60.0);
+        img.at(c, r) = float(0.01 + 0.4 * std::exp(-(rad - 30) * (rad - 30) / (2 * 5.0 * 5.0))) + noise(rng);
+      }
+    if (star) add_star(img, 63.0, 58.5, 0.8);
+    return img;
+  };
+  const std::string dir = test::test_dir("pipeline_test_files");
+  auto run = [&](bool star, const std::string& views_file) {
+    write_fits_image(dir + "/ring.fits", ring(star));
+    ReconstructionOptions o;
+    o.symmetry = "spherical";
+    o.views = 16;
+    o.iterations = 2;
+    o.final_inner = 2;
+    o.tau = "0.01";
+    o.size = "120";
+    o.crop = "none";
+    o.quiet = true;
+    if (views_file.empty()) {
+      o.image = dir + "/ring.fits";
+      if (star) o.save_views = dir + "/ring_views.json";
+    } else {
+      o.views_file = views_file;
+    }
+    return reconstruct(o, Comm::world(), {}).part.to_volume();
+  };
+  const Volume a = run(true, ""), replay = run(true, dir + "/ring_views.json"), b = run(false, "");
+  // The views file carries the ball; its run is FISTA at N rather than at
+  // the solve size, so it comes within a few per cent of the photograph's
+  // run (2.5 % with the star or without it), not bit for bit.
+  EXPECT_EQ(read_views_file(dir + "/ring_views.json").point_sources.size(), 1u);
+  double dr = 0, ar = 0;
+  for (std::size_t i = 0; i < a.data.size(); ++i) {
+    dr += (replay.data[i] - a.data[i]) * (replay.data[i] - a.data[i]);
+    ar += a.data[i] * a.data[i];
+  }
+  EXPECT_LT(std::sqrt(dr / ar), 0.05);
+  write_fits_image(dir + "/ring.fits", ring(true));
+  PhotoSetup setup;
+  setup.image = dir + "/ring.fits";
+  setup.prepare.size = 120;
+  setup.prepare.crop = CropMode::none;
+  setup.cameras.symmetry = Symmetry::spherical;
+  const PhotoJob with = photo_job(setup, false, Comm::world());
+  ASSERT_EQ(with.job.point_sources.size(), 1u);
+  const int m = with.job.geometry.size.x;
+  ASSERT_EQ(a.geometry, with.job.geometry);
+  ASSERT_EQ(b.geometry, with.job.geometry);
+  auto at = [&](const Volume& v, int i, int j, int k) {
+    return double(v.data[std::size_t(i) + std::size_t(m) * (std::size_t(j) + std::size_t(m) * std::size_t(k))]);
+  };
+  // The Earth view (column sums along z) against the prepared image with its star.
+  double d2 = 0, p2 = 0;
+  for (int r = 0; r < m; ++r)
+    for (int c = 0; c < m; ++c) {
+      double sum = 0;
+      for (int k = 0; k < m; ++k) sum += at(a, c, m - 1 - r, k);
+      const std::size_t q = std::size_t(r) * m + std::size_t(c);
+      const double want = with.prepared.image.data[q] + with.prepared.kept_light.data[q];
+      d2 += (sum - want) * (sum - want);
+      p2 += want * want;
+    }
+  EXPECT_LT(std::sqrt(d2 / p2), 4e-3);
+  // From the side (sums along x): the star's light is what the two runs differ by.
+  const Vec3 star = with.job.point_sources[0].centre;
+  EXPECT_NEAR(star.z, 0.0, 1e-12);
+  const VolumeGeometry& g = with.job.geometry;
+  double near = 0, all = 0;
+  for (int k = 0; k < m; ++k)
+    for (int j = 0; j < m; ++j) {
+      double d = 0;
+      for (int i = 0; i < m; ++i) d += at(a, i, j, k) - at(b, i, j, k);
+      const Vec3 p = g.voxel_position(0, j, k);
+      all += std::abs(d);
+      if (std::hypot(p.y - star.y, p.z - star.z) <= 4) near += std::abs(d);
+    }
+  EXPECT_GT(near / all, 0.85);
+}
+
 TEST(Jobs, CompareReplaysTheRecordedPreparation) {
   // reconstruct records its preparation in the volume's header; compare
   // prepares the photograph again from those keys. The two must see the very

@@ -346,5 +346,72 @@ TEST(Abel, SphericalFieldRecovered) {
   EXPECT_LT(err / norm2, 1e-3);
 }
 
+TEST(Abel, PointSourceBallIsTheStarInTheEarthViewAndRoundFromTheSide) {
+  // A slightly elliptical star (σ 1.3 × 1.0 px, two channels) off the
+  // centre at a sub-pixel place: its ball's Earth view through the exact
+  // projector is the star itself (the columns scaled); from the side its
+  // flux is the same, it sits where the Earth view's ray through the star
+  // meets the sky plane, its rows are the Earth view's (every volume that
+  // holds the Earth view keeps its row sums) and its depth is the star's
+  // mean width, between its two widths in the Earth view.
+  const int n = 40;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  const double u = 26.3, v = 13.6;
+  Image light(n, n, 2);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double e = std::exp(-0.5 * ((c - u) * (c - u) / 1.69 + (r - v) * (r - v)));
+      light.at(c, r, 0) = float(e);
+      light.at(c, r, 1) = float(0.25 * e);
+    }
+  const View earth = earth_view(n, n, 1.0);
+  const PointSource ps = point_source_ball(light, u, v, 7, earth, g);
+  ASSERT_EQ(ps.profile.size(), 2u);
+  EXPECT_NEAR(ps.centre.x, u - (n - 1) / 2.0, 1e-12);
+  EXPECT_NEAR(ps.centre.y, (n - 1) / 2.0 - v, 1e-12);
+  EXPECT_EQ(ps.centre.z, 0.0);
+  View side = earth;  // along −x: its columns run along −z, its rows as the Earth view's
+  side.direction = {-1, 0, 0};
+  for (int ch = 0; ch < 2; ++ch) {
+    Field x(g, Box3::whole(g));
+    add_point_source(ps, ch, x);
+    Projector p(g, Box3::whole(g), {earth, side});
+    std::vector<float> views(2 * std::size_t(n) * n);
+    p.forward(x, views.data());
+    double d2 = 0, i2 = 0, flux_earth = 0, flux_side = 0, mc = 0, mr = 0;
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) {
+        const double want = light.at(c, r, ch), got = views[std::size_t(r) * n + c];
+        d2 += (got - want) * (got - want);
+        i2 += want * want;
+        flux_earth += got;
+        const double s = views[std::size_t(n) * n + std::size_t(r) * n + c];
+        flux_side += s;
+        mc += s * c;
+        mr += s * r;
+      }
+    EXPECT_LT(std::sqrt(d2 / i2), 1e-4) << ch;  // the Earth view is the star
+    EXPECT_NEAR(flux_side / flux_earth, 1.0, 1e-3) << ch;
+    mc /= flux_side;
+    mr /= flux_side;
+    // From the side the star's row is the Earth view's and its column the
+    // sky plane's (z = 0: the image's middle column).
+    EXPECT_NEAR(mr, v, 0.05) << ch;
+    EXPECT_NEAR(mc, (n - 1) / 2.0, 0.05) << ch;
+    double vc = 0, vr = 0;
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) {
+        const double s = views[std::size_t(n) * n + std::size_t(r) * n + c];
+        vc += s * (c - mc) * (c - mc);
+        vr += s * (r - mr) * (r - mr);
+      }
+    vc /= flux_side;
+    vr /= flux_side;
+    EXPECT_NEAR(vr, 1.0, 0.03) << ch;
+    EXPECT_GT(vc, 1.1) << ch;
+    EXPECT_LT(vc, 1.6) << ch;
+  }
+}
+
 }  // namespace
 }  // namespace neb

@@ -1,5 +1,6 @@
 #include "nebula3d/geometry/view.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -94,6 +95,51 @@ ViewSet read_views_file(const std::string& path) {
       set.earth_columns = doc["earth_columns"].get<bool>();
     }
     set.constraint_power = whole_field(doc, "constraint_power", 1, 2, path);
+    if (doc.contains("point_sources")) {
+      const std::string what = path + ": 'point_sources' must be a list of point sources {centre, spacing, profile}";
+      require(doc["point_sources"].is_array(), what);
+      for (const json& js : doc["point_sources"]) {
+        require(js.is_object() && js.contains("spacing") && js.contains("profile"), what);
+        PointSource ps;
+        ps.centre = read_vec3(js, "centre", path + ": point source");
+        require(js["spacing"].is_number() && js["spacing"].get<double>() > 0 &&
+                    std::isfinite(js["spacing"].get<double>()),
+                path + ": a point source's 'spacing' must be a positive number");
+        ps.spacing = js["spacing"].get<double>();
+        require(js["profile"].is_array() && !js["profile"].empty(), what);
+        for (const json& channel : js["profile"]) {
+          require(channel.is_array() && !channel.empty(), what);
+          std::vector<float> f;
+          for (const json& v : channel) {
+            require(v.is_number() && std::isfinite(v.get<double>()) && v.get<double>() >= 0,
+                    path + ": a point source's profile must hold non-negative numbers");
+            f.push_back(v.get<float>());
+          }
+          ps.profile.push_back(std::move(f));
+        }
+        if (js.contains("columns")) {
+          const json& jc = js["columns"];
+          const std::string bad = path + ": a point source's 'columns' must be {x0, y0, size, sums}";
+          require(jc.is_object() && jc.contains("x0") && jc.contains("y0") && jc.contains("sums") &&
+                      jc["x0"].is_number_integer() && jc["y0"].is_number_integer() && jc["sums"].is_array(),
+                  bad);
+          ps.x0 = int(std::clamp<std::int64_t>(jc["x0"].get<std::int64_t>(), -(1 << 30), 1 << 30));
+          ps.y0 = int(std::clamp<std::int64_t>(jc["y0"].get<std::int64_t>(), -(1 << 30), 1 << 30));
+          ps.size = whole_field(jc, "size", 0, 1 << 14, path + ": a point source's columns");
+          require(jc["sums"].size() == ps.profile.size(), bad);
+          for (const json& channel : jc["sums"]) {
+            require(channel.is_array() && channel.size() == std::size_t(ps.size) * std::size_t(ps.size), bad);
+            std::vector<float> c;
+            for (const json& v : channel) {
+              require(v.is_number() && std::isfinite(v.get<double>()) && v.get<double>() >= 0, bad);
+              c.push_back(v.get<float>());
+            }
+            ps.columns.push_back(std::move(c));
+          }
+        }
+        set.point_sources.push_back(std::move(ps));
+      }
+    }
     if (doc.contains("emission_radius")) {
       require(doc["emission_radius"].is_number() && doc["emission_radius"].get<double>() >= 0,
               path + ": 'emission_radius' must be a non-negative number");
@@ -155,6 +201,17 @@ void write_views_file(const std::string& path, const ViewSet& set) {
   if (set.constraint_power != 1) doc["constraint_power"] = set.constraint_power;
   if (std::isfinite(set.axis_angle_deg)) doc["axis_angle_deg"] = set.axis_angle_deg;
   if (std::isfinite(set.inclination_deg)) doc["inclination_deg"] = set.inclination_deg;
+  if (!set.point_sources.empty()) {
+    json sources = json::array();
+    for (const PointSource& ps : set.point_sources)
+    {
+      json js = {{"centre", vec3_json(ps.centre)}, {"spacing", ps.spacing}, {"profile", ps.profile}};
+      if (ps.size > 0)
+        js["columns"] = {{"x0", ps.x0}, {"y0", ps.y0}, {"size", ps.size}, {"sums", ps.columns}};
+      sources.push_back(js);
+    }
+    doc["point_sources"] = sources;
+  }
   const std::string text = doc.dump(1) + "\n";
   write_file_atomically(path, text.data(), text.size());
 }

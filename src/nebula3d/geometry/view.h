@@ -37,6 +37,29 @@ View earth_view(int width, int height, double pixel_size);
 // re-orthogonalises up (within 1e-6 of perpendicular is accepted as given).
 void validate_view(View& v, const std::string& where);
 
+// A point source held apart from the tomography (issue #23 item 4: a
+// planetary nebula's kept central star). Every virtual camera sees it at the
+// same place in its copy of the photograph, which no one point in 3D does
+// unless it sits at the symmetry centre; the solver would make it a ring or a
+// shell and lay its rest along the Earth view's ray, a line through the
+// volume in the side and top views. Instead it is taken out of the images and
+// added to the result as a spherically symmetric ball about `centre`
+// (world), with the profile f(r) = profile[channel][k] at r = k·spacing,
+// piecewise linear, zero beyond the last node (symmetry/abel.h
+// point_source_ball): a star from every direction, whose Earth view is the
+// star's azimuthal mean profile. With `columns`, each column of voxels
+// (i, j) along z in the square [x0, x0 + size) × [y0, y0 + size) is scaled
+// so that its sum is columns[channel][(j − y0)·size + (i − x0)] (the
+// photograph's star, for a grid-aligned Earth view): the Earth view is then
+// the star itself, not its mean profile.
+struct PointSource {
+  Vec3 centre{0, 0, 0};
+  double spacing = 1.0;  // world units
+  std::vector<std::vector<float>> profile;  // [channel][node]
+  int x0 = 0, y0 = 0, size = 0;             // the columns' square (size 0: none)
+  std::vector<std::vector<float>> columns;  // [channel][size²]: column sums, world units × values
+};
+
 struct ViewSet {
   VolumeGeometry volume;
   std::vector<View> views;
@@ -62,6 +85,9 @@ struct ViewSet {
   // axial runs; NaN when absent.
   double axis_angle_deg = std::nan("");
   double inclination_deg = std::nan("");
+  // Optional "point_sources": balls added to the result (PointSource), as a
+  // photograph's run with a kept central star adds them.
+  std::vector<PointSource> point_sources{};
 };
 
 // Views file (CONTRACT §4). Paths in "image" stay as written; resolve them

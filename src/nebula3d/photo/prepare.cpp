@@ -389,6 +389,19 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
                                      region.mask);
     if (o.axial && o.auto_axis) theta = estimate_axis_angle(starless, cx, cy, region.mask);
   }
+  // A star's light-weighted centroid: the image less its starless copy over
+  // its footprint.
+  const auto light_centroid = [&, lum = luminance(img), bare = luminance(starless)](const StarField& field, int k) {
+    double s = 0, sx = 0, sy = 0;
+    for (std::size_t i = 0; i < field.owner.size(); ++i)
+      if (field.owner[i] == k + 1) {
+        const double v = std::max(0.0f, lum.data[i] - bare.data[i]);
+        s += v;
+        sx += v * double(i % img.width);
+        sy += v * double(i / img.width);
+      }
+    return s > 0 ? std::optional<std::pair<double, double>>({sx / s, sy / s}) : std::nullopt;
+  };
   // A planetary nebula's central star belongs to it, and marks its centre:
   // every virtual camera then sees the star at its own centre, so the star
   // is consistent in 3D and draws no lines through the volume.
@@ -404,29 +417,30 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
         central = int(k);
       }
     }
-    if (central >= 0) {
-      // Its light-weighted centroid: the image less its starless copy.
-      double s = 0, sx = 0, sy = 0;
-      const Image lum = luminance(img), bare = luminance(starless);
-      for (std::size_t i = 0; i < stars.owner.size(); ++i)
-        if (stars.owner[i] == central + 1) {
-          const double v = std::max(0.0f, lum.data[i] - bare.data[i]);
-          s += v;
-          sx += v * double(i % img.width);
-          sy += v * double(i / img.width);
-        }
-      if (s > 0) {
-        cx = sx / s;
-        cy = sy / s;
-      }
-    }
+    if (central >= 0)
+      if (const auto c = light_centroid(stars, central)) std::tie(cx, cy) = *c;
   }
   out.axis_angle = theta;
   out.centre_x = cx;
   out.centre_y = cy;
 
   if (!o.keep_stars) {
+    const StarField before = stars;
     const std::vector<std::uint8_t> mask = keep_central_star(stars, img, cx, cy);
+    // The kept stars (those keep_central_star dropped from the field) and
+    // their footprints less the spikes that are filled.
+    for (std::size_t k = 0; k < before.stars.size(); ++k) {
+      const Star& b = before.stars[k];
+      if (std::any_of(stars.stars.begin(), stars.stars.end(),
+                      [&](const Star& s) { return s.x == b.x && s.y == b.y; }))
+        continue;
+      const auto c = light_centroid(before, int(k));
+      out.kept_stars.push_back({c ? c->first : b.x, c ? c->second : b.y});
+    }
+    if (!out.kept_stars.empty()) {
+      out.kept_star_mask.assign(mask.size(), 0);
+      for (std::size_t i = 0; i < mask.size(); ++i) out.kept_star_mask[i] = before.owner[i] != 0 && !mask[i];
+    }
     out.stars_removed = int(stars.stars.size());
     // The starless image serves unless a central star stays.
     if (out.stars_removed == out.stars_found)

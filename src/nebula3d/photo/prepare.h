@@ -106,6 +106,17 @@ struct PreparedImage {
   double nebula_radius = 0;           // the nebula's radius in output pixels (voxels)
   int stars_found = 0, stars_removed = 0;
   double fwhm = 0;                    // measured point-spread function, input pixels
+  // The point sources kept in `cleaned` (a planetary nebula's central star,
+  // photo/stars.h keep_central_star): their light-weighted centroids, input
+  // pixels, and their footprints (1) in the input.
+  struct KeptStar {
+    double x = 0, y = 0;
+  };
+  std::vector<KeptStar> kept_stars;
+  std::vector<std::uint8_t> kept_star_mask;
+  // n × n: the kept stars' light, taken out of `image` (schedule/jobs.cpp
+  // holds it apart as PointSource balls); empty: none.
+  Image kept_light;
 };
 
 PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& options);

@@ -112,6 +112,98 @@ void prepare_on_root(const PhotoSetup& s, bool axial, bool talk, PhotoJob& out) 
     pr.valid = resample_box(valid, pr.input_box, pr.image.width);
   }
   if (s.luma) pr.image = luminance(pr.image);
+  // A kept central star is held apart from the tomography (geometry/view.h
+  // PointSource): its light, the prepared image less the same with the
+  // star's footprint filled, leaves the image and comes back as a ball.
+  if (!pr.kept_stars.empty()) {
+    Image bare = pr.cleaned;
+    inpaint(bare, pr.kept_star_mask);
+    Image nebula = resample_box(bare, pr.input_box, pr.image.width);
+    if (s.luma) nebula = luminance(nebula);
+    pr.kept_light = pr.image;
+    for (std::size_t i = 0; i < pr.image.data.size(); ++i) {
+      pr.kept_light.data[i] = std::max(0.0f, pr.image.data[i] - nebula.data[i]);
+      pr.image.data[i] -= pr.kept_light.data[i];
+    }
+  }
+}
+
+// The kept stars' balls (rank 0 makes them from the prepared image's kept
+// light; every rank gets them). Each star takes the kept light nearer to it
+// than to any other kept star, all of it (a saturated star's footprint holds
+// its halo and spikes' roots, which a fixed radius missed: Jones–Emberson 1's
+// Earth error rose by 0.005), about its light-weighted centroid there.
+std::vector<PointSource> kept_star_balls(const PreparedImage& pr, const View& earth, const VolumeGeometry& g,
+                                         const Comm& comm) {
+  std::vector<PointSource> out;
+  if (comm.rank() == 0 && !pr.kept_light.data.empty()) {
+    const Image& light = pr.kept_light;
+    const int n = light.width;
+    const double scale = double(n) / pr.input_box.width();
+    std::vector<std::pair<double, double>> at;  // in the image's pixels
+    for (const auto& k : pr.kept_stars)
+      at.emplace_back((k.x + 0.5 - pr.input_box.x0) * scale - 0.5, (k.y + 0.5 - pr.input_box.y0) * scale - 0.5);
+    std::vector<int> owner(std::size_t(n) * n, -1);
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) {
+        double best = 1e300;
+        for (std::size_t k = 0; k < at.size(); ++k) {
+          const double d2 = (c - at[k].first) * (c - at[k].first) + (r - at[k].second) * (r - at[k].second);
+          if (d2 < best) {
+            best = d2;
+            owner[std::size_t(r) * n + c] = int(k);
+          }
+        }
+      }
+    for (std::size_t q = 0; q < at.size(); ++q) {
+      Image own = light;
+      double s = 0, su = 0, sv = 0;
+      for (int r = 0; r < n; ++r)
+        for (int c = 0; c < n; ++c) {
+          double lum = 0;
+          for (int ch = 0; ch < light.channels; ++ch) {
+            if (owner[std::size_t(r) * n + c] != int(q)) own.at(c, r, ch) = 0;
+            lum += own.at(c, r, ch);
+          }
+          s += lum;
+          su += lum * c;
+          sv += lum * r;
+        }
+      if (!(s > 0)) continue;
+      const double u = su / s, v = sv / s;
+      double reach = 1;
+      for (int r = 0; r < n; ++r)
+        for (int c = 0; c < n; ++c)
+          for (int ch = 0; ch < light.channels; ++ch)
+            if (own.at(c, r, ch) > 0) reach = std::max(reach, std::hypot(c - u, r - v) + 1);
+      out.push_back(point_source_ball(own, u, v, reach, earth, g));
+    }
+  }
+  std::uint64_t count = out.size();
+  comm.broadcast(&count, sizeof count);
+  out.resize(count);
+  for (PointSource& ps : out) {
+    double head[10] = {ps.centre.x, ps.centre.y, ps.centre.z, ps.spacing, double(ps.profile.size()),
+                       ps.profile.empty() ? 0.0 : double(ps.profile[0].size()), double(ps.x0), double(ps.y0),
+                       double(ps.size), double(ps.columns.size())};
+    comm.broadcast(head, sizeof head);
+    ps.centre = {head[0], head[1], head[2]};
+    ps.spacing = head[3];
+    ps.profile.resize(std::size_t(head[4]));
+    ps.x0 = int(head[6]);
+    ps.y0 = int(head[7]);
+    ps.size = int(head[8]);
+    ps.columns.resize(std::size_t(head[9]));
+    for (std::vector<float>& f : ps.profile) {
+      f.resize(std::size_t(head[5]));
+      comm.broadcast(f.data(), f.size() * sizeof(float));
+    }
+    for (std::vector<float>& c : ps.columns) {
+      c.resize(std::size_t(ps.size) * std::size_t(ps.size));
+      comm.broadcast(c.data(), c.size() * sizeof(float));
+    }
+  }
+  return out;
 }
 
 // Every rank gets rank 0's prepared image and its numbers.
@@ -187,6 +279,7 @@ void save_photo_views(const PhotoSetup& s, const ReconstructJob& job, const Imag
   write_fits_image((vf.parent_path() / name).string(), img, fits_cards);
   ViewSet set{job.geometry, job.views, "", job.support_radius, job.options.emission_radius, job.exact_earth};
   set.constraint_power = job.constraint_power;
+  set.point_sources = job.point_sources;
   if (s.cameras.symmetry == Symmetry::axial) {
     set.axis_angle_deg = job_axis_angle;
     set.inclination_deg = s.cameras.inclination_deg;
@@ -295,6 +388,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
                  cs.inclination_deg != 0 ? fmt::format(", inclined {:.1f} deg", cs.inclination_deg).c_str() : "",
                  job.views.size(),
                  cs.distribution == Distribution::uniform ? "uniform" : "random", cs.jitter);
+  job.point_sources = kept_star_balls(prep, job.views[0], job.geometry, comm);
   photo_data(job, prep, comm);
   if (s.abel_start) job.initial = abel_start(img, axial, prep.axis_angle, axial ? cs.jitter : 0.0, cs.inclination_deg);
   if (!s.save_views.empty() && comm.rank() == 0) save_photo_views(s, job, img, out.fits_cards, prep.axis_angle);
@@ -330,6 +424,7 @@ ReconstructJob views_file_job(const std::string& path, bool use_start, const Com
   job.options.emission_radius = set.emission_radius;
   job.exact_earth = set.earth_columns;
   job.constraint_power = set.constraint_power;
+  job.point_sources = set.point_sources;
   if (!set.start.empty() && use_start) {
     // The run this views file was saved from started here.
     const auto start = std::make_shared<const Volume>(read_volume(resolve_image_path(path, set.start)));
@@ -399,9 +494,22 @@ TauField automatic_tau(const ReconstructJob& job, bool axial, Vec3 axis, double 
   const std::vector<View> views = solve_views(job);
   static const Comm local;  // the operator keeps a reference
   const auto a = make_operator(g, views, job.backend, hold ? local : comm);
+  // A kept central star's light (job.point_sources) counts as it did while
+  // the star was in the photograph: in every view that shares the Earth
+  // view's image (a photograph's copies), so that holding the star apart
+  // leaves τ, and the nebula's solution, as they were (without it, τ fell
+  // 17× on Abell 39, whose star set max 2Aᵀb, and the clutter doubled).
+  std::vector<std::shared_ptr<const std::vector<float>>> images = job.channel_images[0];
+  if (!job.point_sources.empty() && !job.views.empty()) {
+    std::vector<float> with = point_source_light(job.point_sources, 0, job.views[0], job.geometry);
+    const auto earth = images[0];
+    for (std::size_t i = 0; i < with.size() && i < earth->size(); ++i) with[i] += (*earth)[i];
+    const auto shared = std::make_shared<const std::vector<float>>(std::move(with));
+    for (auto& img : images)
+      if (img == earth) img = shared;
+  }
   std::vector<float> b;
-  for (const auto& img : hold ? scaled_images(job.channel_images[0], job.views, views) : job.channel_images[0])
-    b.insert(b.end(), img->begin(), img->end());
+  for (const auto& img : hold ? scaled_images(images, job.views, views) : images) b.insert(b.end(), img->begin(), img->end());
   Field atb = a->make_domain();
   a->adjoint(b.data(), atb);
   double mx = 0;

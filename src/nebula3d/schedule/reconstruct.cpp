@@ -1,4 +1,5 @@
 #include "nebula3d/schedule/reconstruct.h"
+#include "nebula3d/symmetry/abel.h"
 
 #include <chrono>
 #include <cstdio>
@@ -742,6 +743,7 @@ class ScheduleRun {
   void store(int ch, Field& x) {
     const Box3& brick = out_.box;
     if (x.storage_size() == 0) x = Field(job_.geometry, brick);
+    for (const PointSource& ps : job_.point_sources) add_point_source(ps, ch, x);
     for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t row) {
       const Index3 e = brick.extent();
       float* dst = out_.data.data() +

@@ -57,6 +57,9 @@ struct ReconstructJob {
   double support_radius = 0;
   double depth_tilt = 0;  // EqualityConstraint::depth_tilt (an ensemble member's depth prior)
   int constraint_power = 1;  // EqualityConstraint::weight_power (photographs: 2)
+  // Balls added to each channel of the result (a kept central star,
+  // geometry/view.h PointSource); the solver never sees them.
+  std::vector<PointSource> point_sources;
   // > 1: the run is one of an ensemble's members, beside which the ensemble
   // holds its mean (all channels) and the luminance's mean and sum of
   // squares (schedule/ensemble.cpp), counted in job_memory_bytes.

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
+#include <utility>
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/parallel.h"
@@ -260,27 +262,157 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double
   }, 16);
 }
 
+namespace {
+
+// The azimuthal mean of channel `ch` of `image` about pixel (cc, cr) at radii
+// k·step pixels, k < nodes (bilinear samples, one a pixel of arc).
+std::vector<double> azimuthal_mean(const Image& image, int ch, double cc, double cr, int nodes, double step) {
+  const Image plane = image.channels == 1 ? image : image.channel(ch);
+  std::vector<double> p(nodes, 0.0);
+  for (int k = 0; k < nodes; ++k) {
+    const int m = std::max(8, int(std::ceil(2 * 3.14159265358979323846 * k * step)));
+    double sum = 0;
+    for (int q = 0; q < m; ++q) {
+      const double phi = 2 * 3.14159265358979323846 * (q + 0.5) / m;
+      sum += sample(plane, cc + k * step * std::cos(phi), cr - k * step * std::sin(phi));
+    }
+    p[k] = sum / m;
+  }
+  return p;
+}
+
+}  // namespace
+
 void spherical_inversion(const Image& image, Field& x) {
   require(image.channels == 1, "spherical_inversion takes one channel");
   const VolumeGeometry& g = x.geometry();
   const double h = g.voxel_size;
-  const double cc = 0.5 * (image.width - 1), cr = 0.5 * (image.height - 1);
   const int nodes = int(std::ceil(0.5 * std::hypot(image.width, image.height))) + 2;
-  // The azimuthal mean at radius k pixels.
-  std::vector<double> p(nodes, 0.0);
-  for (int k = 0; k < nodes; ++k) {
-    const int m = std::max(8, int(std::ceil(2 * 3.14159265358979323846 * k)));
-    double sum = 0;
-    for (int q = 0; q < m; ++q) {
-      const double phi = 2 * 3.14159265358979323846 * (q + 0.5) / m;
-      sum += sample(image, cc + k * std::cos(phi), cr - k * std::sin(phi));
-    }
-    p[k] = sum / m;
-  }
-  const std::vector<double> f = abel_invert(p, h);
+  const std::vector<double> f =
+      abel_invert(azimuthal_mean(image, 0, 0.5 * (image.width - 1), 0.5 * (image.height - 1), nodes, 1.0), h);
   for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t row) {
     float* out = x.data() + row;
     for (int i = i0; i < i1; ++i) out[i - i0] = float(profile_at(f, norm(g.voxel_position(i, j, k)), h));
+  });
+}
+
+namespace {
+
+// The sum along z of the ball's profile over voxel column (i, j) of the
+// whole grid, times the voxel edge (the grid-aligned projector's line
+// integral of the trilinear field, a trapezoid sum).
+double ball_column(const std::vector<double>& f, double spacing, Vec3 centre, const VolumeGeometry& g, int i, int j) {
+  double sum = 0;
+  for (int k = 0; k < g.size.z; ++k) sum += profile_at(f, norm(g.voxel_position(i, j, k) - centre), spacing);
+  return sum * g.voxel_size;
+}
+
+// Where the Earth view is grid-aligned (along −z, its pixel (c, r) on voxel
+// column (i0 + c, j0 − r) of `g`): (i0, j0).
+std::optional<std::pair<int, int>> aligned_origin(const View& earth, const VolumeGeometry& g) {
+  const Vec3 o = g.to_grid(earth.ray_origin(0, 0)), dc = g.to_grid(earth.ray_origin(1, 0)) - o,
+             dr = g.to_grid(earth.ray_origin(0, 1)) - o;
+  const bool aligned = norm(earth.direction - Vec3{0, 0, -1}) < 1e-9 && norm(dc - Vec3{1, 0, 0}) < 1e-9 &&
+                       norm(dr - Vec3{0, -1, 0}) < 1e-9 && std::abs(o.x - std::round(o.x)) < 1e-6 &&
+                       std::abs(o.y - std::round(o.y)) < 1e-6;
+  if (!aligned) return std::nullopt;
+  return std::pair{int(std::lround(o.x)), int(std::lround(o.y))};
+}
+
+}  // namespace
+
+PointSource point_source_ball(const Image& light, double u, double v, double radius, const View& earth,
+                              const VolumeGeometry& g) {
+  require(radius > 0, "a point source needs a positive radius");
+  // Half-pixel nodes: a star is a few pixels wide, and the ball is sampled
+  // at the voxels' centres, whose Earth-view column sums are then the mean
+  // profile at each pixel's distance from (u, v) (a trapezoid sum along the
+  // column, exact to ~1e-9 for a Gaussian of σ ≥ 1 voxel).
+  const double step = 0.5;
+  const int nodes = int(std::ceil(radius / step)) + 2;
+  PointSource s;
+  s.centre = earth.ray_origin(u, v);
+  s.spacing = step * earth.pixel_size;
+  for (int ch = 0; ch < light.channels; ++ch) {
+    std::vector<double> p = azimuthal_mean(light, ch, u, v, nodes, step);
+    p.back() = 0;  // the ball ends within its nodes
+    const std::vector<double> f = abel_invert(p, s.spacing);
+    s.profile.emplace_back(f.begin(), f.end());
+  }
+  if (const auto o = aligned_origin(earth, g)) {
+    const int c0 = std::max(0, int(std::floor(u - radius))), c1 = std::min(light.width - 1, int(std::ceil(u + radius)));
+    const int r0 = std::max(0, int(std::floor(v - radius))), r1 = std::min(light.height - 1, int(std::ceil(v + radius)));
+    const int size = std::max(c1 - c0, r1 - r0) + 1;
+    s.x0 = o->first + c0;
+    s.y0 = o->second - (r0 + size - 1);
+    s.size = size;
+    for (int ch = 0; ch < light.channels; ++ch) {
+      std::vector<float> sums(std::size_t(size) * size, 0.0f);
+      for (int r = r0; r < std::min(light.height, r0 + size); ++r)
+        for (int c = c0; c < std::min(light.width, c0 + size); ++c) {
+          const int i = o->first + c, j = o->second - r;
+          sums[std::size_t(j - s.y0) * size + std::size_t(i - s.x0)] = light.at(c, r, ch);
+        }
+      s.columns.push_back(std::move(sums));
+    }
+  }
+  return s;
+}
+
+std::vector<float> point_source_light(const std::vector<PointSource>& sources, int channel, const View& earth,
+                                      const VolumeGeometry& g) {
+  std::vector<float> light(std::size_t(earth.pixel_count()), 0.0f);
+  const auto o = aligned_origin(earth, g);
+  if (!o) return light;
+  for (const PointSource& s : sources) {
+    if (channel >= int(s.columns.size())) continue;
+    for (int b = 0; b < s.size; ++b)
+      for (int a = 0; a < s.size; ++a) {
+        const int c = s.x0 + a - o->first, r = o->second - (s.y0 + b);
+        if (c >= 0 && r >= 0 && c < earth.width && r < earth.height)
+          light[std::size_t(r) * earth.width + c] += s.columns[std::size_t(channel)][std::size_t(b) * s.size + a];
+      }
+  }
+  return light;
+}
+
+void add_point_source(const PointSource& source, int channel, Field& x) {
+  if (channel < 0 || channel >= int(source.profile.size())) return;
+  const std::vector<double> f(source.profile[std::size_t(channel)].begin(), source.profile[std::size_t(channel)].end());
+  const double reach = source.spacing * double(f.size());
+  const VolumeGeometry& g = x.geometry();
+  // Each column's scale: its wanted sum over the ball's own (1 outside the
+  // square; 0 where the ball's sum is below 1e-4 of its peak, which only its
+  // outermost wing reaches).
+  std::vector<double> scale;
+  if (source.size > 0 && channel < int(source.columns.size())) {
+    const std::vector<float>& want = source.columns[std::size_t(channel)];
+    scale.assign(want.size(), 0.0);
+    std::vector<double> have(want.size(), 0.0);
+    double peak = 0;
+    for (int b = 0; b < source.size; ++b)
+      for (int a = 0; a < source.size; ++a) {
+        const int i = source.x0 + a, j = source.y0 + b;
+        if (i < 0 || j < 0 || i >= g.size.x || j >= g.size.y) continue;
+        have[std::size_t(b) * source.size + a] = ball_column(f, source.spacing, source.centre, g, i, j);
+        peak = std::max(peak, have[std::size_t(b) * source.size + a]);
+      }
+    for (std::size_t q = 0; q < want.size(); ++q)
+      scale[q] = have[q] > 1e-4 * peak ? want[q] / have[q] : 0.0;
+  }
+  for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t row) {
+    const Vec3 d = g.voxel_position(i0, j, k) - source.centre;
+    if (d.y * d.y + d.z * d.z >= reach * reach) return;  // the row misses the ball
+    float* out = x.data() + row;
+    for (int i = i0; i < i1; ++i) {
+      const double r = norm(g.voxel_position(i, j, k) - source.centre);
+      if (r >= reach) continue;
+      double value = profile_at(f, r, source.spacing);
+      const int a = i - source.x0, b = j - source.y0;
+      if (!scale.empty() && a >= 0 && b >= 0 && a < source.size && b < source.size)
+        value *= scale[std::size_t(b) * source.size + a];
+      out[i - i0] += float(value);
+    }
   });
 }
 

@@ -29,6 +29,7 @@
 
 #include "nebula3d/geometry/grid.h"
 #include "nebula3d/core/image.h"
+#include "nebula3d/geometry/view.h"
 
 namespace neb {
 
@@ -74,5 +75,25 @@ std::vector<std::vector<double>> tilt_averaged(const std::vector<std::vector<dou
                                                double jitter_deg);
 // The same for a spherically symmetric field about the centre.
 void spherical_inversion(const Image& image, Field& x);
+
+// A point source's ball (geometry/view.h PointSource) from its light alone:
+// `light` (the star less the nebula beneath it, in the Earth view's pixels,
+// every channel), its azimuthal mean about pixel (u, v) out to `radius`
+// pixels on nodes half a pixel apart, inverted per channel, centred where
+// the Earth view's ray through (u, v) meets the plane of the sky through the
+// volume's centre. Its Earth view is that mean profile about (u, v); where
+// the Earth view is grid-aligned (along −z, its pixels on the columns of
+// `g`), the ball's columns are also scaled to the light itself
+// (PointSource::columns), so that the Earth view is the star.
+PointSource point_source_ball(const Image& light, double u, double v, double radius, const View& earth,
+                              const VolumeGeometry& g);
+// The Earth view's light of the balls that have columns (their column
+// sums at the Earth view's pixels, grid-aligned as point_source_ball makes
+// them; zero elsewhere): what was taken out of the photograph.
+std::vector<float> point_source_light(const std::vector<PointSource>& sources, int channel, const View& earth,
+                                      const VolumeGeometry& g);
+// Adds channel `channel` of the ball to `x` (any brick; nothing where the
+// source has no such channel). Test: symmetry_test Abel.PointSourceBall*.
+void add_point_source(const PointSource& source, int channel, Field& x);
 
 }  // namespace neb
