@@ -1012,9 +1012,11 @@ TEST(Jobs, CompareReplaysTheRecordedPreparation) {
     ASSERT_TRUE(r.recorded);
     const Image again = prepare_photograph(read_image(path), r.prepare).image;
     ASSERT_EQ(again.data.size(), job.prepared.image.data.size()) << "variant " << variant;
+    // The job's image less a kept star's light (held apart as a ball), which compare sees.
+    const std::vector<float>& light = job.prepared.kept_light.data;
     double diff = 0;
     for (std::size_t i = 0; i < again.data.size(); ++i)
-      diff = std::max(diff, double(std::abs(again.data[i] - job.prepared.image.data[i])));
+      diff = std::max(diff, double(std::abs(again.data[i] - job.prepared.image.data[i] - (light.empty() ? 0 : light[i]))));
     EXPECT_LT(diff, 1e-6) << "variant " << variant;
     EXPECT_EQ(r.prepare.keep_stars, s.prepare.keep_stars);
     EXPECT_EQ(r.prepare.background, s.prepare.background);

@@ -203,11 +203,9 @@ void write_views_file(const std::string& path, const ViewSet& set) {
   if (std::isfinite(set.inclination_deg)) doc["inclination_deg"] = set.inclination_deg;
   if (!set.point_sources.empty()) {
     json sources = json::array();
-    for (const PointSource& ps : set.point_sources)
-    {
+    for (const PointSource& ps : set.point_sources) {
       json js = {{"centre", vec3_json(ps.centre)}, {"spacing", ps.spacing}, {"profile", ps.profile}};
-      if (ps.size > 0)
-        js["columns"] = {{"x0", ps.x0}, {"y0", ps.y0}, {"size", ps.size}, {"sums", ps.columns}};
+      if (ps.size > 0) js["columns"] = {{"x0", ps.x0}, {"y0", ps.y0}, {"size", ps.size}, {"sums", ps.columns}};
       sources.push_back(js);
     }
     doc["point_sources"] = sources;
