@@ -271,7 +271,8 @@ std::function<void(int, Field&)> abel_start(const Image& img, bool axial, double
 }
 
 // --save-views: the prepared image (and FISTA's start) beside the views
-// file, so that `reconstruct --views-file` reproduces this run exactly.
+// file, so that `reconstruct --views-file` reproduces this run (closely, not
+// always bit for bit: docs/guide.md).
 void save_photo_views(const PhotoSetup& s, const ReconstructJob& job, const Image& img,
                       const std::vector<std::string>& fits_cards, double job_axis_angle) {
   const std::filesystem::path vf(s.save_views);
