@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <map>
 #include <sstream>
+#include <type_traits>
 
 #include <fmt/core.h>
 
@@ -128,15 +129,14 @@ void prepare_on_root(const PhotoSetup& s, bool axial, bool talk, PhotoJob& out) 
   }
 }
 
-// The kept stars' balls (rank 0 makes them from the prepared image's kept
-// light; every rank gets them). Each star takes the kept light nearer to it
+// The kept stars' balls, from the prepared image's kept light (every rank
+// makes the same from the shared preparation). Each star takes the kept light nearer to it
 // than to any other kept star, all of it (a saturated star's footprint holds
 // its halo and spikes' roots, which a fixed radius missed: Jones–Emberson 1's
 // Earth error rose by 0.005), about its light-weighted centroid there.
-std::vector<PointSource> kept_star_balls(const PreparedImage& pr, const View& earth, const VolumeGeometry& g,
-                                         const Comm& comm) {
+std::vector<PointSource> kept_star_balls(const PreparedImage& pr, const View& earth, const VolumeGeometry& g) {
   std::vector<PointSource> out;
-  if (comm.rank() == 0 && !pr.kept_light.data.empty()) {
+  if (!pr.kept_light.data.empty()) {
     const Image& light = pr.kept_light;
     const int n = light.width;
     const double scale = double(n) / pr.input_box.width();
@@ -179,30 +179,6 @@ std::vector<PointSource> kept_star_balls(const PreparedImage& pr, const View& ea
       out.push_back(point_source_ball(own, u, v, reach, earth, g));
     }
   }
-  std::uint64_t count = out.size();
-  comm.broadcast(&count, sizeof count);
-  out.resize(count);
-  for (PointSource& ps : out) {
-    double head[10] = {ps.centre.x, ps.centre.y, ps.centre.z, ps.spacing, double(ps.profile.size()),
-                       ps.profile.empty() ? 0.0 : double(ps.profile[0].size()), double(ps.x0), double(ps.y0),
-                       double(ps.size), double(ps.columns.size())};
-    comm.broadcast(head, sizeof head);
-    ps.centre = {head[0], head[1], head[2]};
-    ps.spacing = head[3];
-    ps.profile.resize(std::size_t(head[4]));
-    ps.x0 = int(head[6]);
-    ps.y0 = int(head[7]);
-    ps.size = int(head[8]);
-    ps.columns.resize(std::size_t(head[9]));
-    for (std::vector<float>& f : ps.profile) {
-      f.resize(std::size_t(head[5]));
-      comm.broadcast(f.data(), f.size() * sizeof(float));
-    }
-    for (std::vector<float>& c : ps.columns) {
-      c.resize(std::size_t(ps.size) * std::size_t(ps.size));
-      comm.broadcast(c.data(), c.size() * sizeof(float));
-    }
-  }
   return out;
 }
 
@@ -220,6 +196,13 @@ void share_preparation(PreparedImage& prep, const Comm& comm) {
   prep.nebula_radius = shared[3];
   prep.fwhm = shared[4];
   prep.input_box = {int(shared[5]), int(shared[6]), int(shared[7]), int(shared[8])};
+  // The kept stars' light and centroids (kept_star_balls).
+  broadcast_image(prep.kept_light, comm);
+  std::uint64_t kept = prep.kept_stars.size();
+  comm.broadcast(&kept, sizeof kept);
+  prep.kept_stars.resize(kept);
+  static_assert(std::is_trivially_copyable_v<PreparedImage::KeptStar>);
+  comm.broadcast(prep.kept_stars.data(), kept * sizeof(PreparedImage::KeptStar));
 }
 
 // The data b: each channel of the prepared image, stored once for all views,
@@ -389,7 +372,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
                  cs.inclination_deg != 0 ? fmt::format(", inclined {:.1f} deg", cs.inclination_deg).c_str() : "",
                  job.views.size(),
                  cs.distribution == Distribution::uniform ? "uniform" : "random", cs.jitter);
-  job.point_sources = kept_star_balls(prep, job.views[0], job.geometry, comm);
+  job.point_sources = kept_star_balls(prep, job.views[0], job.geometry);
   photo_data(job, prep, comm);
   if (s.abel_start) job.initial = abel_start(img, axial, prep.axis_angle, axial ? cs.jitter : 0.0, cs.inclination_deg);
   if (!s.save_views.empty() && comm.rank() == 0) save_photo_views(s, job, img, out.fits_cards, prep.axis_angle);
