@@ -229,6 +229,45 @@ TEST(Abel, AxisymmetricFieldRecoveredAtAnyAngle) {
   }
 }
 
+TEST(Abel, AxialInversionKeepsThinWallsOnAnEvenGrid) {
+  // Two thin-walled shells along the axis (walls σ 1.2 voxels), sampled at
+  // the voxels' centres and projected by the exact projector, as the
+  // phantoms are. An even grid's centre lies between pixels: with the lines
+  // and nodes on the pixels' centres no sample is interpolated, and the
+  // inversion's own Earth view is within 1 % of the image (measured 0.39 %;
+  // with nodes at whole pixels from the centre, sampled bilinearly as before
+  // 2026-12-22, 5.6 %, bicubically 3.3 %). The axis along the grid's rows
+  // (90°) is the same case turned.
+  const int n = 48;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  for (double theta : {0.0, 90.0}) {
+    const double t = theta * M_PI / 180;
+    const Vec3 a{-std::sin(t), std::cos(t), 0};
+    Field truth(g, Box3::whole(g));
+    for (int k = 0; k < n; ++k)
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) {
+          const Vec3 p = g.voxel_position(i, j, k);
+          const double s = dot(p, a), rho = norm(p - s * a);
+          const double r = std::hypot(std::abs(s) - 9, rho);
+          truth.at(i, j, k) = float(std::exp(-(r - 8) * (r - 8) / (2 * 1.44)));
+        }
+    Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
+    Image img(n, n, 1);
+    earth.forward(truth, img.data.data());
+    Field f(g, Box3::whole(g));
+    axial_inversion(img, theta, f);
+    std::vector<float> back(std::size_t(n) * n);
+    earth.forward(f, back.data());
+    double d2 = 0, i2 = 0;
+    for (std::size_t i = 0; i < back.size(); ++i) {
+      d2 += (back[i] - img.data[i]) * (back[i] - img.data[i]);
+      i2 += double(img.data[i]) * img.data[i];
+    }
+    EXPECT_LT(std::sqrt(d2 / i2), 0.01) << theta;
+  }
+}
+
 // A profile table f(s, ρ) (profiles[reach + s][ρ], node units) from a function.
 template <class F>
 std::vector<std::vector<double>> profile_table(int reach, F f) {

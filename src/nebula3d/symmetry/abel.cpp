@@ -23,10 +23,11 @@ double segment(double alpha, double beta, double a, double b, double x) {
   return prim(b) - prim(a);
 }
 
-// The projection at x of the hat function of node k (nodes k·Δ; node 0's
-// hat is the half hat on [0, Δ]).
-double hat_projection(int k, double spacing, double x) {
-  const double rk = k * spacing, lo = std::max(0.0, rk - spacing), hi = rk + spacing;
+// The projection at x ≥ r_0 of the hat function of node k (nodes
+// r_k = (k + o)·Δ; with o = 0 node 0's hat is the half hat on [0, Δ], with
+// o > 0 the profile is flat on [0, r_0], which no x ≥ r_0 sees).
+double hat_projection(int k, double spacing, double x, double offset) {
+  const double rk = (k + offset) * spacing, lo = std::max(0.0, rk - spacing), hi = rk + spacing;
   if (x >= hi) return 0;
   double s = 0;
   // Rising part on [r_{k−1}, r_k]: (r − r_{k−1})/Δ; falling on [r_k, r_{k+1}]: (r_{k+1} − r)/Δ.
@@ -35,7 +36,12 @@ double hat_projection(int k, double spacing, double x) {
   return 2 * s;
 }
 
-// Bilinear sample of a one-channel image at pixel coordinates (c, r), zero outside.
+// Bilinear sample of a one-channel image at pixel coordinates (c, r), zero
+// outside. (Bicubic samples were tried, 2026-12-22: the bipolar phantom's
+// bare inversion about an axis at 30° missed its Earth view by 2.4 % instead
+// of 3.8 %, but the blur of bilinear samples keeps a photograph's noise out
+// of the symmetric model, and without it the streaks of the 18 photographs'
+// novel views rose by 5 %: docs/validation.md.)
 double sample(const Image& img, double c, double r) {
   const int c0 = int(std::floor(c)), r0 = int(std::floor(r));
   const double fc = c - c0, fr = r - r0;
@@ -45,9 +51,20 @@ double sample(const Image& img, double c, double r) {
   return (1 - fr) * ((1 - fc) * at(c0, r0) + fc * at(c0 + 1, r0)) + fr * ((1 - fc) * at(c0, r0 + 1) + fc * at(c0 + 1, r0 + 1));
 }
 
-// Linear interpolation of a profile on nodes k·Δ (zero beyond the last).
-double profile_at(const std::vector<double>& f, double rho, double spacing) {
-  const double u = rho / spacing;
+// Catmull–Rom weights of the four taps about t ∈ [0, 1) (interpolating,
+// exact for quadratics).
+void catmull_rom(double t, double w[4]) {
+  const double t2 = t * t, t3 = t2 * t;
+  w[0] = 0.5 * (-t3 + 2 * t2 - t);
+  w[1] = 0.5 * (3 * t3 - 5 * t2 + 2);
+  w[2] = 0.5 * (-3 * t3 + 4 * t2 + t);
+  w[3] = 0.5 * (t3 - t2);
+}
+
+// Linear interpolation of a profile on nodes (k + o)·Δ (zero beyond the
+// last, flat within the first).
+double profile_at(const std::vector<double>& f, double rho, double spacing, double offset = 0) {
+  const double u = std::max(0.0, rho / spacing - offset);
   const int k = int(u);
   if (k + 1 >= int(f.size())) return k < int(f.size()) ? f[k] * (1 - (u - k)) : 0.0;
   return f[k] + (u - k) * (f[k + 1] - f[k]);
@@ -55,10 +72,11 @@ double profile_at(const std::vector<double>& f, double rho, double spacing) {
 
 }  // namespace
 
-std::vector<double> abel_matrix(int nodes, double spacing) {
+std::vector<double> abel_matrix(int nodes, double spacing, double offset) {
   std::vector<double> m(std::size_t(nodes) * nodes, 0.0);
   for (int i = 0; i < nodes; ++i)
-    for (int k = i; k < nodes; ++k) m[std::size_t(i) * nodes + k] = hat_projection(k, spacing, i * spacing);
+    for (int k = i; k < nodes; ++k)
+      m[std::size_t(i) * nodes + k] = hat_projection(k, spacing, (i + offset) * spacing, offset);
   return m;
 }
 
@@ -87,7 +105,7 @@ std::vector<double> abel_invert(const std::vector<double>& p, const std::vector<
 }
 
 std::vector<std::vector<double>> tilt_averaged(const std::vector<std::vector<double>>& profiles, int reach,
-                                               double jitter_deg) {
+                                               double jitter_deg, double along_offset, double node_offset) {
   const int lines = int(profiles.size()), nodes = profiles.empty() ? 0 : int(profiles.front().size());
   const double J = jitter_deg * 3.14159265358979323846 / 180;
   if (!(J > 0) || nodes < 2) return profiles;
@@ -103,27 +121,23 @@ std::vector<std::vector<double>> tilt_averaged(const std::vector<std::vector<dou
   // Catmull–Rom in both (bilinear interpolation would add a blur of its own,
   // variance up to ⅙ node² a direction); beyond the table the profile is 0,
   // and ρ < 0 is the meridional plane's other half (the field is axisymmetric).
-  const auto taps = [](double t, double w[4]) {
-    const double t2 = t * t, t3 = t2 * t;
-    w[0] = 0.5 * (-t3 + 2 * t2 - t);
-    w[1] = 0.5 * (3 * t3 - 5 * t2 + 2);
-    w[2] = 0.5 * (-3 * t3 + 4 * t2 + t);
-    w[3] = 0.5 * (t3 - t2);
-  };
+  // Node j < 0 lies at ρ = j + o < 0, the mirror of node −j (o = 0) or
+  // −j − 1 (o = ½).
+  const auto mirrored = [node_offset](int j) { return j >= 0 ? j : node_offset > 0 ? -j - 1 : -j; };
   const auto at = [&](double s, double rho) {
-    const double u = s + reach, v = std::abs(rho);
+    const double u = s - along_offset + reach, v = std::abs(rho) - node_offset;
     const int l = int(std::floor(u)), k = int(std::floor(v));
     if (l < -1 || l >= lines || k >= nodes) return 0.0;  // every tap beyond the table
     double wu[4], wv[4];
-    taps(u - l, wu);
-    taps(v - k, wv);
+    catmull_rom(u - l, wu);
+    catmull_rom(v - k, wv);
     double sum = 0;
     for (int a = 0; a < 4; ++a) {
       const int li = l - 1 + a;
       if (li < 0 || li >= lines) continue;
       const std::vector<double>& line = profiles[std::size_t(li)];
       for (int b = 0; b < 4; ++b) {
-        const int ki = std::abs(k - 1 + b);
+        const int ki = mirrored(k - 1 + b);
         if (ki < nodes) sum += wu[a] * wv[b] * line[std::size_t(ki)];
       }
     }
@@ -135,12 +149,13 @@ std::vector<std::vector<double>> tilt_averaged(const std::vector<std::vector<dou
   double outermost = -1;
   for (int l = 0; l < lines; ++l)
     for (int k = 0; k < nodes; ++k)
-      if (profiles[std::size_t(l)][std::size_t(k)] != 0) outermost = std::max(outermost, std::hypot(l - reach, k));
+      if (profiles[std::size_t(l)][std::size_t(k)] != 0)
+        outermost = std::max(outermost, std::hypot(l - reach + along_offset, k + node_offset));
   std::vector<std::vector<double>> out(std::size_t(lines), std::vector<double>(std::size_t(nodes), 0.0));
   parallel_for(lines, [&](std::int64_t l) {
-    const double s = double(l - reach);
+    const double s = double(l - reach) + along_offset;
     for (int k = 0; k < nodes; ++k) {
-      const double radius = std::hypot(s, double(k)), beta = std::atan2(double(k), s);
+      const double radius = std::hypot(s, k + node_offset), beta = std::atan2(k + node_offset, s);
       if (radius > outermost + 3) continue;
       // Bins of α at most one node of arc wide (Catmull–Rom between them),
       // each weighted by its exact mass.
@@ -168,20 +183,30 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double
   const double ax = -std::sin(t), ay = std::cos(t);  // the axis in the sky plane (x right, y up)
   const double ex = std::cos(t), ey = std::sin(t);   // across it
   const double cc = 0.5 * (image.width - 1), cr = 0.5 * (image.height - 1);
-  // Lines across the axis at every voxel step along it, reaching the image's corners.
+  // Lines across the axis at every voxel step along it, reaching the image's
+  // corners. Where the axis runs along the pixel grid the lines and their
+  // nodes sit on the pixels' centres (½ off the centre of an even-sized
+  // image), so that no sample is interpolated and the voxels' rows and
+  // columns fall on lines: interpolating at half a pixel, along and across,
+  // blurred the bipolar phantom's shell walls, and its bare inversion missed
+  // its own Earth view by 5.6 % (test: symmetry_test Abel.AxialInversion*).
+  const bool grid_axis = inclination_deg == 0 && (std::abs(ax) < 1e-12 || std::abs(ay) < 1e-12);
+  const auto half = [](double centre) { return centre - std::floor(centre); };
+  const double os = grid_axis ? half(std::abs(ay) > 0.5 ? cr : cc) : 0.0;  // along the axis
+  const double ok = grid_axis ? half(std::abs(ay) > 0.5 ? cc : cr) : 0.0;  // across it
   const int reach = int(std::ceil(0.5 * std::hypot(image.width, image.height))) + 1;
   const int lines = 2 * reach + 1, nodes = reach + 1;
   std::vector<std::vector<double>> profiles(lines);
   // Every line has the same nodes: one matrix serves them all (building it
   // per line cost O(N³) logarithms, 40 s of a 512³ colour preview).
-  const std::vector<double> m = abel_matrix(nodes, h);
+  const std::vector<double> m = abel_matrix(nodes, h, ok);
   parallel_for(lines, [&](std::int64_t l) {
-    const double s = double(l - reach);
+    const double s = double(l - reach) + os;
     std::vector<double> p(nodes);
     for (int k = 0; k < nodes; ++k) {
       double sum = 0;
       for (int side : {-1, 1}) {
-        const double wx = s * ax + side * k * ex, wy = s * ay + side * k * ey;  // pixel units
+        const double wx = s * ax + side * (k + ok) * ex, wy = s * ay + side * (k + ok) * ey;  // pixel units
         sum += sample(image, cc + wx, cr - wy);
       }
       p[k] = 0.5 * sum;
@@ -190,13 +215,13 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double
     // volume's units follows with Δ = h.
     profiles[l] = abel_invert(p, m);
   }, 1);
-  profiles = tilt_averaged(profiles, reach, jitter_deg);
+  profiles = tilt_averaged(profiles, reach, jitter_deg, os, ok);
   const Box3 b = x.box();
   const Index3 e = b.extent();
   // The field at ρ from the axis, between lines `line` and `line` + 1.
   const auto between = [&](int line, double frac, double rho) {
-    return (1 - frac) * profile_at(profiles[std::size_t(line)], rho, h) +
-           frac * profile_at(profiles[std::size_t(line) + 1], rho, h);
+    return (1 - frac) * profile_at(profiles[std::size_t(line)], rho, h, ok) +
+           frac * profile_at(profiles[std::size_t(line) + 1], rho, h, ok);
   };
   if (inclination_deg != 0) {
     // The axis leans out of the sky plane (cameras.h axial_axis): a voxel
@@ -240,7 +265,7 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double
       const Vec3 p = g.voxel_position(i, j, 0);
       const double px = p.x, py = p.y;
       const double along = px * ax + py * ay, across = px * ex + py * ey;
-      const double u = along / h + reach;
+      const double u = along / h - os + reach;
       const int l = int(std::floor(u));
       Column& c = columns[std::size_t(j - b.lo.y) * e.x + (i - b.lo.x)];
       c = {l >= 0 && l + 1 < lines ? l : -1, float(u - l), across * across};

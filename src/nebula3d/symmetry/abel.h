@@ -33,8 +33,10 @@
 
 namespace neb {
 
-// M for nodes r_k = k·Δ, k < K, sampled at x_i = r_i: P = M f.
-std::vector<double> abel_matrix(int nodes, double spacing);
+// M for nodes r_k = (k + o)·Δ, k < K, sampled at x_i = r_i: P = M f. With
+// o = ½ the nodes are the pixels' distances from a centre between pixels
+// (an even-sized image's), so that no sample is interpolated.
+std::vector<double> abel_matrix(int nodes, double spacing, double offset = 0);
 // P(x_i) of the piecewise-linear profile f (f_K = 0).
 std::vector<double> abel_project(const std::vector<double>& f, double spacing);
 // The non-negative f whose projection is p, by back substitution.
@@ -71,8 +73,10 @@ void axial_inversion(const Image& image, double axis_angle_deg, Field& x, double
 // inversion turns into sharp rings and sheets about the axis (issue #23
 // item 5), is averaged as the views average it; the Earth view's own detail
 // is restored by the hold. Test: symmetry_test Abel.TiltAverage*.
+// `along_offset` and `node_offset` place line l at s = l − reach + along_offset
+// and node k at ρ = k + node_offset (0 or ½).
 std::vector<std::vector<double>> tilt_averaged(const std::vector<std::vector<double>>& profiles, int reach,
-                                               double jitter_deg);
+                                               double jitter_deg, double along_offset = 0, double node_offset = 0);
 // The same for a spherically symmetric field about the centre.
 void spherical_inversion(const Image& image, Field& x);
 
