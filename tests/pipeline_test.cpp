@@ -984,6 +984,31 @@ TEST(Jobs, KeptCentralStarIsHeldApartAsABall) {
   EXPECT_GT(near / all, 0.85);
 }
 
+TEST(Jobs, SupportBallStaysInsideTheCube) {
+  // A nebula framed tightly (its halo reaches the frame's edge). Its support
+  // ball, 1.25 R + 4, would reach past the cube's faces (here 1.66 N/2),
+  // which would then cut the ball's taper off: a flat-faced haze along the
+  // rays in the novel views (issue #23 item 5). It is the cube's inscribed
+  // ball instead, whose taper ends at 0 on the faces.
+  const int n = 64;
+  Image img(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double x = c - 31.5, y = 31.5 - r;
+      img.at(c, r) = float(0.3 * std::exp(-(x * x + 0.4 * y * y) / (2 * 12.0 * 12.0)) + 0.02 * (1 + x / 40));
+    }
+  const std::string dir = test::test_dir("pipeline_test_files");
+  write_fits_image(dir + "/framed.fits", img);
+  PhotoSetup setup;
+  setup.image = dir + "/framed.fits";
+  setup.prepare.size = 64;
+  setup.prepare.crop = CropMode::none;
+  setup.cameras.symmetry = Symmetry::axial;
+  const PhotoJob pj = photo_job(setup, false, Comm::world());
+  EXPECT_GT(1.25 * pj.prepared.nebula_radius + 4, 0.5 * n * 1.2);  // the case: it would reach out
+  EXPECT_DOUBLE_EQ(pj.job.support_radius, 0.5 * n * pj.job.geometry.voxel_size);
+}
+
 TEST(Jobs, CompareReplaysTheRecordedPreparation) {
   // reconstruct records its preparation in the volume's header; compare
   // prepares the photograph again from those keys. The two must see the very

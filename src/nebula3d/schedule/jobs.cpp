@@ -350,7 +350,15 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   // 0.93 → 0.73 %, Jones–Emberson 1 1.73 → 0.97 %), with the Earth-view
   // error from −0.013 (Abell 39) to +0.010 (Jones–Emberson 1). 1.08 R + 2 cut
   // the clutter 4–5× but raised the Earth-view error by up to 0.02.
-  job.support_radius = prep.nebula_radius > 0 ? 1.25 * prep.nebula_radius + 4.0 : 0.0;
+  // The ball stays inside the cube (its inscribed ball, N/2): the framed
+  // region is about 1.2 R wide on each side, so 1.25 R + 4 reached 1.0–1.09
+  // of N/2, and the cube's faces cut the ball's taper off at up to a sixth
+  // of its peak: a flat-faced haze along the rays in the novel views (issue
+  // #23 item 5). Inside the cube the taper ends at 0: the axial photographs'
+  // clutter beyond the disc fell by a quarter (M27 0.39 → 0.24 %, NGC 7008
+  // 0.67 → 0.39 %), their Earth errors within 0.0002 (docs/gallery.md "The
+  // support ball inside the cube").
+  job.support_radius = prep.nebula_radius > 0 ? std::min(1.25 * prep.nebula_radius + 4.0, 0.5 * n) : 0.0;
   // A spherically symmetric nebula is no larger in depth than on the sky, so
   // FISTA keeps its emission inside a ball a little larger than R (a tilted
   // axial nebula is longer in depth than its projection: no ball there).
