@@ -156,6 +156,49 @@ TEST(Stars, PlantedStarsRemovedNebulaKept) {
     }
 }
 
+TEST(Stars, SmallClippedCoresAreStars) {
+  // Bright stars of a 4.5 px PSF whose clipped cores are a few pixels in a
+  // ragged shape, as 8-bit photographs clip them: NGC 7008's star beside the
+  // nebula clipped 4 pixels in a 4 × 2 box, and another 15 in 6 × 7. Their
+  // bounding boxes fail the disc test that keeps elongated clipped rims out,
+  // so before 2026-12-22 such stars stayed in the image, and the axial
+  // inversion made each a ring about the axis. Round unsaturated stars set
+  // the PSF.
+  const int n = 160;
+  std::mt19937 rng(11);
+  std::normal_distribution<float> noise(0.0f, 0.002f);
+  Image img(n, n, 1);
+  for (float& v : img.data) v = 0.01f + noise(rng);
+  auto gauss = [&](double x, double y, double peak) {
+    for (int r = std::max(0, int(y) - 14); r < std::min(n, int(y) + 15); ++r)
+      for (int c = std::max(0, int(x) - 14); c < std::min(n, int(x) + 15); ++c)
+        img.at(c, r) += float(peak * std::exp(-0.5 * ((c - x) * (c - x) + (r - y) * (r - y)) / (1.9 * 1.9)));
+  };
+  for (int k = 0; k < 12; ++k) gauss(15 + 11.3 * k, 20 + 3.1 * (k % 4), 0.3 + 0.03 * k);
+  std::vector<std::pair<int, int>> bright;
+  for (int k = 0; k < 6; ++k) {
+    const int x = 20 + 23 * k, y = 70 + 19 * (k % 3);
+    bright.push_back({x, y});
+    gauss(x, y, 0.9);
+    // The clipped core: 4 pixels in a 4 × 2 box (a disc of that box's
+    // diameter would need 6.3), or 5 in 3 × 3.
+    const std::vector<std::pair<int, int>> core = k % 2 ? std::vector<std::pair<int, int>>{{-1, 0}, {0, 0}, {1, 0}, {2, 1}}
+                                                       : std::vector<std::pair<int, int>>{{-1, -1}, {0, 0}, {1, 0}, {0, 1}, {1, 1}};
+    for (const auto& [dx, dy] : core) img.at(x + dx, y + dy) = 1.0f;
+  }
+  for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
+  const StarField field = detect_stars(img);
+  EXPECT_NEAR(field.fwhm, 4.5, 1.0);
+  int found = 0;
+  for (const auto& [x, y] : bright)
+    for (const Star& s : field.stars)
+      if (std::hypot(s.x - x, s.y - y) <= 2.0) {
+        ++found;
+        break;
+      }
+  EXPECT_EQ(found, 6);
+}
+
 // Issue #23 item 1: a point source whose excess over its surroundings is
 // red line emission stays (NGC 7009's ansae: R ≫ G ≈ B), while stars of
 // every colour go: white, orange, a reddened giant (R > G > B, G/B ≈ 3) and

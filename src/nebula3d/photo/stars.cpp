@@ -108,7 +108,7 @@ class StarDetector {
     for (const auto& [peak, p] : seeds()) {
       if (taken_.at<std::uint8_t>(p.y, p.x)) continue;
       const bool saturated = L_.at<float>(p.y, p.x) >= 0.95 * saturation_;
-      if (saturated && !star_like_blob(blobs_.at<int>(p.y, p.x))) continue;
+      if (saturated && !star_like_blob(blobs_.at<int>(p.y, p.x), true)) continue;
       double shown = 0;
       if (!point_like(p, saturated, walk_limit, shown)) continue;
       // A saturated star sits at its clipped core's centroid, not at the
@@ -122,7 +122,7 @@ class StarDetector {
     // the top-hat misses.
     for (int k = 1; k < blobs_n_; ++k) {
       const cv::Point p(int(std::lround(centres_.at<double>(k, 0))), int(std::lround(centres_.at<double>(k, 1))));
-      if (star_like_blob(k) && !taken_.at<std::uint8_t>(p.y, p.x))
+      if (star_like_blob(k, false) && !taken_.at<std::uint8_t>(p.y, p.x))
         add_star(p, D_.at<float>(p.y, p.x), std::sqrt(stats_.at<int>(k, cv::CC_STAT_AREA) / kPi), true);
     }
   }
@@ -189,11 +189,18 @@ class StarDetector {
 
   // Saturated regions are stars when they are round blobs of at most 0.3 %
   // of the image on a dark surrounding; a clipped nebula core or rim is
-  // larger, elongated, or surrounded by bright nebula.
-  bool star_like_blob(int k) const {
+  // larger, elongated, or surrounded by bright nebula. A clipped core within
+  // a disc of the PSF's FWHM in radius is a few pixels, whose bounding box says
+  // little of its shape: NGC 7008's two bright stars beside the nebula
+  // clipped 4 pixels in a 4 × 2 box and 15 in 6 × 7, under half the disc
+  // test's area, and stayed in the image, where the axial inversion made
+  // each a ring about the axis. A seed on such a core (`seed`) is judged by
+  // its own shape tests (point_like) instead.
+  bool star_like_blob(int k, bool seed) const {
     const int area = stats_.at<int>(k, cv::CC_STAT_AREA);
     const int side = std::max(stats_.at<int>(k, cv::CC_STAT_WIDTH), stats_.at<int>(k, cv::CC_STAT_HEIGHT));
-    if (area > 0.003 * w_ * h_ || area < 0.5 * kPi * 0.25 * side * side) return false;
+    const bool small = area <= kPi * fwhm_ * fwhm_;
+    if (area > 0.003 * w_ * h_ || (!(seed && small) && area < 0.5 * kPi * 0.25 * side * side)) return false;
     return ring_median(L_, centres_.at<double>(k, 0), centres_.at<double>(k, 1), 2.5 * std::sqrt(area / kPi) + 2) <=
            0.3 * saturation_;
   }
