@@ -189,6 +189,21 @@ double lobes(double s, double rho) {
   return std::exp(-(std::abs(s) - d) * (std::abs(s) - d) / (2 * b * b)) * std::exp(-rho * rho / (2 * a * a));
 }
 
+// Relative L2 difference between the exact projector's Earth view of `f`
+// (a whole n³ volume) and `img`.
+double earth_view_error(const Field& f, const Image& img) {
+  const VolumeGeometry& g = f.geometry();
+  Projector earth(g, Box3::whole(g), {earth_view(g.size.x, g.size.y, g.voxel_size)});
+  std::vector<float> back(std::size_t(g.size.x) * g.size.y);
+  earth.forward(f, back.data());
+  double d2 = 0, i2 = 0;
+  for (std::size_t i = 0; i < back.size(); ++i) {
+    d2 += (back[i] - img.data[i]) * (back[i] - img.data[i]);
+    i2 += double(img.data[i]) * img.data[i];
+  }
+  return std::sqrt(d2 / i2);
+}
+
 TEST(Abel, AxisymmetricFieldRecoveredAtAnyAngle) {
   const int n = 48;
   const VolumeGeometry g{{n, n, n}, 1.0};
@@ -217,15 +232,7 @@ TEST(Abel, AxisymmetricFieldRecoveredAtAnyAngle) {
     // The exact projector reproduces the Earth view within 2 % (L2; measured
     // 1.1 %: the sweep samples voxel centres, the projector integrates
     // their trilinear interpolant).
-    Projector earth(g, Box3::whole(g), {earth_view(n, n, 1.0)});
-    std::vector<float> back(std::size_t(n) * n);
-    earth.forward(f, back.data());
-    double d2 = 0, i2 = 0;
-    for (std::size_t i = 0; i < back.size(); ++i) {
-      d2 += (back[i] - img.data[i]) * (back[i] - img.data[i]);
-      i2 += double(img.data[i]) * img.data[i];
-    }
-    EXPECT_LT(std::sqrt(d2 / i2), 0.02) << theta;
+    EXPECT_LT(earth_view_error(f, img), 0.02) << theta;
   }
 }
 
@@ -257,14 +264,7 @@ TEST(Abel, AxialInversionKeepsThinWallsOnAnEvenGrid) {
     earth.forward(truth, img.data.data());
     Field f(g, Box3::whole(g));
     axial_inversion(img, theta, f);
-    std::vector<float> back(std::size_t(n) * n);
-    earth.forward(f, back.data());
-    double d2 = 0, i2 = 0;
-    for (std::size_t i = 0; i < back.size(); ++i) {
-      d2 += (back[i] - img.data[i]) * (back[i] - img.data[i]);
-      i2 += double(img.data[i]) * img.data[i];
-    }
-    EXPECT_LT(std::sqrt(d2 / i2), 0.01) << theta;
+    EXPECT_LT(earth_view_error(f, img), 0.01) << theta;
   }
 }
 
