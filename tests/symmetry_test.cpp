@@ -244,10 +244,10 @@ TEST(Abel, AxialInversionKeepsThinWallsOnAnEvenGrid) {
   // inversion's own Earth view is within 1 % of the image (measured 0.39 %;
   // with nodes at whole pixels from the centre, sampled bilinearly as before
   // 2026-12-22, 5.6 %, bicubically 3.3 %). The axis along the grid's rows
-  // (90°) is the same case turned.
+  // (±90°) and the axis reversed (180°) are the same case turned.
   const int n = 48;
   const VolumeGeometry g{{n, n, n}, 1.0};
-  for (double theta : {0.0, 90.0}) {
+  for (double theta : {0.0, 90.0, 180.0, -90.0}) {
     const double t = theta * M_PI / 180;
     const Vec3 a{-std::sin(t), std::cos(t), 0};
     Field truth(g, Box3::whole(g));
