@@ -199,6 +199,57 @@ TEST(Stars, SmallClippedCoresAreStars) {
   EXPECT_EQ(found, 6);
 }
 
+TEST(Stars, KnotsOnAThinRingKept) {
+  // A thin bright ring (radius 30 px, width σ 1.5 px, as NGC 6369's) with
+  // eight knots on it, twice the PSF's width, and 30 field stars on dark sky.
+  // The top-hat's disc is wider than the ring, so it keeps the ring whole
+  // and leaves nothing under the knots: they passed as bright stars on dark
+  // sky (wider than the PSF is allowed there), and their footprints filled
+  // the ring away. The line openings keep the ring's level along it
+  // (ridge_level), so the knots are on nebula and stay; the field stars
+  // still go.
+  const int n = 192;
+  std::mt19937 rng(13);
+  std::normal_distribution<float> noise(0.0f, 0.002f);
+  Image img(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double rho = std::hypot(c - 96.0, r - 96.0);
+      img.at(c, r) = float(0.01 + 0.35 * std::exp(-(rho - 30) * (rho - 30) / (2 * 1.5 * 1.5))) + noise(rng);
+    }
+  auto gauss = [&](double x, double y, double peak, double sigma) {
+    for (int r = std::max(0, int(y) - 12); r < std::min(n, int(y) + 13); ++r)
+      for (int c = std::max(0, int(x) - 12); c < std::min(n, int(x) + 13); ++c)
+        img.at(c, r) += float(peak * std::exp(-0.5 * ((c - x) * (c - x) + (r - y) * (r - y)) / (sigma * sigma)));
+  };
+  std::vector<std::pair<double, double>> knots, field;
+  for (int k = 0; k < 8; ++k) {
+    const double a = 2 * M_PI * (k + 0.3) / 8;
+    knots.push_back({96 + 30 * std::cos(a), 96 + 30 * std::sin(a)});
+    gauss(knots.back().first, knots.back().second, 0.4, 2.6);
+  }
+  for (int k = 0; k < 30; ++k) {
+    field.push_back({12.0 + 17 * (k % 10), 12.0 + 8 * (k / 10) + (k % 2 ? 0 : 150)});
+    gauss(field.back().first, field.back().second, 0.5 + 0.01 * k, 1.3);
+  }
+  gauss(170, 100, 2.0, 1.3);  // a bright star clips at 1, as the photograph's do
+  for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
+  const StarField sf = detect_stars(img);
+  auto found = [&](const std::vector<std::pair<double, double>>& at) {
+    int m = 0;
+    for (const auto& [x, y] : at)
+      for (const Star& s : sf.stars)
+        if (std::hypot(s.x - x, s.y - y) <= 2.5) {
+          ++m;
+          break;
+        }
+    return m;
+  };
+  EXPECT_NEAR(sf.fwhm, 2.355 * 1.3, 0.7);
+  EXPECT_GE(found(field), 29);
+  EXPECT_LE(found(knots), 1);
+}
+
 // Issue #23 item 1: a point source whose excess over its surroundings is
 // red line emission stays (NGC 7009's ansae: R ≫ G ≈ B), while stars of
 // every colour go: white, orange, a reddened giant (R > G > B, G/B ≈ 3) and

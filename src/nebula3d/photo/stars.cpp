@@ -40,6 +40,28 @@ cv::Mat top_hat(const cv::Mat& lum, double fwhm) {
   return t;
 }
 
+// The level of thin elongated structure under each pixel: the largest of
+// the openings by line segments of 2r + 1 pixels (r = 3 FWHM, the top-hat's
+// radius) at 8 orientations. A star is shorter than the segments in every
+// direction, so this is the sky or the smooth nebula about it; a knot on a
+// filament or a thin rim keeps the filament's level along it, which the
+// top-hat's disc (wider than the rim) does not (test: pipeline_test
+// Stars.KnotsOnAThinRingKept).
+cv::Mat ridge_level(const cv::Mat& lum, double fwhm) {
+  const int r = std::max(3, int(std::ceil(3 * fwhm)));
+  cv::Mat best;
+  for (int k = 0; k < 8; ++k) {
+    cv::Mat line = cv::Mat::zeros(2 * r + 1, 2 * r + 1, CV_8U);
+    const double a = kPi * k / 8;
+    cv::line(line, {int(std::lround(r - r * std::cos(a))), int(std::lround(r - r * std::sin(a)))},
+             {int(std::lround(r + r * std::cos(a))), int(std::lround(r + r * std::sin(a)))}, cv::Scalar(1));
+    cv::Mat o;
+    cv::morphologyEx(lum, o, cv::MORPH_OPEN, line);
+    best = k == 0 ? o : cv::max(best, o);
+  }
+  return best;
+}
+
 // Half-maximum radius of T about a peak in each of 16 directions (walked in
 // quarter pixels, at most `limit`).
 std::vector<float> half_widths(const cv::Mat& t, int x, int y, double limit) {
@@ -129,9 +151,11 @@ class StarDetector {
 
  private:
   // PSF scale: the half-maximum width, in linear light, of the brightest
-  // unsaturated peaks on dark sky (chosen by their displayed significance).
+  // unsaturated peaks on dark sky (chosen by their displayed significance;
+  // not on a thin ridge either, whose maxima along it are as wide as the
+  // ridge is long: ridge_level).
   double estimate_fwhm() const {
-    const cv::Mat t = top_hat(D_, 2.5), tl = top_hat(L_, 2.5);
+    const cv::Mat t = top_hat(D_, 2.5), tl = top_hat(L_, 2.5), rl = ridge_level(L_, 2.5);
     const double sigma = o_.noise > 0 ? o_.noise : noise_of(t);
     cv::Mat dil;
     cv::dilate(t, dil, cv::Mat());
@@ -140,7 +164,7 @@ class StarDetector {
       for (int c = 6; c < w_ - 6; ++c) {
         const float v = t.at<float>(r, c);
         if (v > 10 * sigma && v >= dil.at<float>(r, c) && L_.at<float>(r, c) < 0.95 * saturation_ &&
-            L_.at<float>(r, c) - tl.at<float>(r, c) < 0.1 * tl.at<float>(r, c))
+            std::max(L_.at<float>(r, c) - tl.at<float>(r, c), rl.at<float>(r, c)) < 0.1 * tl.at<float>(r, c))
           peaks.push_back({v, {c, r}});
       }
     std::sort(peaks.begin(), peaks.end(), [](auto& a, auto& b) { return a.first > b.first; });
@@ -158,6 +182,7 @@ class StarDetector {
   void noise_maps() {
     t_ = top_hat(D_, fwhm_);
     t_linear_ = top_hat(L_, fwhm_);
+    ridge_ = ridge_level(L_, fwhm_);
     sigma_ = o_.noise > 0 ? o_.noise : noise_of(t_);
     const int tile = std::max(32, int(16 * fwhm_));
     const int tx = std::max(1, w_ / tile), ty = std::max(1, h_ / tile);
@@ -220,7 +245,7 @@ class StarDetector {
     if (round < (saturated ? 8 : 10)) return false;
     // Wider than the PSF (processed photographs widen bright stars) only on
     // dark sky (5× what lies under it), where no nebula's knot is.
-    const float under = L_.at<float>(p.y, p.x) - linear_peak;
+    const float under = std::max(L_.at<float>(p.y, p.x) - linear_peak, ridge_.at<float>(p.y, p.x));
     // PSF-sized ones must add a quarter to it: fainter ones on a bright
     // nebula hardly show, and the nebula's own fine knots do not.
     if (!saturated && linear_peak < 0.25 * under) return false;
@@ -301,7 +326,7 @@ class StarDetector {
   const double white_;
   cv::Mat L_, D_;
   double saturation_ = 0, fwhm_ = 0, sigma_ = 0;
-  cv::Mat t_, t_linear_, local_, taken_, labels_, blobs_, stats_, centres_;
+  cv::Mat t_, t_linear_, ridge_, local_, taken_, labels_, blobs_, stats_, centres_;
   int blobs_n_ = 0;
   StarField* field_ = nullptr;
 };
