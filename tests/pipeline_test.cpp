@@ -62,13 +62,28 @@ TEST(Prepare, BackgroundLevelFromNoisySky) {
   for (float v : img.data) EXPECT_GE(v, 0.0f);
 }
 
-// A Gaussian point-spread function of peak `peak` at (x, y), σ 1.1 px.
-void add_star(Image& img, double x, double y, double peak) {
-  for (int r = std::max(0, int(y) - 8); r < std::min(img.height, int(y) + 9); ++r)
-    for (int c = std::max(0, int(x) - 8); c < std::min(img.width, int(x) + 9); ++c) {
+// A Gaussian point-spread function of peak `peak` at (x, y), σ 1.1 px unless given.
+void add_star(Image& img, double x, double y, double peak, double sigma = 1.1) {
+  const int reach = std::max(8, int(std::ceil(6 * sigma)));
+  for (int r = std::max(0, int(y) - reach); r < std::min(img.height, int(y) + reach + 1); ++r)
+    for (int c = std::max(0, int(x) - reach); c < std::min(img.width, int(x) + reach + 1); ++c) {
       const double d2 = (c - x) * (c - x) + (r - y) * (r - y);
-      for (int ch = 0; ch < img.channels; ++ch) img.at(c, r, ch) += float(peak * std::exp(-d2 / (2 * 1.1 * 1.1)));
+      for (int ch = 0; ch < img.channels; ++ch) img.at(c, r, ch) += float(peak * std::exp(-d2 / (2 * sigma * sigma)));
     }
+}
+
+// A ring of radius `radius` and width σ `width` about the centre of an n²
+// image, peak `peak` over a sky of 0.01, with noise σ 0.002.
+Image ring_image(int n, double radius, double width, double peak, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> noise(0.0f, 0.002f);
+  Image img(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double rho = std::hypot(c - n / 2.0, r - n / 2.0);
+      img.at(c, r) = float(0.01 + peak * std::exp(-(rho - radius) * (rho - radius) / (2 * width * width))) + noise(rng);
+    }
+  return img;
 }
 
 struct Planted {
@@ -169,11 +184,7 @@ TEST(Stars, SmallClippedCoresAreStars) {
   std::normal_distribution<float> noise(0.0f, 0.002f);
   Image img(n, n, 1);
   for (float& v : img.data) v = 0.01f + noise(rng);
-  auto gauss = [&](double x, double y, double peak) {
-    for (int r = std::max(0, int(y) - 14); r < std::min(n, int(y) + 15); ++r)
-      for (int c = std::max(0, int(x) - 14); c < std::min(n, int(x) + 15); ++c)
-        img.at(c, r) += float(peak * std::exp(-0.5 * ((c - x) * (c - x) + (r - y) * (r - y)) / (1.9 * 1.9)));
-  };
+  const auto gauss = [&](double x, double y, double peak) { add_star(img, x, y, peak, 1.9); };
   for (int k = 0; k < 12; ++k) gauss(15 + 11.3 * k, 20 + 3.1 * (k % 4), 0.3 + 0.03 * k);
   std::vector<std::pair<int, int>> bright;
   for (int k = 0; k < 6; ++k) {
@@ -209,19 +220,8 @@ TEST(Stars, KnotsOnAThinRingKept) {
   // (ridge_level), so the knots are on nebula and stay; the field stars
   // still go.
   const int n = 192;
-  std::mt19937 rng(13);
-  std::normal_distribution<float> noise(0.0f, 0.002f);
-  Image img(n, n, 1);
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c) {
-      const double rho = std::hypot(c - 96.0, r - 96.0);
-      img.at(c, r) = float(0.01 + 0.35 * std::exp(-(rho - 30) * (rho - 30) / (2 * 1.5 * 1.5))) + noise(rng);
-    }
-  auto gauss = [&](double x, double y, double peak, double sigma) {
-    for (int r = std::max(0, int(y) - 12); r < std::min(n, int(y) + 13); ++r)
-      for (int c = std::max(0, int(x) - 12); c < std::min(n, int(x) + 13); ++c)
-        img.at(c, r) += float(peak * std::exp(-0.5 * ((c - x) * (c - x) + (r - y) * (r - y)) / (sigma * sigma)));
-  };
+  Image img = ring_image(n, 30, 1.5, 0.35, 13);
+  const auto gauss = [&](double x, double y, double peak, double sigma) { add_star(img, x, y, peak, sigma); };
   std::vector<std::pair<double, double>> knots, field;
   for (int k = 0; k < 8; ++k) {
     const double a = 2 * M_PI * (k + 0.3) / 8;
@@ -994,14 +994,7 @@ TEST(Ensemble, MeanAndStdAreTheMembersAndKOneIsTheRun) {
 TEST(Jobs, KeptCentralStarIsHeldApartAsABall) {
   const int n = 120;
   auto ring = [&](bool star) {
-    std::mt19937 rng(5);
-    std::normal_distribution<float> noise(0.0f, 0.002f);
-    Image img(n, n, 1);
-    for (int r = 0; r < n; ++r)
-      for (int c = 0; c < n; ++c) {
-        const double rad = std::hypot(c - 60.0, r - 60.0);
-        img.at(c, r) = float(0.01 + 0.4 * std::exp(-(rad - 30) * (rad - 30) / (2 * 5.0 * 5.0))) + noise(rng);
-      }
+    Image img = ring_image(n, 30, 5.0, 0.4, 5);
     if (star) add_star(img, 63.0, 58.5, 0.8);
     return img;
   };
