@@ -72,6 +72,18 @@ void add_star(Image& img, double x, double y, double peak, double sigma = 1.1) {
     }
 }
 
+// How many of the positions `at` have a detected star within `tolerance` px.
+int stars_found_near(const StarField& field, const std::vector<std::pair<double, double>>& at, double tolerance) {
+  int found = 0;
+  for (const auto& [x, y] : at)
+    for (const Star& s : field.stars)
+      if (std::hypot(s.x - x, s.y - y) <= tolerance) {
+        ++found;
+        break;
+      }
+  return found;
+}
+
 // A ring of radius `radius` and width σ `width` about the centre of an n²
 // image, peak `peak` over a sky of 0.01, with noise σ 0.002.
 Image ring_image(int n, double radius, double width, double peak, unsigned seed) {
@@ -186,10 +198,10 @@ TEST(Stars, SmallClippedCoresAreStars) {
   for (float& v : img.data) v = 0.01f + noise(rng);
   const auto gauss = [&](double x, double y, double peak) { add_star(img, x, y, peak, 1.9); };
   for (int k = 0; k < 12; ++k) gauss(15 + 11.3 * k, 20 + 3.1 * (k % 4), 0.3 + 0.03 * k);
-  std::vector<std::pair<int, int>> bright;
+  std::vector<std::pair<double, double>> bright;
   for (int k = 0; k < 6; ++k) {
     const int x = 20 + 23 * k, y = 70 + 19 * (k % 3);
-    bright.push_back({x, y});
+    bright.push_back({double(x), double(y)});
     gauss(x, y, 0.9);
     // The clipped core: 4 pixels in a 4 × 2 box (a disc of that box's
     // diameter would need 6.3), or 5 in 3 × 3.
@@ -200,14 +212,7 @@ TEST(Stars, SmallClippedCoresAreStars) {
   for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
   const StarField field = detect_stars(img);
   EXPECT_NEAR(field.fwhm, 4.5, 1.0);
-  int found = 0;
-  for (const auto& [x, y] : bright)
-    for (const Star& s : field.stars)
-      if (std::hypot(s.x - x, s.y - y) <= 2.0) {
-        ++found;
-        break;
-      }
-  EXPECT_EQ(found, 6);
+  EXPECT_EQ(stars_found_near(field, bright, 2.0), 6);
 }
 
 TEST(Stars, KnotsOnAThinRingKept) {
@@ -235,16 +240,7 @@ TEST(Stars, KnotsOnAThinRingKept) {
   gauss(170, 100, 2.0, 1.3);  // a bright star clips at 1, as the photograph's do
   for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
   const StarField sf = detect_stars(img);
-  auto found = [&](const std::vector<std::pair<double, double>>& at) {
-    int m = 0;
-    for (const auto& [x, y] : at)
-      for (const Star& s : sf.stars)
-        if (std::hypot(s.x - x, s.y - y) <= 2.5) {
-          ++m;
-          break;
-        }
-    return m;
-  };
+  const auto found = [&](const std::vector<std::pair<double, double>>& at) { return stars_found_near(sf, at, 2.5); };
   EXPECT_NEAR(sf.fwhm, 2.355 * 1.3, 0.7);
   EXPECT_GE(found(field), 29);
   EXPECT_LE(found(knots), 1);
