@@ -7,6 +7,7 @@
 
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/parallel.h"
+#include "nebula3d/projectors/earth_columns.h"
 
 namespace neb {
 
@@ -332,16 +333,12 @@ double ball_column(const std::vector<double>& f, double spacing, Vec3 centre, co
   return sum * g.voxel_size;
 }
 
-// Where the Earth view is grid-aligned (along −z, its pixel (c, r) on voxel
-// column (i0 + c, j0 − r) of `g`): (i0, j0).
+// Where the Earth view is the grid-aligned one (projectors/earth_columns.h
+// is_grid_earth_view: its pixel (c, r) on voxel column (i0 + c, j0 − r) of
+// `g`, i0 = 0, j0 = Ny − 1): (i0, j0).
 std::optional<std::pair<int, int>> aligned_origin(const View& earth, const VolumeGeometry& g) {
-  const Vec3 o = g.to_grid(earth.ray_origin(0, 0)), dc = g.to_grid(earth.ray_origin(1, 0)) - o,
-             dr = g.to_grid(earth.ray_origin(0, 1)) - o;
-  const bool aligned = norm(earth.direction - Vec3{0, 0, -1}) < 1e-9 && norm(dc - Vec3{1, 0, 0}) < 1e-9 &&
-                       norm(dr - Vec3{0, -1, 0}) < 1e-9 && std::abs(o.x - std::round(o.x)) < 1e-6 &&
-                       std::abs(o.y - std::round(o.y)) < 1e-6;
-  if (!aligned) return std::nullopt;
-  return std::pair{int(std::lround(o.x)), int(std::lround(o.y))};
+  if (!is_grid_earth_view(g, earth)) return std::nullopt;
+  return std::pair{0, g.size.y - 1};
 }
 
 }  // namespace
