@@ -98,6 +98,15 @@ ViewSet read_views_file(const std::string& path) {
     if (doc.contains("point_sources")) {
       const std::string what = path + ": 'point_sources' must be a list of point sources {centre, spacing, profile}";
       require(doc["point_sources"].is_array(), what);
+      // A list of non-negative finite numbers (`bad`: the message if not).
+      const auto values = [](const json& list, const std::string& bad) {
+        std::vector<float> out;
+        for (const json& v : list) {
+          require(v.is_number() && std::isfinite(v.get<double>()) && v.get<double>() >= 0, bad);
+          out.push_back(v.get<float>());
+        }
+        return out;
+      };
       for (const json& js : doc["point_sources"]) {
         require(js.is_object() && js.contains("spacing") && js.contains("profile"), what);
         PointSource ps;
@@ -109,13 +118,7 @@ ViewSet read_views_file(const std::string& path) {
         require(js["profile"].is_array() && !js["profile"].empty(), what);
         for (const json& channel : js["profile"]) {
           require(channel.is_array() && !channel.empty(), what);
-          std::vector<float> f;
-          for (const json& v : channel) {
-            require(v.is_number() && std::isfinite(v.get<double>()) && v.get<double>() >= 0,
-                    path + ": a point source's profile must hold non-negative numbers");
-            f.push_back(v.get<float>());
-          }
-          ps.profile.push_back(std::move(f));
+          ps.profile.push_back(values(channel, path + ": a point source's profile must hold non-negative numbers"));
         }
         if (js.contains("columns")) {
           const json& jc = js["columns"];
@@ -129,12 +132,7 @@ ViewSet read_views_file(const std::string& path) {
           require(jc["sums"].size() == ps.profile.size(), bad);
           for (const json& channel : jc["sums"]) {
             require(channel.is_array() && channel.size() == std::size_t(ps.size) * std::size_t(ps.size), bad);
-            std::vector<float> c;
-            for (const json& v : channel) {
-              require(v.is_number() && std::isfinite(v.get<double>()) && v.get<double>() >= 0, bad);
-              c.push_back(v.get<float>());
-            }
-            ps.columns.push_back(std::move(c));
+            ps.columns.push_back(values(channel, bad));
           }
         }
         set.point_sources.push_back(std::move(ps));

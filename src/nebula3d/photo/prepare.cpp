@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <optional>
+#include <utility>
 
 #include <opencv2/imgproc.hpp>
 
@@ -390,8 +392,12 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
     if (o.axial && o.auto_axis) theta = estimate_axis_angle(starless, cx, cy, region.mask);
   }
   // A star's light-weighted centroid: the image less its starless copy over
-  // its footprint.
-  const auto light_centroid = [&, lum = luminance(img), bare = luminance(starless)](const StarField& field, int k) {
+  // its footprint (the two luminances made on first use: most photographs
+  // keep no star).
+  std::optional<std::pair<Image, Image>> lum_bare;
+  const auto light_centroid = [&](const StarField& field, int k) {
+    if (!lum_bare) lum_bare.emplace(luminance(img), luminance(starless));
+    const Image &lum = lum_bare->first, &bare = lum_bare->second;
     double s = 0, sx = 0, sy = 0;
     for (std::size_t i = 0; i < field.owner.size(); ++i)
       if (field.owner[i] == k + 1) {
