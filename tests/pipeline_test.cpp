@@ -72,6 +72,16 @@ void add_star(Image& img, double x, double y, double peak, double sigma = 1.1) {
     }
 }
 
+// The photograph job of an image file, uncropped, at n³.
+PhotoJob uncropped_photo_job(const std::string& path, int n, Symmetry symmetry) {
+  PhotoSetup setup;
+  setup.image = path;
+  setup.prepare.size = n;
+  setup.prepare.crop = CropMode::none;
+  setup.cameras.symmetry = symmetry;
+  return photo_job(setup, false, Comm::world());
+}
+
 // How many of the positions `at` have a detected star within `tolerance` px.
 int stars_found_near(const StarField& field, const std::vector<std::pair<double, double>>& at, double tolerance) {
   int found = 0;
@@ -1026,12 +1036,7 @@ TEST(Jobs, KeptCentralStarIsHeldApartAsABall) {
   }
   EXPECT_LT(std::sqrt(dr / ar), 0.05);
   write_fits_image(dir + "/ring.fits", ring(true));
-  PhotoSetup setup;
-  setup.image = dir + "/ring.fits";
-  setup.prepare.size = 120;
-  setup.prepare.crop = CropMode::none;
-  setup.cameras.symmetry = Symmetry::spherical;
-  const PhotoJob with = photo_job(setup, false, Comm::world());
+  const PhotoJob with = uncropped_photo_job(dir + "/ring.fits", 120, Symmetry::spherical);
   ASSERT_EQ(with.job.point_sources.size(), 1u);
   const int m = with.job.geometry.size.x;
   ASSERT_EQ(a.geometry, with.job.geometry);
@@ -1082,12 +1087,7 @@ TEST(Jobs, SupportBallStaysInsideTheCube) {
     }
   const std::string dir = test::test_dir("pipeline_test_files");
   write_fits_image(dir + "/framed.fits", img);
-  PhotoSetup setup;
-  setup.image = dir + "/framed.fits";
-  setup.prepare.size = 64;
-  setup.prepare.crop = CropMode::none;
-  setup.cameras.symmetry = Symmetry::axial;
-  const PhotoJob pj = photo_job(setup, false, Comm::world());
+  const PhotoJob pj = uncropped_photo_job(dir + "/framed.fits", 64, Symmetry::axial);
   EXPECT_GT(1.25 * pj.prepared.nebula_radius + 4, 0.5 * n * 1.2);  // the case: it would reach out
   EXPECT_DOUBLE_EQ(pj.job.support_radius, 0.5 * n * pj.job.geometry.voxel_size);
 }
