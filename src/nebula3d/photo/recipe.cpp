@@ -19,7 +19,12 @@ std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoRec
   std::vector<std::pair<std::string, std::string>> keys = {{"nebula3d_input_box", fmt::format("{} {} {} {}", b.x0, b.y0, b.x1, b.y1)},
           {"nebula3d_symmetry", s.axial ? "axial" : "spherical"},
           {"nebula3d_axis_angle", fmt::format("{:.3f}", p.axis_angle)},
-          {"nebula3d_centre", fmt::format("{:.2f} {:.2f}", p.centre_x, p.centre_y)},
+          // Exact (the shortest text that reads back the same double): a
+          // replayed box is recentred on it, and a centre rounded to 0.01 px
+          // across a half pixel moved NGC 6781's box by a pixel, so that
+          // compare scored its Earth view against a shifted input (0.062
+          // instead of 0.015; Jobs.ReplayedBoxIsTheRecordedOne).
+          {"nebula3d_centre", fmt::format("{} {}", p.centre_x, p.centre_y)},
           {"nebula3d_nebula_radius", fmt::format("{:.2f}", p.nebula_radius)},
           {"nebula3d_background", flag(s.background)},
           {"nebula3d_keep_stars", flag(s.keep_stars)},
