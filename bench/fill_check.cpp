@@ -12,7 +12,9 @@
 // Gaussian blur (the fine texture). A fill that cannot be told from its
 // surroundings has level ≲ 1 and texture ≈ 1.
 // Usage: fill_check PHOTO...   (prints one line per photograph and the totals;
-// FILL_OUT=DIR also writes each photograph's filled copy there, as a PNG)
+// FILL_OUT=DIR also writes each photograph's filled copy there, as a PNG;
+// FILL_HARMONIC=1 fills as before 2026-12-22, without holding the fill
+// under the photograph)
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -65,7 +67,7 @@ int main(int argc, char** argv) {
     if (std::getenv("FILL_LIST"))  // each detection: position, peak, footprint radius
       for (const neb::Star& s : stars.stars) std::printf("  star %.1f %.1f peak %.3f radius %.1f\n", s.x, s.y, s.peak, s.radius);
     Image filled = img;
-    neb::inpaint(filled, stars.mask());
+    neb::inpaint(filled, stars.mask(), !std::getenv("FILL_HARMONIC"));
     if (const char* dir = std::getenv("FILL_OUT")) {
       for (const auto& [im, tag] : {std::pair{&img, "_sky_subtracted.png"}, std::pair{&filled, "_filled.png"}}) {
         Image shown = *im;

@@ -256,6 +256,36 @@ TEST(Stars, KnotsOnAThinRingKept) {
   EXPECT_LE(found(knots), 1);
 }
 
+// Bumps on the dark fringe just outside a bright nebula's edge (IC 418's rim
+// ends in stellarium's 256² image): PSF-wide, isolated by the ring test (the
+// nebula fills a minority of it) and on dark sky, they passed as stars, and
+// their footprints took the nebula's edge, whose fill spread it over the sky
+// as discs. A star is the brightest thing about it; these are outshone by
+// the nebula 3 px away, and stay (all 8 were taken before). Field stars as
+// faint still go.
+TEST(Stars, BumpsBesideABrightEdgeKept) {
+  const int n = 192;
+  Image img(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double beyond = std::max(0.0, std::hypot(c - 96.0, r - 96.0) - 30);
+      img.at(c, r) = float(0.5 * std::exp(-beyond * beyond / (2 * 0.8 * 0.8)));
+    }
+  std::vector<std::pair<double, double>> bumps, field;
+  for (int k = 0; k < 8; ++k) {
+    const double a = 2 * M_PI * (k + 0.3) / 8;
+    bumps.push_back({96 + 33 * std::cos(a), 96 + 33 * std::sin(a)});
+    add_star(img, bumps.back().first, bumps.back().second, 0.04, 1.2);
+  }
+  for (int k = 0; k < 30; ++k) {
+    field.push_back({12.0 + 17 * (k % 10), 12.0 + 8 * (k / 10) + (k % 2 ? 0 : 150)});
+    add_star(img, field.back().first, field.back().second, 0.04 + 0.002 * k, 1.3);
+  }
+  const StarField sf = detect_stars(img);
+  EXPECT_GE(stars_found_near(sf, field, 2.5), 29);
+  EXPECT_LE(stars_found_near(sf, bumps, 2.5), 1);
+}
+
 // Issue #23 item 1: a point source whose excess over its surroundings is
 // red line emission stays (NGC 7009's ansae: R ≫ G ≈ B), while stars of
 // every colour go: white, orange, a reddened giant (R > G > B, G/B ≈ 3) and
@@ -420,6 +450,61 @@ TEST(Stars, FillFollowsItsRimNotAShellNearby) {
   for (std::size_t i = 0; i < hole.size(); ++i)
     if (hole[i]) worst = std::max(worst, std::abs(filled.data[i] - 0.05f));
   EXPECT_LT(worst, 0.005f) << "the fill strays from the interior's 0.05";
+}
+
+TEST(Stars, FillAcrossAnEdgeStaysUnderThePhotograph) {
+  // A star (σ 1.2 px, peak 0.5) with its footprint, a disc of 6 px. A star
+  // only adds light, so the fill under the photograph is nowhere brighter
+  // than the photograph (its largest value within 1 px, above its noise).
+  const int n = 96;
+  const auto hole = [&](double x, double y) {
+    std::vector<std::uint8_t> h(std::size_t(n) * n, 0);
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) h[std::size_t(r) * n + c] = std::hypot(c - x, r - y) <= 6;
+    return h;
+  };
+  // 1. On a nebula's sharp edge (0.6 to the left of column 48, dark sky to
+  // the right). The harmonic fill alone averages the two sides and lays a
+  // lighter half-disc over the sky (0.29); under the photograph the sky side,
+  // from 2 px beyond the edge, keeps no more than the star's own wing.
+  Image edge(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) edge.at(c, r) = c < 48 ? 0.6f : 0.0f;
+  add_star(edge, 48, 48, 0.5, 1.2);
+  const std::vector<std::uint8_t> on_edge = hole(48, 48);
+  Image plain = edge, under = edge;
+  inpaint(plain, on_edge);
+  inpaint(under, on_edge, true);
+  float sky_plain = 0, sky_under = 0;
+  for (int r = 1; r < n - 1; ++r)
+    for (int c = 1; c < n - 1; ++c) {
+      float bound = 0;
+      for (int dr = -1; dr <= 1; ++dr)
+        for (int dc = -1; dc <= 1; ++dc) bound = std::max(bound, edge.at(c + dc, r + dr));
+      EXPECT_LE(under.at(c, r), bound);
+      if (on_edge[std::size_t(r) * n + c] && c >= 50 && std::hypot(c - 48.0, r - 48.0) >= 4) {
+        sky_plain = std::max(sky_plain, plain.at(c, r));
+        sky_under = std::max(sky_under, under.at(c, r));
+      }
+    }
+  EXPECT_GT(sky_plain, 0.1f) << "the harmonic fill alone should spread the edge (the test's premise)";
+  EXPECT_LT(sky_under, 0.03f) << "more than the star's own wing (0.022 at 3 px) over the sky";
+  // 2. On dark sky beside a bright knot (σ 1.5 px, 0.8) just outside the
+  // footprint, which lifts the fill. The harmonic fill clipped to the
+  // photograph afterwards keeps the star's wings where they fall below it
+  // and leaves a plateau at the star, a smaller point source; held under the
+  // photograph while it is solved, the fill has no maximum inside the hole.
+  Image knot(n, n, 1);
+  add_star(knot, 48, 48, 0.5, 1.2);
+  add_star(knot, 56, 48, 0.8, 1.5);
+  const std::vector<std::uint8_t> beside = hole(48, 48);
+  Image filled = knot;
+  inpaint(filled, beside, true);
+  float ring = 0;
+  for (int k = 0; k < 32; ++k)
+    ring = std::max(ring, filled.at(int(std::lround(48 + 3 * std::cos(2 * M_PI * k / 32))),
+                                    int(std::lround(48 + 3 * std::sin(2 * M_PI * k / 32)))));
+  EXPECT_LE(filled.at(48, 48), ring + 1e-4f) << "a bump is left where the star was";
 }
 
 TEST(Stars, KnotsOnASharpRimKept) {
@@ -619,6 +704,29 @@ TEST(Prepare, AxisOfTiltedElongatedBlob) {
       for (int c = 0; c < n; ++c) {
         const double x = c - 64.0, y = 64.0 - r, along = x * ax + y * ay, across = -x * ay + y * ax;
         img.at(c, r) = float(std::exp(-along * along / 600.0 - across * across / 80.0));
+      }
+    const double est = estimate_axis_angle(img);
+    const double diff = std::fmod(std::abs(est - theta) + 90.0, 180.0) - 90.0;
+    EXPECT_LT(std::abs(diff), 1.5) << theta << " estimated as " << est;
+  }
+}
+
+TEST(Prepare, AxisAlongTheRimOfABrightCoredEllipse) {
+  // IC 418's shape: a faint elliptical rim (semi-axes 34 and 28 px) about a
+  // bright core elongated the other way (σ 5 and 8 px). Both are mirror
+  // lines; the linear moments are nearly round and point across (0.029),
+  // the square-root ones along the rim as seen (0.081). Before, the search
+  // started across and stayed there.
+  for (double theta : {30.0, 140.0}) {
+    const int n = 128;
+    Image img(n, n, 1);
+    const double t = theta * M_PI / 180, ax = -std::sin(t), ay = std::cos(t);
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c) {
+        const double x = c - 64.0, y = 64.0 - r, along = x * ax + y * ay, across = -x * ay + y * ax;
+        const double rho = std::hypot(along / 34, across / 28);
+        img.at(c, r) = float(0.04 * std::exp(-(rho - 1) * (rho - 1) / (2 * 0.07 * 0.07)) +
+                             std::exp(-along * along / 50.0 - across * across / 128.0));
       }
     const double est = estimate_axis_angle(img);
     const double diff = std::fmod(std::abs(est - theta) + 90.0, 180.0) - 90.0;
@@ -1133,6 +1241,25 @@ TEST(Jobs, CompareReplaysTheRecordedPreparation) {
   Volume bare;
   bare.geometry = {{40, 40, 40}, 1.0};
   EXPECT_FALSE(replay_preparation(bare, "bare", 150, 150).recorded);
+}
+
+TEST(Jobs, ReplayedBoxIsTheRecordedOne) {
+  // compare recentres a replayed box on the recorded centre. NGC 6781's
+  // (275.9988, 269.1238), recorded to 0.01 px, read back as 276.00, across
+  // the half pixel where an even side's box steps: its box moved a pixel.
+  PreparedImage p;
+  p.centre_x = 275.9988;
+  p.centre_y = 269.1238;
+  p.input_box = square_box_of_side(p.centre_x, p.centre_y, 288);
+  Volume v;
+  v.geometry = {{288, 288, 288}, 1.0};
+  v.keys = preparation_keys({}, p);
+  const Replay r = replay_preparation(v, "volume", 512, 512);
+  ASSERT_TRUE(r.prepare.centre);
+  const CropBox again = square_box_of_side(r.prepare.centre->first, r.prepare.centre->second, 288);
+  EXPECT_EQ(again.x0, p.input_box.x0);
+  EXPECT_EQ(again.y0, p.input_box.y0);
+  EXPECT_EQ(r.prepare.centre->first, p.centre_x);
 }
 
 }  // namespace

@@ -207,20 +207,31 @@ double region_radius(const NebulaRegion& region, int w, double cx, double cy) {
 
 double estimate_axis_angle(const Image& img, double cx, double cy, const std::vector<std::uint8_t>& mask) {
   const Image lum = luminance(img);
-  // Second moments in display coordinates (x right, y up).
-  double sxx = 0, syy = 0, sxy = 0;
-  for (int r = 0; r < lum.height; ++r)
-    for (int c = 0; c < lum.width; ++c) {
-      if (!mask.empty() && !mask[std::size_t(r) * lum.width + c]) continue;
-      const double v = std::max(0.0f, lum.at(c, r)), x = c - cx, y = cy - r;
-      sxx += v * x * x;
-      syy += v * y * y;
-      sxy += v * x * y;
-    }
-  // Major axis direction (cos α, sin α) from the x axis; θ from up, CCW: the
-  // axis a = (−sin θ, cos θ) so θ = α − 90°.
-  const double alpha = 0.5 * std::atan2(2 * sxy, sxx - syy);
-  const double theta0 = wrap180(alpha * 180.0 / kPi - 90.0);
+  // The start: the major axis of the second moments, in display
+  // coordinates (x right, y up), weighted by the linear light or by its
+  // square root (near how it is displayed), whichever is more elongated. The
+  // linear moments follow the brightest parts: IC 418's (stellarium's 256²
+  // image) are nearly round (eccentricity 0.04) because of its bright inner
+  // ellipse, and started the search near its minor axis, while its rim, as
+  // seen, is elongated (0.09) along the other mirror line.
+  double theta0 = 0, elongation = -1;
+  for (const bool stretched : {false, true}) {
+    double sxx = 0, syy = 0, sxy = 0;
+    for (int r = 0; r < lum.height; ++r)
+      for (int c = 0; c < lum.width; ++c) {
+        if (!mask.empty() && !mask[std::size_t(r) * lum.width + c]) continue;
+        const double l = std::max(0.0f, lum.at(c, r)), v = stretched ? std::sqrt(l) : l, x = c - cx, y = cy - r;
+        sxx += v * x * x;
+        syy += v * y * y;
+        sxy += v * x * y;
+      }
+    const double e = sxx + syy > 0 ? std::hypot(sxx - syy, 2 * sxy) / (sxx + syy) : 0;
+    if (e <= elongation) continue;
+    elongation = e;
+    // Major axis direction (cos α, sin α) from the x axis; θ from up, CCW:
+    // the axis a = (−sin θ, cos θ) so θ = α − 90°.
+    theta0 = wrap180(0.5 * std::atan2(2 * sxy, sxx - syy) * 180.0 / kPi - 90.0);
+  }
   const SymmetryScorer scorer(img, mask);
   double best = theta0, best_score = scorer.axial(cx, cy, theta0, false);
   auto search = [&](double from, double span, double step) {
@@ -365,7 +376,7 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   out.fwhm = stars.fwhm;
   out.stars_found = int(stars.stars.size());
   Image starless = img;
-  inpaint(starless, stars.mask());
+  inpaint(starless, stars.mask(), true);
   const NebulaRegion region = find_nebula(starless);
 
   // Centre: the user's, the crop box's, or the region's refined by symmetry.
@@ -452,7 +463,7 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
     if (out.stars_removed == out.stars_found)
       img = starless;
     else
-      inpaint(img, mask);
+      inpaint(img, mask, true);
   }
   out.cleaned = img;
 

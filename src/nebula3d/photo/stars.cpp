@@ -257,12 +257,35 @@ class StarDetector {
     // nebula-interior colour). On bright nebula (more than 8 % of white
     // under the peak), where such knots are, 90 % of the ring must be low;
     // on dark sky the median, so that a star beside another still counts.
-    const std::vector<float> around = ring(t_linear_, p.x, p.y, std::max(2.0, 3 * med_hw));
+    const double reach = std::max(2.0, 3 * med_hw);
+    const std::vector<float> around = ring(t_linear_, p.x, p.y, reach);
     if ((under > 0.08 * white_ ? percentile_of(around, 90) : median_of(around)) > 0.25 * linear_peak) return false;
+    if (!saturated && outshone(p, reach)) return false;
     // Compact as displayed too: a peak of fine structure on a broad bright
     // feature is narrow in linear light and broad once displayed.
     shown = median_of(half_widths(t_, p.x, p.y, walk_limit));
     return saturated || shown <= 2 * fwhm_ + 2;
+  }
+
+  // Whether nebula within `reach` of the peak is twice as bright (linear
+  // luminance) as the peak itself. A star adds to what lies under it, so it
+  // is the brightest thing about it but for other stars (those found
+  // already, brighter first, are left out). A bump on the dark fringe just
+  // outside a bright rim is not: IC 418's rim ends in stellarium's 256² image
+  // had two (linear luminance 0.042 and 0.013, the rim 0.3–1 within 3 px);
+  // their footprints took the rim's edge, whose fill spread the rim's colour
+  // over the dark sky as two discs in every view (issue #23 item 3).
+  // Test: Stars.BumpsBesideABrightEdgeKept.
+  bool outshone(cv::Point p, double reach) const {
+    const float limit = 2 * L_.at<float>(p.y, p.x);
+    const int r = int(std::ceil(reach));
+    for (int dy = -r; dy <= r; ++dy)
+      for (int dx = -r; dx <= r; ++dx) {
+        const int x = p.x + dx, y = p.y + dy;
+        if (x < 0 || y < 0 || x >= w_ || y >= h_ || dx * dx + dy * dy > reach * reach) continue;
+        if (!taken_.at<std::uint8_t>(y, x) && L_.at<float>(y, x) > limit) return true;
+      }
+    return false;
   }
 
   // 3. Footprint: out to where the displayed profile has come down to the
@@ -289,6 +312,7 @@ class StarDetector {
       }
     }
     radius += 1;
+    if (!saturated && outshone(p, radius)) return;
     Star s;
     s.x = p.x;
     s.y = p.y;
@@ -500,7 +524,20 @@ void keep_stars_near(StarField& field, double x, double y, double radius) {
   keep_stars_if(field, [&](const Star& s) { return !near_point(s, x, y, radius); });
 }
 
-void inpaint(Image& img, const std::vector<std::uint8_t>& mask) {
+void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_image) {
+  // The bound: the photograph's largest value within 1 px (3 × 3), so that
+  // its noise's low pixels do not pull the fill down: held under the pixels
+  // themselves, 11 % of the gallery's 3046 fills were more than 1σ darker
+  // or lighter than the ring about them (bench/fill_check), against 0.4 %
+  // unbounded and 0.2 % with this.
+  Image ceiling = under_the_image ? img : Image();
+  if (under_the_image)
+    for (int ch = 0; ch < img.channels; ++ch) {
+      Image plane = img.channel(ch);
+      cv::Mat p(img.height, img.width, CV_32F, plane.data.data());
+      cv::dilate(p, p, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+      for (std::size_t i = 0; i < plane.data.size(); ++i) ceiling.data[i * img.channels + ch] = plane.data[i];
+    }
   cv::Mat m(img.height, img.width, CV_8U, const_cast<std::uint8_t*>(mask.data()));
   if (cv::countNonZero(m) == 0) return;
   cv::Mat grown;  // the footprints and 2 px about them (a star's last wing)
@@ -565,6 +602,19 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask) {
     // Red–black ordering (a hole pixel's 4 neighbours have the other colour),
     // so that each half-sweep runs in parallel. Sweeps stop early once no
     // pixel moves by 1e-6 (of a unit white): small holes settle in tens.
+    // Under the image: a star only adds light, so what lies under it is no
+    // brighter than the photograph there. Where a footprint reaches across
+    // a nebula's edge, the harmonic fill averages the two sides and lays the
+    // bright side's light over the dark sky, a lighter disc in every view
+    // (IC 418's rim ends, IC 4593's rim; docs/gallery.md, "Fills under the
+    // photograph"). Each update is then held at or below the photograph
+    // (its largest value within 1 px):
+    // projected SOR for the obstacle problem (Cryer 1971). Its solution is
+    // subharmonic, so it has no maximum inside the hole. Clipping the
+    // harmonic fill afterwards instead keeps the star's own wings wherever
+    // they fall below the fill, a smaller bump that the compare counted as a
+    // point source 29 times on 32 photographs (4 with this).
+    // Test: Stars.FillAcrossAnEdgeStaysUnderThePhotograph.
     for (int sweep = 0; sweep < 300; ++sweep) {
       float moved = 0;
       for (const std::vector<std::size_t>& colour : holes) {
@@ -581,7 +631,8 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask) {
               ++count;
             }
           float& v = img.at(c, r, ch);
-          const float next = std::max(0.0f, v + 1.9f * (sum / float(count) - v));
+          float next = std::max(0.0f, v + 1.9f * (sum / float(count) - v));
+          if (under_the_image) next = std::min(next, ceiling.at(c, r, ch));
           moved = std::max(moved, std::abs(next - v));
           v = next;
         }
@@ -608,7 +659,7 @@ int remove_stars(Image& img, const StarOptions& options, std::optional<std::pair
   StarField field = detect_stars(img, options);
   const std::vector<std::uint8_t> mask =
       keep_centre ? keep_central_star(field, img, keep_centre->first, keep_centre->second) : field.mask();
-  inpaint(img, mask);
+  inpaint(img, mask, true);
   return int(field.stars.size());
 }
 

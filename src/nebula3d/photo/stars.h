@@ -92,8 +92,11 @@ std::vector<std::uint8_t> keep_central_star(StarField& field, const Image& img, 
 // takes the Gaussian-weighted mean of the valid pixels about it at the finest
 // scale (1.5 to 192 px) whose window is at least a quarter valid, relaxed
 // to the harmonic fill (Laplace's equation with the surroundings as the
-// boundary), so that a hole follows its own rim.
-void inpaint(Image& img, const std::vector<std::uint8_t>& mask);
+// boundary), so that a hole follows its own rim. `under_the_image` (for
+// stars and their spikes, which only add light) keeps every filled pixel at
+// or below its value in `img` (the fill, clipped pixel by pixel). Test:
+// Stars.FillAcrossAnEdgeStaysUnderThePhotograph.
+void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_image = false);
 
 // Detects and removes the stars; returns the number removed.
 int remove_stars(Image& img, const StarOptions& options = {},

@@ -118,7 +118,7 @@ void prepare_on_root(const PhotoSetup& s, bool axial, bool talk, PhotoJob& out) 
   // star's footprint filled, leaves the image and comes back as a ball.
   if (!pr.kept_stars.empty()) {
     Image bare = pr.cleaned;
-    inpaint(bare, pr.kept_star_mask);
+    inpaint(bare, pr.kept_star_mask, true);
     Image nebula = resample_box(bare, pr.input_box, pr.image.width);
     if (s.luma) nebula = luminance(nebula);
     pr.kept_light = pr.image;
