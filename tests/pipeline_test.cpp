@@ -695,19 +695,32 @@ TEST(Prepare, AreaResamplingKeepsMeanAndCentres) {
   }
 }
 
+// A 128² image of profile(along, across) about its centre, `along` the
+// axis at θ degrees counter-clockwise from up.
+template <class Profile>
+Image image_about_axis(double theta, Profile profile) {
+  const int n = 128;
+  Image img(n, n, 1);
+  const double t = theta * M_PI / 180, ax = -std::sin(t), ay = std::cos(t);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double x = c - 64.0, y = 64.0 - r;
+      img.at(c, r) = float(profile(x * ax + y * ay, -x * ay + y * ax));
+    }
+  return img;
+}
+
+// How far (degrees, modulo 180) estimate_axis_angle lands from θ.
+double axis_miss(const Image& img, double theta) {
+  return std::abs(std::fmod(std::abs(estimate_axis_angle(img) - theta) + 90.0, 180.0) - 90.0);
+}
+
 TEST(Prepare, AxisOfTiltedElongatedBlob) {
   for (double theta : {0.0, 25.0, 120.0}) {
-    const int n = 128;
-    Image img(n, n, 1);
-    const double t = theta * M_PI / 180, ax = -std::sin(t), ay = std::cos(t);
-    for (int r = 0; r < n; ++r)
-      for (int c = 0; c < n; ++c) {
-        const double x = c - 64.0, y = 64.0 - r, along = x * ax + y * ay, across = -x * ay + y * ax;
-        img.at(c, r) = float(std::exp(-along * along / 600.0 - across * across / 80.0));
-      }
-    const double est = estimate_axis_angle(img);
-    const double diff = std::fmod(std::abs(est - theta) + 90.0, 180.0) - 90.0;
-    EXPECT_LT(std::abs(diff), 1.5) << theta << " estimated as " << est;
+    const Image img = image_about_axis(theta, [](double along, double across) {
+      return std::exp(-along * along / 600.0 - across * across / 80.0);
+    });
+    EXPECT_LT(axis_miss(img, theta), 1.5) << theta << " estimated as " << estimate_axis_angle(img);
   }
 }
 
@@ -718,19 +731,12 @@ TEST(Prepare, AxisAlongTheRimOfABrightCoredEllipse) {
   // the square-root ones along the rim as seen (0.081). Before, the search
   // started across and stayed there.
   for (double theta : {30.0, 140.0}) {
-    const int n = 128;
-    Image img(n, n, 1);
-    const double t = theta * M_PI / 180, ax = -std::sin(t), ay = std::cos(t);
-    for (int r = 0; r < n; ++r)
-      for (int c = 0; c < n; ++c) {
-        const double x = c - 64.0, y = 64.0 - r, along = x * ax + y * ay, across = -x * ay + y * ax;
-        const double rho = std::hypot(along / 34, across / 28);
-        img.at(c, r) = float(0.04 * std::exp(-(rho - 1) * (rho - 1) / (2 * 0.07 * 0.07)) +
-                             std::exp(-along * along / 50.0 - across * across / 128.0));
-      }
-    const double est = estimate_axis_angle(img);
-    const double diff = std::fmod(std::abs(est - theta) + 90.0, 180.0) - 90.0;
-    EXPECT_LT(std::abs(diff), 1.5) << theta << " estimated as " << est;
+    const Image img = image_about_axis(theta, [](double along, double across) {
+      const double rho = std::hypot(along / 34, across / 28);
+      return 0.04 * std::exp(-(rho - 1) * (rho - 1) / (2 * 0.07 * 0.07)) +
+             std::exp(-along * along / 50.0 - across * across / 128.0);
+    });
+    EXPECT_LT(axis_miss(img, theta), 1.5) << theta << " estimated as " << estimate_axis_angle(img);
   }
 }
 
