@@ -23,7 +23,7 @@ std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoRec
           // replayed box is recentred on it, and a centre rounded to 0.01 px
           // across a half pixel moved NGC 6781's box by a pixel, so that
           // compare scored its Earth view against a shifted input (0.062
-          // instead of 0.015; Jobs.ReplayedBoxIsTheRecordedOne).
+          // instead of 0.016; Jobs.ReplayedBoxIsTheRecordedOne).
           {"nebula3d_centre", fmt::format("{} {}", p.centre_x, p.centre_y)},
           {"nebula3d_nebula_radius", fmt::format("{:.2f}", p.nebula_radius)},
           {"nebula3d_background", flag(s.background)},

@@ -525,6 +525,8 @@ void keep_stars_near(StarField& field, double x, double y, double radius) {
 }
 
 void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_image) {
+  cv::Mat m(img.height, img.width, CV_8U, const_cast<std::uint8_t*>(mask.data()));
+  if (cv::countNonZero(m) == 0) return;
   // The bound: the photograph's largest value within 1 px (3 × 3), so that
   // its noise's low pixels do not pull the fill down: held under the pixels
   // themselves, 11 % of the gallery's 3046 fills were more than 1σ darker
@@ -538,8 +540,6 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
       cv::dilate(p, p, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
       for (std::size_t i = 0; i < plane.data.size(); ++i) ceiling.data[i * img.channels + ch] = plane.data[i];
     }
-  cv::Mat m(img.height, img.width, CV_8U, const_cast<std::uint8_t*>(mask.data()));
-  if (cv::countNonZero(m) == 0) return;
   cv::Mat grown;  // the footprints and 2 px about them (a star's last wing)
   cv::dilate(m, grown, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
   // Multi-scale normalized convolution (Knutsson & Westin 1993): a hole's
@@ -608,12 +608,12 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
     // bright side's light over the dark sky, a lighter disc in every view
     // (IC 418's rim ends, IC 4593's rim; docs/gallery.md, "Fills under the
     // photograph"). Each update is then held at or below the photograph
-    // (its largest value within 1 px):
-    // projected SOR for the obstacle problem (Cryer 1971). Its solution is
-    // subharmonic, so it has no maximum inside the hole. Clipping the
-    // harmonic fill afterwards instead keeps the star's own wings wherever
-    // they fall below the fill, a smaller bump that the compare counted as a
-    // point source 29 times on 32 photographs (4 with this).
+    // (its largest value within 1 px): projected SOR for the obstacle
+    // problem (Cryer 1971). Its solution is subharmonic, so it has no
+    // maximum inside the hole. Clipping the harmonic fill afterwards instead
+    // keeps the star's own wings wherever they fall below the fill, a smaller
+    // bump that compare counted as a point source 29 times in the renders of
+    // 32 photographs (5 with this, 4 before).
     // Test: Stars.FillAcrossAnEdgeStaysUnderThePhotograph.
     for (int sweep = 0; sweep < 300; ++sweep) {
       float moved = 0;

@@ -94,8 +94,8 @@ std::vector<std::uint8_t> keep_central_star(StarField& field, const Image& img, 
 // to the harmonic fill (Laplace's equation with the surroundings as the
 // boundary), so that a hole follows its own rim. `under_the_image` (for
 // stars and their spikes, which only add light) keeps every filled pixel at
-// or below its value in `img` (the fill, clipped pixel by pixel). Test:
-// Stars.FillAcrossAnEdgeStaysUnderThePhotograph.
+// or below the largest value of `img` within 1 px of it, while it is
+// solved (projected SOR). Test: Stars.FillAcrossAnEdgeStaysUnderThePhotograph.
 void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_image = false);
 
 // Detects and removes the stars; returns the number removed.
