@@ -533,13 +533,10 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
   // or lighter than the ring about them (bench/fill_check), against 0.4 %
   // unbounded and 0.2 % with this.
   Image ceiling = under_the_image ? img : Image();
-  if (under_the_image)
-    for (int ch = 0; ch < img.channels; ++ch) {
-      Image plane = img.channel(ch);
-      cv::Mat p(img.height, img.width, CV_32F, plane.data.data());
-      cv::dilate(p, p, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
-      for (std::size_t i = 0; i < plane.data.size(); ++i) ceiling.data[i * img.channels + ch] = plane.data[i];
-    }
+  if (under_the_image) {
+    cv::Mat all(img.height, img.width, CV_32FC(img.channels), ceiling.data.data());
+    cv::dilate(all, all, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));  // per channel
+  }
   cv::Mat grown;  // the footprints and 2 px about them (a star's last wing)
   cv::dilate(m, grown, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
   // Multi-scale normalized convolution (Knutsson & Westin 1993): a hole's
