@@ -363,38 +363,6 @@ TEST(Constraint, SquaredWeightsGatherTheCorrectionOntoBrightVoxels) {
   }
 }
 
-TEST(Constraint, CorrectionThatTakesAwayComesOffTheBrightestVoxel) {
-  // The ray of the test above, its pixel now darker than x (4 now, 3
-  // wanted). With p = 2 the loss is placed by x³/x̄² + ε: 6.95 on the bright
-  // voxel against 0.45 on the dim one (x²/x̄ + ε gave 4.7 against 0.7), so the
-  // dim one keeps nearly all of its light; the empty voxels' share (ε) is
-  // clamped at zero, and further steps meet the pixel.
-  const VolumeGeometry g{{16, 16, 16}, 1.0};
-  EarthColumnOperator bop(g, Box3::whole(g));
-  const int i = 8, j = 16 - 1 - 8;
-  for (int steps : {1, 6}) {
-    EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()), 0.0f)};
-    con.weight_power = 2;
-    con.data[std::size_t(8) * 16 + 8] = 3.0f;
-    Field x(g, Box3::whole(g)), work = bop.make_domain();
-    x.at(i, j, 4) = 1.0f;
-    x.at(i, j, 11) = 3.0f;
-    enforce_constraint(con, x, work, steps, 0);
-    double sum = 0;
-    for (int k = 0; k < 16; ++k) {
-      sum += x.at(i, j, k);
-      if (k != 4 && k != 11) EXPECT_EQ(x.at(i, j, k), 0.0f) << k;
-    }
-    const double dim = 1.0 - x.at(i, j, 4), bright = 3.0 - x.at(i, j, 11);
-    if (steps == 1) {
-      EXPECT_NEAR(bright / dim, 6.95 / 0.45, 1e-3 * 6.95 / 0.45);
-    } else {
-      EXPECT_NEAR(sum * g.voxel_size, 3.0, 1e-3);
-      EXPECT_LT(dim, 0.1);  // the dim voxel keeps over 90 % of its light
-    }
-  }
-}
-
 TEST(Fista, EmissionRadiusKeepsXZeroOutsideItsBall) {
   // Inconsistent data (each view sees a different ball) leave emission all
   // over the cube; with an emission radius x is exactly 0 beyond it, the

@@ -104,14 +104,8 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
   job.options.cg_steps = o.cg_steps;
   // A photograph's last constraint steps are exact projections at N (the
   // column sums): 2 more after the inner ones bring the Earth residual to
-  // about 5e-4 (M27 at 256³: 10 steps 3e-4). Where the rest is gathered
-  // (constraint power 2, a photograph or its saved views) the correction that
-  // takes away clamps more (EqualityConstraint::weight_power), and 6 steps
-  // bring the Earth error back to that of 2 without it (over 32 photographs
-  // Σ 0.345 → 0.342). A views file's are CG steps.
-  const int exact_steps = job.constraint_power == 2 ? 6 : 2;
-  job.options.final_inner =
-      o.inner > 0 ? (o.final_inner >= 0 ? o.final_inner : photo || job.exact_earth ? exact_steps : 8) : 0;
+  // about 5e-4 (M27 at 256³: 10 steps 3e-4). A views file's are CG steps.
+  job.options.final_inner = o.inner > 0 ? (o.final_inner >= 0 ? o.final_inner : photo || job.exact_earth ? 2 : 8) : 0;
   job.options.tolerance = o.tolerance;
   // Without --checkpoint, OUT.checkpoint is written only when a signal stops
   // the run (core/interrupt.h), and --resume looks there.
