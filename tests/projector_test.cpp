@@ -462,5 +462,58 @@ TEST(EarthColumns, EqualTheProjectorOnBricksAndAreItsTranspose) {
   EXPECT_EQ(d[0], -1.0f);
 }
 
+// The exact projection onto {B x' = B x + r, x' ≥ 0} in the metric of
+// diag(w)⁻¹: each column meets its new sum (or empties where that sum is
+// not positive), and x' = max(x + λw, 0) with one λ per column (the KKT
+// conditions of the projection). Only where the brick holds whole columns.
+TEST(EarthColumns, ProjectOntoTheirSumsAndNonNegativeExactly) {
+  std::mt19937 rng(29);
+  std::uniform_real_distribution<float> u(0, 1);
+  const VolumeGeometry g{{13, 11, 9}, 0.7};
+  const float share[] = {-1.5f, -0.97f, -0.9f, -0.5f, -0.1f, 0.0f, 0.3f};
+  for (const Box3& box : {Box3::whole(g), Box3{{3, 1, 0}, {10, 11, 9}}, Box3{{0, 0, 2}, {13, 11, 6}}}) {
+    Field x(g, box), w(g, box);
+    for (int k = box.lo.z; k < box.hi.z; ++k)
+      for (int j = box.lo.y; j < box.hi.y; ++j)
+        for (int i = box.lo.x; i < box.hi.x; ++i) {
+          // Some voxels empty, as a photograph's volume has them.
+          x.at(i, j, k) = u(rng) < 0.3f ? 0.0f : u(rng);
+          w.at(i, j, k) = 0.05f + u(rng);
+        }
+    EarthColumnOperator b(g, box);
+    std::vector<float> before(std::size_t(b.range_size())), r(before.size()), after(before.size());
+    b.apply(x, before.data());
+    for (std::size_t p = 0; p < r.size(); ++p) r[p] = share[p % 7] * before[p];
+    const Field x0 = x;
+    const bool whole = box.lo.z == 0 && box.hi.z == g.size.z;
+    ASSERT_EQ(b.project_nonnegative(w, r.data(), x), whole);
+    if (!whole) {
+      for (std::size_t q = 0; q < x.storage_size(); ++q) ASSERT_EQ(x.data()[q], x0.data()[q]);
+      continue;
+    }
+    b.apply(x, after.data());
+    for (int j = box.lo.y; j < box.hi.y; ++j)
+      for (int i = box.lo.x; i < box.hi.x; ++i) {
+        const std::size_t p = std::size_t(g.size.y - 1 - j) * g.size.x + i;
+        const double want = std::max(0.0, double(before[p]) + r[p]);
+        EXPECT_NEAR(after[p], want, 1e-5 * (1 + before[p])) << i << "," << j;
+        // One λ per column: from a voxel that stays positive, checked on all.
+        double lambda = 0;
+        bool found = false;
+        for (int k = 0; k < g.size.z && !found; ++k)
+          if (x.at(i, j, k) > 0 && x0.at(i, j, k) > 0) {
+            lambda = (double(x.at(i, j, k)) - x0.at(i, j, k)) / w.at(i, j, k);
+            found = true;
+          }
+        if (!found) continue;
+        for (int k = 0; k < g.size.z; ++k) {
+          ASSERT_GE(x.at(i, j, k), 0.0f);
+          const double free = x0.at(i, j, k) + lambda * w.at(i, j, k);
+          EXPECT_NEAR(x.at(i, j, k), std::max(0.0, free), 1e-5) << i << "," << j << "," << k;
+        }
+      }
+  }
+}
+
 }  // namespace
 }  // namespace neb

@@ -431,6 +431,16 @@ TEST(Constraint, ExactEarthColumnsProjectInOneStep) {
   EXPECT_LT(exact, 1e-5);
   EXPECT_LT(exact, 0.1 * cg) << cg;
   EXPECT_TRUE(nonnegative(a));
+  // Darker than x (0.4 of each column): the step takes away, voxels clamp at
+  // zero, and the per-column projection (project_nonnegative) still meets the
+  // view in one step. The clamped step max(x + D Bᵀz, 0) left 0.015 of it.
+  con.op = column.get();
+  con.weight_power = 2;
+  column->apply(x, con.data.data());
+  for (float& c : con.data) c *= 0.4f;
+  Field d = x;
+  EXPECT_LT(enforce_constraint(con, d, work, 1, 0), 1e-5);
+  EXPECT_TRUE(nonnegative(d));
 }
 
 // MaskedOperator (solvers/operator.h) is W A with its exact adjoint, and

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <vector>
 
 #include "nebula3d/core/parallel.h"
 
@@ -54,6 +56,78 @@ void EarthColumnOperator::adjoint(const float* y, Field& x) const {
       for (int i = 0; i < e.x; ++i) dst[i] = h * row[i];
     }
   });
+}
+
+bool EarthColumnOperator::project_nonnegative(const Field& w, const float* r, Field& x) const {
+  if (brick_.lo.z != 0 || brick_.hi.z != geometry_.size.z) return false;
+  const int nx = geometry_.size.x, ny = geometry_.size.y;
+  const double h = geometry_.voxel_size;
+  const Index3 e = brick_.extent();
+  parallel_for(e.y, [&](std::int64_t jj) {
+    const int j = brick_.lo.y + int(jj);
+    const float* res = r + std::int64_t(ny - 1 - j) * nx + brick_.lo.x;
+    std::vector<double> sum(std::size_t(e.x), 0.0), wsum(std::size_t(e.x), 0.0), lambda(std::size_t(e.x), 0.0);
+    for (int k = 0; k < e.z; ++k) {
+      const float* xs = x.data() + x.index(brick_.lo.x, j, k);
+      const float* ws = w.data() + w.index(brick_.lo.x, j, k);
+      for (int i = 0; i < e.x; ++i) {
+        sum[i] += xs[i];
+        wsum[i] += ws[i];
+      }
+    }
+    // The columns that take away, by Newton's method on
+    // g(λ) = Σ max(x + λw, 0) − target, g' = Σ over the positive terms of w,
+    // all columns of the row in each pass (converged ones keep their λ).
+    std::vector<double> target(std::size_t(e.x), 0.0);
+    std::vector<std::uint8_t> open(std::size_t(e.x), 0);
+    int opened = 0;
+    for (int i = 0; i < e.x; ++i) {
+      target[i] = sum[i] + res[i] / h;
+      if (res[i] >= 0) {
+        lambda[i] = wsum[i] > 0 ? res[i] / h / wsum[i] : 0.0;
+      } else if (target[i] <= 0) {
+        lambda[i] = -HUGE_VAL;  // nothing left: the column empties
+      } else {
+        open[i] = 1;
+        ++opened;
+      }
+    }
+    std::vector<double> g(std::size_t(e.x)), slope(std::size_t(e.x));
+    for (int step = 0; step < 64 && opened > 0; ++step) {
+      std::fill(g.begin(), g.end(), 0.0);
+      std::fill(slope.begin(), slope.end(), 0.0);
+      for (int k = 0; k < e.z; ++k) {
+        const float* xs = x.data() + x.index(brick_.lo.x, j, k);
+        const float* ws = w.data() + w.index(brick_.lo.x, j, k);
+        for (int i = 0; i < e.x; ++i) {
+          const double v = xs[i] + lambda[i] * ws[i];
+          const bool on = open[i] && v > 0;
+          g[i] += on ? v : 0.0;
+          slope[i] += on ? double(ws[i]) : 0.0;
+        }
+      }
+      opened = 0;
+      for (int i = 0; i < e.x; ++i) {
+        if (!open[i]) continue;
+        const double excess = g[i] - target[i];
+        if (excess <= 1e-7 * target[i] || !(slope[i] > 0)) {
+          open[i] = 0;
+          continue;
+        }
+        lambda[i] -= excess / slope[i];
+        ++opened;
+      }
+    }
+    for (int k = 0; k < e.z; ++k) {
+      float* xs = x.data() + x.index(brick_.lo.x, j, k);
+      const float* ws = w.data() + w.index(brick_.lo.x, j, k);
+      for (int i = 0; i < e.x; ++i) {
+        const double v = lambda[i] == -HUGE_VAL ? 0.0 : xs[i] + lambda[i] * ws[i];
+        xs[i] = float(std::max(v, 0.0));
+      }
+    }
+  });
+  return true;
 }
 
 }  // namespace neb

@@ -35,6 +35,12 @@ class EarthColumnOperator : public LinearOperator {
   void apply(const Field& x, float* y) const override;
   void adjoint(const float* y, Field& x) const override;
   bool normal_diagonal(const Field& w, float* d) const override;
+  // Per column, λ for Σₖ max(x + λw, 0) = Σₖ x + r/h: for r ≥ 0 directly
+  // (nothing clamps), for r < 0 by Newton's method from λ = 0. The sum is
+  // convex and piecewise linear in λ, so the iterates stay on the side of
+  // the root where it is too large and reach it in finitely many steps (one
+  // per breakpoint passed, at most). Only where the brick holds whole columns.
+  bool project_nonnegative(const Field& w, const float* r, Field& x) const override;
 
  private:
   // d[pixel] = scale · Σₖ x over the brick's columns (0 outside the brick's x, y range).

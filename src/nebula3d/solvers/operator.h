@@ -42,6 +42,15 @@ class LinearOperator {
     (void)w, (void)d;
     return false;
   }
+  // Where A's rows have disjoint supports and this process holds each row's
+  // support whole (projectors/earth_columns.h in one process): the exact
+  // projection of x onto {A x' = A x + r, x' ≥ 0} in the metric of
+  // diag(w)⁻¹, x' = max(x + λ w, 0) with λ one number per row, returning
+  // true; false (x untouched) for every other operator.
+  virtual bool project_nonnegative(const Field& w, const float* r, Field& x) const {
+    (void)w, (void)r, (void)x;
+    return false;
+  }
   // Where the time went (operators that keep count; zeros otherwise).
   virtual PhaseTimes times() const { return {}; }
 };
@@ -73,6 +82,10 @@ class MaskedOperator : public LinearOperator {
     if (!inner_->normal_diagonal(w, d)) return false;
     weigh(d);
     return true;
+  }
+  // r is W r (a masked pixel's residual is zero): its row stays as it is.
+  bool project_nonnegative(const Field& w, const float* r, Field& x) const override {
+    return inner_->project_nonnegative(w, r, x);
   }
   PhaseTimes times() const override { return inner_->times(); }
 
