@@ -363,6 +363,36 @@ TEST(Constraint, SquaredWeightsGatherTheCorrectionOntoBrightVoxels) {
   }
 }
 
+TEST(Constraint, CorrectionThatTakesAwayComesOffTheBrightestVoxel) {
+  // The ray of the test above, its pixel now darker than x (4 now, 3
+  // wanted). With p = 2 the loss is placed by x³/x̄² + ε: 6.95 on the bright
+  // voxel against 0.45 on the dim one (x²/x̄ + ε gave 4.7 against 0.7), so the
+  // dim one keeps 94 % of its light. The empty voxels' share (ε) would go
+  // below zero; the exact projection of the columns clamps them and meets
+  // the pixel in the one step.
+  const VolumeGeometry g{{16, 16, 16}, 1.0};
+  EarthColumnOperator bop(g, Box3::whole(g));
+  const int i = 8, j = 16 - 1 - 8;
+  EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()), 0.0f)};
+  con.weight_power = 2;
+  con.data[std::size_t(8) * 16 + 8] = 3.0f;
+  Field x(g, Box3::whole(g)), work = bop.make_domain();
+  x.at(i, j, 4) = 1.0f;
+  x.at(i, j, 11) = 3.0f;
+  enforce_constraint(con, x, work, 1, 0);
+  double sum = 0;
+  for (int k = 0; k < 16; ++k) {
+    sum += x.at(i, j, k);
+    if (k != 4 && k != 11) {
+      EXPECT_EQ(x.at(i, j, k), 0.0f) << k;
+    }
+  }
+  EXPECT_NEAR(sum * g.voxel_size, 3.0, 1e-5);
+  const double dim = 1.0 - x.at(i, j, 4), bright = 3.0 - x.at(i, j, 11);
+  EXPECT_NEAR(bright / dim, 6.95 / 0.45, 1e-3 * 6.95 / 0.45);
+  EXPECT_NEAR(dim, 0.45 / 7.4, 1e-5);
+}
+
 TEST(Fista, EmissionRadiusKeepsXZeroOutsideItsBall) {
   // Inconsistent data (each view sees a different ball) leave emission all
   // over the cube; with an emission radius x is exactly 0 beyond it, the

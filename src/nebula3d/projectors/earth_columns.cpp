@@ -88,22 +88,44 @@ bool EarthColumnOperator::project_nonnegative(const Field& w, const float* r, Fi
       } else if (target[i] <= 0) {
         lambda[i] = -HUGE_VAL;  // nothing left: the column empties
       } else {
+        // From the unclamped step: Σ max(x + λw, 0) ≥ Σ (x + λw) = target
+        // there, so it is on the root's right side, as λ = 0 is.
+        lambda[i] = wsum[i] > 0 ? res[i] / h / wsum[i] : 0.0;
         open[i] = 1;
         ++opened;
       }
     }
     std::vector<double> g(std::size_t(e.x)), slope(std::size_t(e.x));
+    std::vector<int> few;  // the open columns, once they are few
     for (int step = 0; step < 64 && opened > 0; ++step) {
+      // All columns of the row in one vectorised pass while many are open;
+      // then only the open ones.
+      const bool dense = opened * 8 > e.x;
+      if (!dense) {
+        few.clear();
+        for (int i = 0; i < e.x; ++i)
+          if (open[i]) few.push_back(i);
+      }
       std::fill(g.begin(), g.end(), 0.0);
       std::fill(slope.begin(), slope.end(), 0.0);
       for (int k = 0; k < e.z; ++k) {
         const float* xs = x.data() + x.index(brick_.lo.x, j, k);
         const float* ws = w.data() + w.index(brick_.lo.x, j, k);
-        for (int i = 0; i < e.x; ++i) {
-          const double v = xs[i] + lambda[i] * ws[i];
-          const bool on = open[i] && v > 0;
-          g[i] += on ? v : 0.0;
-          slope[i] += on ? double(ws[i]) : 0.0;
+        if (dense) {
+          for (int i = 0; i < e.x; ++i) {
+            const double v = xs[i] + lambda[i] * ws[i];
+            const bool on = open[i] && v > 0;
+            g[i] += on ? v : 0.0;
+            slope[i] += on ? double(ws[i]) : 0.0;
+          }
+        } else {
+          for (int i : few) {
+            const double v = xs[i] + lambda[i] * ws[i];
+            if (v > 0) {
+              g[i] += v;
+              slope[i] += ws[i];
+            }
+          }
         }
       }
       opened = 0;

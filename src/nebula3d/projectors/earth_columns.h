@@ -10,11 +10,13 @@
 // with no walk at all. Each voxel feeds one pixel with weight h, so the rows
 // of B have disjoint supports and B W Bᵀ = diag(h² Σₖ w) for any diagonal
 // W: the Earth-view constraint's weighted projection (solvers/fista.h) is
-// then exact in one step instead of a few conjugate-gradient steps.
+// then exact in one step instead of a few conjugate-gradient steps, and
+// with x ≥ 0 too where a process holds whole columns (project_nonnegative).
 // Cost per call: one pass over the brick (memory bound), against a walk of
 // every cell for the general projector.
 // Test: tests/projector_test.cpp (EarthColumns.*: equal to the projector,
-// adjoint dot product, bricks, the normal diagonal).
+// adjoint dot product, bricks, the normal diagonal, the exact projection;
+// solver_test Constraint.ExactEarthColumnsProjectInOneStep).
 #pragma once
 #include <cstdint>
 

@@ -102,9 +102,10 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
   job.options.iterations = o.iterations >= 0 ? o.iterations : photo ? 6 : 1;
   job.options.inner = o.inner;
   job.options.cg_steps = o.cg_steps;
-  // A photograph's last constraint steps are exact projections at N (the
-  // column sums): 2 more after the inner ones bring the Earth residual to
-  // about 5e-4 (M27 at 256³: 10 steps 3e-4). A views file's are CG steps.
+  // A photograph's constraint at N is its columns' exact projection, whole
+  // in one step (EarthColumnOperator::project_nonnegative; the steps count
+  // where it is split over MPI bricks: there 2 more after the inner ones bring
+  // the Earth residual to about 5e-4). A views file's are CG steps.
   job.options.final_inner = o.inner > 0 ? (o.final_inner >= 0 ? o.final_inner : photo || job.exact_earth ? 2 : 8) : 0;
   job.options.tolerance = o.tolerance;
   // Without --checkpoint, OUT.checkpoint is written only when a signal stops

@@ -227,6 +227,7 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     return std::sqrt(dot(r.data(), r.data(), n)) / cnorm;
   };
   double rel = residual();
+  std::vector<std::uint8_t> takes;  // weight_power 2: per voxel, whether the correction takes away
   for (int it = 0; it < inner && rel > 0; ++it) {
     // Projection onto {Bx = c} in the metric of D⁻¹, D = diag(x + ε) (or
     // x²/x̄ + ε, EqualityConstraint::weight_power):
@@ -247,8 +248,23 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     const std::uint8_t* in_ball = inside.empty() ? nullptr : inside.data();
     const float* tilt = depth.empty() ? nullptr : depth.data();
     const std::int64_t slice = x.stride_z();
+    if (gather > 0 && it == 0) {
+      // Where the correction takes away (Bᵀr < 0: the photograph is darker
+      // than x along the voxel's rays) the metric is x³/x̄²: the loss comes
+      // off the brightest crossing (a shell's cap) instead of thinning the
+      // whole chord, which side views show as a dark band. It cannot grow
+      // spikes, as the cube did where it adds (docs/gallery.md "Gathered on
+      // the shells"). It clamps more, which the exact projection of the
+      // Earth view's columns absorbs (docs/gallery.md "The Earth view
+      // projected exactly"). The sign is taken once per call: one metric per
+      // call. Test: solver_test Constraint.CorrectionThatTakesAway*.
+      takes.resize(std::size_t(m));
+      bop.adjoint(r.data(), work);
+      const float* a = work.data();
+      parallel_for_static(m, [&](std::int64_t i) { takes[std::size_t(i)] = a[i] < 0; });
+    }
     auto weight = [&](std::int64_t i) {
-      const float v = gather > 0 ? xd[i] * xd[i] * gather : xd[i];
+      const float v = gather > 0 ? xd[i] * xd[i] * gather * (takes[std::size_t(i)] ? xd[i] * gather : 1.0f) : xd[i];
       const float w = v + (in_ball ? eps * (1.0f / 255) * float(in_ball[i]) : eps);
       return tilt ? w * tilt[i / slice] : w;
     };

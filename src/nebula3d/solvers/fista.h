@@ -104,7 +104,8 @@ struct EqualityConstraint {
   // ray's residual onto the brightest voxels along it (a photograph's
   // asymmetric rest onto the symmetric model's shells rather than along the
   // whole chord, which novel views show as bands; docs/gallery.md "Gathered
-  // on the shells"). 1 or 2.
+  // on the shells"). 1 or 2. With 2, where the correction takes away
+  // (Bᵀ(c − Bx) < 0) the metric is x³/x̄² + ε (fista.cpp).
   int weight_power = 1;
 };
 
