@@ -82,15 +82,15 @@ bool EarthColumnOperator::project_nonnegative(const Field& w, const float* r, Fi
     std::vector<std::uint8_t> open(std::size_t(e.x), 0);
     int opened = 0;
     for (int i = 0; i < e.x; ++i) {
+      // The unclamped step: the answer where r ≥ 0 (nothing clamps), and
+      // Newton's start where r < 0, since Σ max(x + λw, 0) ≥ Σ (x + λw) =
+      // target there puts it on the root's right side.
+      lambda[i] = wsum[i] > 0 ? res[i] / h / wsum[i] : 0.0;
       target[i] = sum[i] + res[i] / h;
-      if (res[i] >= 0) {
-        lambda[i] = wsum[i] > 0 ? res[i] / h / wsum[i] : 0.0;
-      } else if (target[i] <= 0) {
+      if (res[i] >= 0) continue;
+      if (target[i] <= 0) {
         lambda[i] = -HUGE_VAL;  // nothing left: the column empties
       } else {
-        // From the unclamped step: Σ max(x + λw, 0) ≥ Σ (x + λw) = target
-        // there, so it is on the root's right side, as λ = 0 is.
-        lambda[i] = wsum[i] > 0 ? res[i] / h / wsum[i] : 0.0;
         open[i] = 1;
         ++opened;
       }

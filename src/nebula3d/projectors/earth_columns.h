@@ -38,7 +38,8 @@ class EarthColumnOperator : public LinearOperator {
   void adjoint(const float* y, Field& x) const override;
   bool normal_diagonal(const Field& w, float* d) const override;
   // Per column, λ for Σₖ max(x + λw, 0) = Σₖ x + r/h: for r ≥ 0 directly
-  // (nothing clamps), for r < 0 by Newton's method from λ = 0. The sum is
+  // (nothing clamps), for r < 0 by Newton's method from that unclamped
+  // step (all of a row's columns in one pass while many are open). The sum is
   // convex and piecewise linear in λ, so the iterates stay on the side of
   // the root where it is too large and reach it in finitely many steps (one
   // per breakpoint passed, at most). Only where the brick holds whole columns.
