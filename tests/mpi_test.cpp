@@ -2,7 +2,8 @@
 // (STYLE principle 7): for the number of ranks this binary is started with
 // (CTest runs it for P = 1, 2, 3, 4), the distributed forward projection, back
 // projection and a full 10-iteration reconstruction (with the Earth-view
-// constraint) equal the single-process results to 1e-5 relative, on sizes
+// constraint, as CG steps and as the exact column projection) equal the
+// single-process results to 1e-5 relative, on sizes
 // that P does not divide; and each rank's volume memory is its own slab.
 #include <gtest/gtest.h>
 
@@ -108,6 +109,25 @@ TEST(Mpi, ReconstructionEqualsSingleProcess) {
   const BrickResult ref = run_reconstruction(job, single);
   const BrickResult part = run_reconstruction(job, comm());
   EXPECT_LT(relative_difference(part.data, brick_part(ref.data, g, part.box), false), 1e-5);
+}
+
+// A photograph's constraint: the Earth view's exact per-column projection,
+// whose Newton steps sum each column over the ranks' slabs
+// (projectors/earth_columns.h), with the hold's cube where it takes away.
+TEST(Mpi, ExactEarthViewEqualsSingleProcess) {
+  const VolumeGeometry g{{14, 14, 15}, 1.0};
+  ReconstructJob job = shell_job(g, 10);
+  job.exact_earth = true;
+  job.constraint_power = 2;
+  job.options.iterations = 4;
+  job.options.inner = 2;
+  Comm single;
+  const BrickResult ref = run_reconstruction(job, single);
+  const BrickResult part = run_reconstruction(job, comm());
+  EXPECT_LT(relative_difference(part.data, brick_part(ref.data, g, part.box), false), 1e-5);
+  ASSERT_EQ(part.residuals.size(), 1u);
+  EXPECT_LT(part.residuals[0], 1e-4);
+  EXPECT_GE(part.residuals[0], 0.0);
 }
 
 // Coarse to fine: every rank repeats the coarse level on the whole (small)

@@ -6,8 +6,11 @@
 // on awkward geometries, and bricks whose projections sum to the whole.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <barrier>
 #include <cmath>
 #include <random>
+#include <thread>
 
 #include "nebula3d/projectors/projection_operator.h"
 #include "nebula3d/projectors/earth_columns.h"
@@ -486,7 +489,7 @@ TEST(EarthColumns, ProjectOntoTheirSumsAndNonNegativeExactly) {
     for (std::size_t p = 0; p < r.size(); ++p) r[p] = share[p % 7] * before[p];
     const Field x0 = x;
     const bool whole = box.lo.z == 0 && box.hi.z == g.size.z;
-    ASSERT_EQ(b.project_nonnegative(w, r.data(), x), whole);
+    ASSERT_EQ(b.project_nonnegative(w, r.data(), x, nullptr), whole);
     if (!whole) {
       for (std::size_t q = 0; q < x.storage_size(); ++q) ASSERT_EQ(x.data()[q], x0.data()[q]);
       continue;
@@ -513,6 +516,108 @@ TEST(EarthColumns, ProjectOntoTheirSumsAndNonNegativeExactly) {
         }
       }
   }
+}
+
+// P threads as P processes (what MPI's Allreduce does for
+// DistributedOperator), each with its own rank's view of the sums.
+class ThreadRanks {
+ public:
+  explicit ThreadRanks(int p) : sync_(p), parts_(std::size_t(p)), locals_(std::size_t(p)) {}
+  class Rank : public AcrossProcesses {
+   public:
+    Rank(ThreadRanks& all, int me) : all_(all), me_(me) {}
+    void sum(double* values, std::int64_t n) const override {
+      all_.parts_[std::size_t(me_)] = values;
+      all_.sync_.arrive_and_wait();
+      if (me_ == 0) {
+        all_.total_.assign(std::size_t(n), 0.0);
+        for (const double* part : all_.parts_)
+          for (std::int64_t i = 0; i < n; ++i) all_.total_[std::size_t(i)] += part[i];
+      }
+      all_.sync_.arrive_and_wait();
+      std::copy(all_.total_.begin(), all_.total_.end(), values);
+      all_.sync_.arrive_and_wait();
+    }
+    double max(double local) const override {
+      all_.locals_[std::size_t(me_)] = local;
+      all_.sync_.arrive_and_wait();
+      const double top = *std::max_element(all_.locals_.begin(), all_.locals_.end());
+      all_.sync_.arrive_and_wait();
+      return top;
+    }
+
+   private:
+    ThreadRanks& all_;
+    int me_;
+  };
+
+ private:
+  std::barrier<> sync_;
+  std::vector<double*> parts_;
+  std::vector<double> locals_, total_;
+};
+
+// Over slabs of z-planes, each holding part of every column, with the
+// slabs' partial sums added up (`across`), the projection is the one of the
+// whole columns; a brick that does not span the image plane answers false.
+TEST(EarthColumns, ProjectAcrossSlabsAsOverWholeColumns) {
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<float> u(0, 1);
+  const VolumeGeometry g{{13, 11, 10}, 0.7};
+  const Box3 whole = Box3::whole(g);
+  Field x(g, whole), w(g, whole);
+  for (int k = 0; k < g.size.z; ++k)
+    for (int j = 0; j < g.size.y; ++j)
+      for (int i = 0; i < g.size.x; ++i) {
+        x.at(i, j, k) = u(rng) < 0.3f ? 0.0f : u(rng);
+        w.at(i, j, k) = 0.05f + u(rng);
+      }
+  const EarthColumnOperator b(g, whole);
+  std::vector<float> r(std::size_t(b.range_size()));
+  b.apply(x, r.data());
+  const float share[] = {-1.5f, -0.97f, -0.9f, -0.5f, -0.1f, 0.0f, 0.3f};
+  for (std::size_t p = 0; p < r.size(); ++p) r[p] *= share[p % 7];
+  Field ref = x;
+  ASSERT_TRUE(b.project_nonnegative(w, r.data(), ref, nullptr));
+  // Three slabs of unequal depth (one a single plane).
+  const int cuts[] = {0, 3, 4, 10};
+  ThreadRanks ranks(3);
+  std::vector<Field> xs, ws;
+  for (int p = 0; p < 3; ++p) {
+    const Box3 slab{{0, 0, cuts[p]}, {g.size.x, g.size.y, cuts[p + 1]}};
+    xs.emplace_back(g, slab);
+    ws.emplace_back(g, slab);
+    for (int k = slab.lo.z; k < slab.hi.z; ++k)
+      for (int j = 0; j < g.size.y; ++j)
+        for (int i = 0; i < g.size.x; ++i) {
+          xs.back().at(i, j, k) = x.at(i, j, k);
+          ws.back().at(i, j, k) = w.at(i, j, k);
+        }
+  }
+  std::vector<int> answered(3, -1);
+  std::vector<std::thread> threads;
+  for (int p = 0; p < 3; ++p)
+    threads.emplace_back([&, p] {
+      const ThreadRanks::Rank rank(ranks, p);
+      const EarthColumnOperator slab(g, xs[std::size_t(p)].box());
+      answered[std::size_t(p)] = slab.project_nonnegative(ws[std::size_t(p)], r.data(), xs[std::size_t(p)], &rank);
+    });
+  for (std::thread& t : threads) t.join();
+  for (int p = 0; p < 3; ++p) {
+    ASSERT_EQ(answered[std::size_t(p)], 1);
+    const Box3 slab = xs[std::size_t(p)].box();
+    for (int k = slab.lo.z; k < slab.hi.z; ++k)
+      for (int j = 0; j < g.size.y; ++j)
+        for (int i = 0; i < g.size.x; ++i)
+          ASSERT_NEAR(xs[std::size_t(p)].at(i, j, k), ref.at(i, j, k), 1e-5 * (1 + ref.at(i, j, k)))
+              << i << "," << j << "," << k;
+  }
+  // Not the whole image plane: every process would reduce other columns.
+  const Box3 part{{2, 0, 0}, {g.size.x, g.size.y, g.size.z}};
+  Field xp(g, part), wp(g, part);
+  ThreadRanks one(1);
+  const ThreadRanks::Rank alone(one, 0);
+  EXPECT_FALSE(EarthColumnOperator(g, part).project_nonnegative(wp, r.data(), xp, &alone));
 }
 
 }  // namespace

@@ -43,6 +43,30 @@ bool DistributedOperator::normal_diagonal(const Field& w, float* d) const {
   return true;
 }
 
+namespace {
+// The ranks of `comm` as project_nonnegative's reductions (MPI_Allreduce).
+class Ranks : public AcrossProcesses {
+ public:
+  explicit Ranks(const Comm& comm) : comm_(comm) {}
+  void sum(double* values, std::int64_t n) const override { comm_.sum_in_place(values, int(n)); }
+  double max(double local) const override { return comm_.max(local); }
+
+ private:
+  const Comm& comm_;
+};
+}  // namespace
+
+bool DistributedOperator::project_nonnegative(const Field& w, const float* r, Field& x,
+                                              const AcrossProcesses* across) const {
+  const double t0 = now();
+  const Ranks ranks(comm_);
+  // Every rank's brick operator is of one kind and its brick a slab of whole
+  // planes: all answer alike.
+  const bool done = brick_->project_nonnegative(w, r, x, comm_.distributed() ? &ranks : across);
+  times_.projection += now() - t0;
+  return done;
+}
+
 void DistributedOperator::composite(float* y, double t0) const {
   const double t1 = now();
   comm_.reduce_scatter_sum(partial_.data(), chunk_.data(), counts_);

@@ -29,10 +29,9 @@ class DistributedOperator : public LinearOperator {
   void apply(const Field& x, float* y) const override;
   void adjoint(const float* y, Field& x) const override;
   bool normal_diagonal(const Field& w, float* d) const override;
-  // In one process only: across ranks a row's support is split over bricks.
-  bool project_nonnegative(const Field& w, const float* r, Field& x) const override {
-    return !comm_.distributed() && brick_->project_nonnegative(w, r, x);
-  }
+  // Across ranks each row's support is split over the bricks: the brick
+  // operator's partial row sums are added up over the ranks.
+  bool project_nonnegative(const Field& w, const float* r, Field& x, const AcrossProcesses* across) const override;
   double sum_domain(double local) const override { return comm_.sum(local); }
   PhaseTimes times() const override { return times_; }
 

@@ -11,7 +11,7 @@
 // of B have disjoint supports and B W Bᵀ = diag(h² Σₖ w) for any diagonal
 // W: the Earth-view constraint's weighted projection (solvers/fista.h) is
 // then exact in one step instead of a few conjugate-gradient steps, and
-// with x ≥ 0 too where a process holds whole columns (project_nonnegative).
+// with x ≥ 0 too (project_nonnegative; across MPI ranks as well).
 // Cost per call: one pass over the brick (memory bound), against a walk of
 // every cell for the general projector.
 // Test: tests/projector_test.cpp (EarthColumns.*: equal to the projector,
@@ -42,12 +42,16 @@ class EarthColumnOperator : public LinearOperator {
   // step (all of a row's columns in one pass while many are open). The sum is
   // convex and piecewise linear in λ, so the iterates stay on the side of
   // the root where it is too large and reach it in finitely many steps (one
-  // per breakpoint passed, at most). Only where the brick holds whole columns.
-  bool project_nonnegative(const Field& w, const float* r, Field& x) const override;
+  // per breakpoint passed, at most). Where the brick holds whole columns, or,
+  // with `across`, where it spans the image plane (a slab of z-planes: the
+  // sums of every step are added up over the processes).
+  bool project_nonnegative(const Field& w, const float* r, Field& x, const AcrossProcesses* across) const override;
 
  private:
   // d[pixel] = scale · Σₖ x over the brick's columns (0 outside the brick's x, y range).
   void column_sums(const Field& x, float scale, float* d) const;
+  // project_nonnegative over the columns of rows [j0, j1) of the brick.
+  void project_rows(const Field& w, const float* r, Field& x, int j0, int j1, const AcrossProcesses* across) const;
   VolumeGeometry geometry_;
   Box3 brick_;
 };

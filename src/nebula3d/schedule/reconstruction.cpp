@@ -102,10 +102,11 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
   job.options.iterations = o.iterations >= 0 ? o.iterations : photo ? 6 : 1;
   job.options.inner = o.inner;
   job.options.cg_steps = o.cg_steps;
-  // A photograph's constraint at N is its columns' exact projection, whole
-  // in one step (EarthColumnOperator::project_nonnegative; the steps count
-  // where it is split over MPI bricks: there 2 more after the inner ones bring
-  // the Earth residual to about 5e-4). A views file's are CG steps.
+  // A photograph's constraint is its columns' exact projection, whole in one
+  // step, in one process or over MPI slabs
+  // (EarthColumnOperator::project_nonnegative; the 2 more steps count only
+  // where a level's Earth view is not its grid's). A views file's are CG
+  // steps.
   job.options.final_inner = o.inner > 0 ? (o.final_inner >= 0 ? o.final_inner : photo || job.exact_earth ? 2 : 8) : 0;
   job.options.tolerance = o.tolerance;
   // Without --checkpoint, OUT.checkpoint is written only when a signal stops

@@ -283,12 +283,12 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
       parallel_for_static(m, [&](std::int64_t i) { w[i] = weight(i); });
       work.zero_halo();
     }
-    // Where B's rows are disjoint and held whole (the Earth view's columns
-    // in one process), the projection onto {Bx = c, x ≥ 0} in this metric is
-    // solved exactly, per column (LinearOperator::project_nonnegative): the
+    // Where B's rows are disjoint (the Earth view's columns, in one process
+    // or over MPI slabs), the projection onto {Bx = c, x ≥ 0} in this metric
+    // is solved exactly, per column (LinearOperator::project_nonnegative): the
     // clamping at zero no longer leaves part of a step for the next one, and
     // one step is the whole projection (what remains is rounding).
-    if (bop.project_nonnegative(work, r.data(), x)) {
+    if (bop.project_nonnegative(work, r.data(), x, nullptr)) {
       x.zero_halo();
       rel = residual();
       break;

@@ -25,6 +25,17 @@ struct PhaseTimes {
   }
 };
 
+// Reductions over the processes that each hold part of the domain (the MPI
+// ranks of distributed/distributed_operator.h), for work whose rows span
+// several processes' bricks. Every process calls each one alike and gets the
+// same values back.
+class AcrossProcesses {
+ public:
+  virtual ~AcrossProcesses() = default;
+  virtual void sum(double* values, std::int64_t n) const = 0;  // element-wise, in place
+  virtual double max(double local) const = 0;
+};
+
 class LinearOperator {
  public:
   virtual ~LinearOperator() = default;
@@ -42,13 +53,15 @@ class LinearOperator {
     (void)w, (void)d;
     return false;
   }
-  // Where A's rows have disjoint supports and this process holds each row's
-  // support whole (projectors/earth_columns.h in one process): the exact
-  // projection of x onto {A x' = A x + r, x' ≥ 0} in the metric of
+  // Where A's rows have disjoint supports (projectors/earth_columns.h): the
+  // exact projection of x onto {A x' = A x + r, x' ≥ 0} in the metric of
   // diag(w)⁻¹, x' = max(x + λ w, 0) with λ one number per row, returning
-  // true; false (x untouched) for every other operator.
-  virtual bool project_nonnegative(const Field& w, const float* r, Field& x) const {
-    (void)w, (void)r, (void)x;
+  // true; false (x untouched) for every other operator. Where each process
+  // holds part of every row's support (MPI bricks), `across` adds up the
+  // processes' partial row sums (DistributedOperator passes its ranks');
+  // nullptr: this process holds the rows whole, or answers false.
+  virtual bool project_nonnegative(const Field& w, const float* r, Field& x, const AcrossProcesses* across) const {
+    (void)w, (void)r, (void)x, (void)across;
     return false;
   }
   // Where the time went (operators that keep count; zeros otherwise).
@@ -84,8 +97,8 @@ class MaskedOperator : public LinearOperator {
     return true;
   }
   // r is W r (a masked pixel's residual is zero): its row stays as it is.
-  bool project_nonnegative(const Field& w, const float* r, Field& x) const override {
-    return inner_->project_nonnegative(w, r, x);
+  bool project_nonnegative(const Field& w, const float* r, Field& x, const AcrossProcesses* across) const override {
+    return inner_->project_nonnegative(w, r, x, across);
   }
   PhaseTimes times() const override { return inner_->times(); }
 
