@@ -515,6 +515,7 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   ps.size = 2;
   ps.columns = {{1, 2, 3, 4}, {0.5, 1, 1.5, 2}};
   s.point_sources = {ps};
+  s.support_outline = {{0.6, 0.8, 0}, 0.5, {1, 2.5, 3}};
   write_views_file(dir + "/views.json", s);
   const ViewSet back = read_views_file(dir + "/views.json");
   ASSERT_EQ(back.views.size(), 2u);
@@ -527,6 +528,9 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   EXPECT_EQ(back.point_sources[0].size, 2);
   EXPECT_EQ(back.point_sources[0].columns, ps.columns);
   EXPECT_EQ(back.support_radius, 3.25);
+  EXPECT_NEAR(back.support_outline.axis.y, 0.8, 1e-12);
+  EXPECT_EQ(back.support_outline.step, 0.5);
+  EXPECT_EQ(back.support_outline.radius, s.support_outline.radius);
   EXPECT_EQ(back.emission_radius, 2.5);
   EXPECT_EQ(back.volume.size, s.volume.size);
   EXPECT_TRUE(back.views[0].constraint);
@@ -569,6 +573,11 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
     EXPECT_NE(bad("{" + vol + R"(, "point_sources": )" + points + ", \"views\": [{" + view + "}]}").find("point source"),
               std::string::npos)
         << points;
+  for (const char* outline : {R"({"axis": [0,0,0], "step": 1, "radius": [1]})", R"({"axis": [1,0,0], "step": 0, "radius": [1]})",
+                              R"({"axis": [1,0,0], "step": 1, "radius": [-1]})", R"({"axis": [1,0,0], "step": 1})"})
+    EXPECT_NE(bad("{" + vol + R"(, "support_outline": )" + outline + ", \"views\": [{" + view + "}]}").find("support outline"),
+              std::string::npos)
+        << outline;
   EXPECT_NE(bad(R"({"views": []})").find("volume"), std::string::npos);
   EXPECT_NE(bad("{" + vol + R"(, "views": []})").find("empty"), std::string::npos);
   EXPECT_NE(bad("{ not json").find("JSON"), std::string::npos);

@@ -740,6 +740,38 @@ TEST(Prepare, AxisAlongTheRimOfABrightCoredEllipse) {
   }
 }
 
+// PreparedImage::axial_extent, the region's distance from the axis along it
+// (what the constraint's revolved outline is made of, schedule/jobs.cpp): a
+// uniform ellipse with semi-axes 40 along the axis and 16 across has the
+// half-width 16·√(1 − a²/40²) at a (input pixels), and none beyond its ends.
+TEST(Prepare, AxialExtentIsTheRegionsHalfWidthAlongTheAxis) {
+  for (double theta : {30.0, 125.0}) {
+    const Image img = image_about_axis(theta, [](double along, double across) {
+      return std::hypot(along / 40, across / 16) <= 1 ? 1.0 : 0.0;
+    });
+    PrepareOptions o;
+    o.axial = true;
+    o.auto_axis = false;
+    o.axis_angle = theta;
+    const PreparedImage p = prepare_photograph(img, o);
+    const double scale = double(p.image.width) / p.input_box.width();
+    const int half = int(p.axial_extent.size() / 2);
+    // The region holds the edge's blur too (its threshold is 8 % of white
+    // on the luminance smoothed by 1 px): up to 3 px more.
+    for (double a : {0.0, 20.0, -30.0, 36.0}) {
+      const double want = 16 * std::sqrt(1 - a * a / 1600) * scale;
+      const double got = p.axial_extent[std::size_t(half + std::lround(a * scale))];
+      EXPECT_GT(got, want - 0.5 * scale) << theta << " " << a;
+      EXPECT_LT(got, want + 3 * scale) << theta << " " << a;
+    }
+    for (int i = 0; i < int(p.axial_extent.size()); ++i) {
+      if (std::abs(i - half) > 43 * scale) {
+        EXPECT_LT(p.axial_extent[std::size_t(i)], 0.0) << theta << " " << i;
+      }
+    }
+  }
+}
+
 double reconstruct_symmetric(const std::string& phantom, Symmetry sym, int n, int views, double jitter) {
   SymmetricExperiment e;
   e.phantom = phantom;

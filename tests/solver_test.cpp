@@ -338,6 +338,50 @@ TEST(Constraint, EpsilonTapersInsideTheSupportBall) {
   EXPECT_LT(x.at(i, j, 2), 0.15 * centre);  // 9.5 from the centre of a ball of 10
 }
 
+// An axial nebula's revolved outline (geometry/outline.h) bounds the ε
+// within the ball too: from x = 0, a ray 1.5 voxels from an axis along x,
+// through an outline of radius 4, gets its pixel's flux only where
+// y² + z² < 16, tapering as 1 − ρ²/16 (|z| < 3.7 instead of 9.6 in the ball
+// of 10 alone).
+TEST(Constraint, OutlinePlacesTheRestWithinIt) {
+  const VolumeGeometry g{{24, 24, 24}, 1.0};
+  EarthColumnOperator bop(g, Box3::whole(g));
+  const int i = 14, row = 10, j = 24 - 1 - row;  // voxel column (14, 13): x = 2.5, y = 1.5
+  for (const bool outlined : {false, true}) {
+    EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()), 0.0f)};
+    con.data[std::size_t(row) * 24 + i] = 10.0f;
+    con.support_radius = 10.0;
+    if (outlined) con.support_outline = {{1, 0, 0}, 1.0, std::vector<double>(21, 4.0)};
+    Field x(g, Box3::whole(g)), work = bop.make_domain();
+    enforce_constraint(con, x, work, 1, 0);
+    double sum = 0, peak = 0;
+    for (int k = 0; k < 24; ++k) {
+      sum += x.at(i, j, k);
+      peak = std::max(peak, double(x.at(i, j, k)));
+    }
+    EXPECT_NEAR(sum * g.voxel_size, 10.0, 1e-3) << outlined;  // met either way
+    const double y = g.voxel_position(i, j, 0).y;
+    for (int k = 0; k < 24; ++k) {
+      const Vec3 p = g.voxel_position(i, j, k);
+      const double rho2 = y * y + p.z * p.z;
+      if (outlined && rho2 >= 16) {
+        EXPECT_EQ(x.at(i, j, k), 0.0f) << k;
+      }
+      // Without the outline the ball's taper reaches well past it.
+      if (!outlined && std::abs(p.z) > 6 && std::abs(p.z) < 9) {
+        EXPECT_GT(x.at(i, j, k), 0.05 * peak) << k;
+      }
+      if (outlined && rho2 < 16) {
+        const double q = std::max(dot(p, p) / 100, rho2 / 16);
+        const double want = std::max(1.0, std::round(255 * (1 - q)));
+        const Vec3 c = g.voxel_position(i, j, 12);
+        const double at_c = std::max(1.0, std::round(255 * (1 - std::max(dot(c, c) / 100, (y * y + c.z * c.z) / 16))));
+        EXPECT_NEAR(x.at(i, j, k) / x.at(i, j, 12), want / at_c, 1e-4) << k;
+      }
+    }
+  }
+}
+
 TEST(Constraint, SquaredWeightsGatherTheCorrectionOntoBrightVoxels) {
   // One ray holds two voxels of x (1 and 3; x̄ = 2, ε = 0.1 x̄ = 0.2). Its
   // pixel's residual is placed in proportion to x + ε (p = 1: 1.2 against

@@ -95,6 +95,22 @@ ViewSet read_views_file(const std::string& path) {
       set.earth_columns = doc["earth_columns"].get<bool>();
     }
     set.constraint_power = whole_field(doc, "constraint_power", 1, 2, path);
+    if (doc.contains("support_outline")) {
+      const json& jo = doc["support_outline"];
+      const std::string bad = path + ": the support outline ('support_outline') must be {axis, step, radius: non-negative numbers}";
+      require(jo.is_object() && jo.contains("step") && jo.contains("radius") && jo["step"].is_number() &&
+                  jo["step"].get<double>() > 0 && std::isfinite(jo["step"].get<double>()) && jo["radius"].is_array() &&
+                  !jo["radius"].empty(),
+              bad);
+      const Vec3 a = read_vec3(jo, "axis", path + ": support outline");
+      require(norm(a) > 0, path + ": the support outline's 'axis' must not be zero");
+      set.support_outline.axis = (1.0 / norm(a)) * a;
+      set.support_outline.step = jo["step"].get<double>();
+      for (const json& v : jo["radius"]) {
+        require(v.is_number() && std::isfinite(v.get<double>()) && v.get<double>() >= 0, bad);
+        set.support_outline.radius.push_back(v.get<double>());
+      }
+    }
     if (doc.contains("point_sources")) {
       const std::string what = path + ": 'point_sources' must be a list of point sources {centre, spacing, profile}";
       require(doc["point_sources"].is_array(), what);
@@ -199,6 +215,10 @@ void write_views_file(const std::string& path, const ViewSet& set) {
   if (set.constraint_power != 1) doc["constraint_power"] = set.constraint_power;
   if (std::isfinite(set.axis_angle_deg)) doc["axis_angle_deg"] = set.axis_angle_deg;
   if (std::isfinite(set.inclination_deg)) doc["inclination_deg"] = set.inclination_deg;
+  if (!set.support_outline.empty())
+    doc["support_outline"] = {{"axis", vec3_json(set.support_outline.axis)},
+                              {"step", set.support_outline.step},
+                              {"radius", set.support_outline.radius}};
   if (!set.point_sources.empty()) {
     json sources = json::array();
     for (const PointSource& ps : set.point_sources) {

@@ -8,6 +8,7 @@
 
 #include "nebula3d/core/vec3.h"
 #include "nebula3d/geometry/grid.h"
+#include "nebula3d/geometry/outline.h"
 
 namespace neb {
 
@@ -88,6 +89,10 @@ struct ViewSet {
   // Optional "point_sources": balls added to the result (PointSource), as a
   // photograph's run with a kept central star adds them.
   std::vector<PointSource> point_sources{};
+  // Optional "support_outline" {axis, step, radius}: the Earth-view
+  // constraint fills empty voxels only inside this solid of revolution too
+  // (geometry/outline.h), as an axial photograph's run writes it.
+  AxialOutline support_outline{};
 };
 
 // Views file (CONTRACT §4). Paths in "image" stay as written; resolve them

@@ -203,6 +203,23 @@ double region_radius(const NebulaRegion& region, int w, double cx, double cy) {
   return std::sqrt(r2) + 0.5;
 }
 
+
+// PreparedImage::axial_extent of the region at `scale` output pixels an
+// input pixel.
+std::vector<double> axial_extent(const NebulaRegion& region, int w, double cx, double cy, double axis_deg,
+                                 double scale) {
+  const double t = axis_deg * kPi / 180, sn = std::sin(t), cs = std::cos(t);
+  const int half = int(std::ceil(region_radius(region, w, cx, cy) * scale)) + 1;
+  std::vector<double> extent(std::size_t(2 * half + 1), -1.0);
+  for (std::size_t i = 0; i < region.mask.size(); ++i)
+    if (region.mask[i]) {
+      // The axis is (−sin t, cos t) with y up (geometry/view.h), rows down.
+      const double x = (double(i % w) - cx) * scale, y = (cy - double(i / w)) * scale;
+      const long b = std::lround(-x * sn + y * cs) + half;
+      if (b >= 0 && b <= 2 * half) extent[std::size_t(b)] = std::max(extent[std::size_t(b)], std::abs(x * cs + y * sn));
+    }
+  return extent;
+}
 }  // namespace
 
 double estimate_axis_angle(const Image& img, double cx, double cy, const std::vector<std::uint8_t>& mask) {
@@ -492,6 +509,7 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
     out.input_box = square_box_of_side(cx, cy, n);
   out.image = resample_box(img, out.input_box, n);
   out.nebula_radius = radius * n / out.input_box.width();
+  out.axial_extent = axial_extent(region, img.width, cx, cy, theta, double(n) / out.input_box.width());
   return out;
 }
 

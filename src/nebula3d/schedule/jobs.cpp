@@ -203,6 +203,28 @@ void share_preparation(PreparedImage& prep, const Comm& comm) {
   prep.kept_stars.resize(kept);
   static_assert(std::is_trivially_copyable_v<PreparedImage::KeptStar>);
   comm.broadcast(prep.kept_stars.data(), kept * sizeof(PreparedImage::KeptStar));
+  std::uint64_t extent = prep.axial_extent.size();
+  comm.broadcast(&extent, sizeof extent);
+  prep.axial_extent.resize(extent);
+  comm.broadcast(prep.axial_extent.data(), extent * sizeof(double));
+}
+
+// PreparedImage::axial_extent as the constraint's support (AxialOutline),
+// widened as the support ball is widened from the nebula's radius R (1.25 R
+// + 4 voxels): each sample to 1.25 ρ + 4 of the largest extent ρ within
+// 0.25 R + 4 of it along the axis, so that the nebula's ends get the margin
+// too. World units are voxels at N.
+AxialOutline revolved_outline(const std::vector<double>& extent, Vec3 axis, double radius) {
+  const int reach = int(std::lround(0.25 * radius + 4)), size = int(extent.size());
+  AxialOutline o;
+  o.axis = axis;
+  o.radius.assign(std::size_t(size + 2 * reach), 0.0);
+  for (int i = 0; i < size + 2 * reach; ++i) {
+    double top = -1;
+    for (int j = std::max(0, i - 2 * reach); j <= std::min(size - 1, i); ++j) top = std::max(top, extent[std::size_t(j)]);
+    o.radius[std::size_t(i)] = top >= 0 ? 1.25 * top + 4 : 0.0;
+  }
+  return o;
 }
 
 // The data b: each channel of the prepared image, stored once for all views,
@@ -263,6 +285,7 @@ void save_photo_views(const PhotoSetup& s, const ReconstructJob& job, const Imag
   write_fits_image((vf.parent_path() / name).string(), img, fits_cards);
   ViewSet set{job.geometry, job.views, "", job.support_radius, job.options.emission_radius, job.exact_earth};
   set.constraint_power = job.constraint_power;
+  set.support_outline = job.support_outline;
   set.point_sources = job.point_sources;
   if (s.cameras.symmetry == Symmetry::axial) {
     set.axis_angle_deg = job_axis_angle;
@@ -374,6 +397,15 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   if (job.options.emission_radius > 0) job.support_radius = job.options.emission_radius;
   out.axial = axial;
   out.axis = axial_axis(prep.axis_angle, cs.inclination_deg);
+  // A nebula symmetric about an axis in the sky plane lies within its
+  // outline revolved about the axis, as a spherical one within a ball; where
+  // it is narrower than long, the ball holds far more. So the constraint's ε
+  // is kept inside the outline too, widened as the ball is (see
+  // revolved_outline): the rest of a ray through the nebula's waist no
+  // longer spreads in depth beyond its width, as lines that novel views show
+  // outside it (docs/gallery.md "The outline revolved").
+  if (axial && cs.inclination_deg == 0 && job.support_radius > 0)
+    job.support_outline = revolved_outline(prep.axial_extent, out.axis, prep.nebula_radius);
   if (talk)
     std::fprintf(stderr, "%s symmetry, axis angle %.2f deg%s, %zu views (%s), jitter %g\n",
                  axial ? "axial" : "spherical", prep.axis_angle,
@@ -413,6 +445,7 @@ ReconstructJob views_file_job(const std::string& path, bool use_start, const Com
   }
   job.views = set.views;
   job.support_radius = set.support_radius;
+  job.support_outline = set.support_outline;
   job.options.emission_radius = set.emission_radius;
   job.exact_earth = set.earth_columns;
   job.constraint_power = set.constraint_power;

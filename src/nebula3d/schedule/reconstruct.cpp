@@ -126,6 +126,11 @@ std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
   mix(&job.options.cg_steps, sizeof(int));
   mix(&job.options.final_inner, sizeof(int));
   mix(&job.support_radius, sizeof(double));
+  if (!job.support_outline.empty()) {
+    mix(&job.support_outline.axis, sizeof(Vec3));
+    mix(&job.support_outline.step, sizeof(double));
+    mix(job.support_outline.radius.data(), job.support_outline.radius.size() * sizeof(double));
+  }
   if (job.depth_tilt != 0) mix(&job.depth_tilt, sizeof(double));
   if (job.constraint_power != 1) mix(&job.constraint_power, sizeof(int));
   mix(&job.options.emission_radius, sizeof(double));
@@ -219,6 +224,7 @@ Level coarser_level(const Level& fine) {
 EqualityConstraint level_constraint(const Level& l, int ch, const ReconstructJob& job) {
   EqualityConstraint con;
   con.support_radius = job.support_radius;
+  con.support_outline = job.support_outline;
   con.depth_tilt = job.depth_tilt;
   con.weight_power = job.constraint_power;
   if (l.bop) {

@@ -55,6 +55,9 @@ struct ReconstructJob {
   // The Earth-view constraint fills empty voxels only inside this ball (world
   // units; EqualityConstraint::support_radius); 0: everywhere.
   double support_radius = 0;
+  // Non-empty: the constraint's ε is kept inside this solid of revolution
+  // too (EqualityConstraint::support_outline; an axial photograph's).
+  AxialOutline support_outline{};
   double depth_tilt = 0;  // EqualityConstraint::depth_tilt (an ensemble member's depth prior)
   int constraint_power = 1;  // EqualityConstraint::weight_power (photographs: 2)
   // Balls added to each channel of the result (a kept central star,

@@ -179,14 +179,19 @@ std::vector<std::uint8_t> ball_mask(const Field& x, double radius) {
   return inside;
 }
 
-std::vector<std::uint8_t> ball_taper(const Field& x, double radius) {
+std::vector<std::uint8_t> ball_taper(const Field& x, double radius, const AxialOutline& outline) {
   std::vector<std::uint8_t> taper(x.storage_size(), 0);
   const VolumeGeometry& g = x.geometry();
   const double r2 = radius * radius;
   for_each_row(x, [&](int i0, int i1, int j, int k, std::int64_t at) {
     for (int i = i0; i < i1; ++i) {
       const Vec3 p = g.voxel_position(i, j, k);
-      const double q = dot(p, p) / r2;
+      double q = dot(p, p) / r2;
+      if (!outline.empty() && q <= 1) {
+        double rho2 = 0;
+        const double limit = outline.radius_at(p, &rho2);
+        q = limit > 0 ? std::max(q, rho2 / (limit * limit)) : 2.0;
+      }
       if (q <= 1) taper[at + i - i0] = std::uint8_t(std::max(1.0, std::round(255 * (1 - q))));
     }
   });
@@ -211,8 +216,9 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   // 4 and 5; NGC 3132's worst clutter 0.46 → 0.34 % and its Earth error
   // 0.0048 → 0.0028, docs/gallery.md). One byte a voxel, made once per call
   // that takes steps.
-  const std::vector<std::uint8_t> inside =
-      con.support_radius > 0 && inner > 0 ? ball_taper(x, con.support_radius) : std::vector<std::uint8_t>{};
+  const std::vector<std::uint8_t> inside = con.support_radius > 0 && inner > 0
+                                               ? ball_taper(x, con.support_radius, con.support_outline)
+                                               : std::vector<std::uint8_t>{};
   // The depth prior's factor per storage slice (halo slices included).
   std::vector<float> depth;
   if (con.depth_tilt != 0 && inner > 0) {

@@ -30,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "nebula3d/geometry/outline.h"
 #include "nebula3d/solvers/operator.h"
 #include "nebula3d/solvers/regularization.h"
 
@@ -92,6 +93,10 @@ struct EqualityConstraint {
   // constraint puts no emission into empty voxels (docs/guide.md, "Solver
   // notes"); 0: everywhere.
   double support_radius = 0;
+  // Non-empty: the ε of empty voxels within the ball is also kept inside
+  // this solid of revolution (an axial nebula's outline), tapering as
+  // 1 − ρ²/radius(a)² toward its surface (ball_taper).
+  AxialOutline support_outline{};
   // The depth prior of the projection's correction (issue #26's ensemble):
   // its weights are scaled by exp(depth_tilt · z / R), z the voxel's world
   // coordinate along the Earth view's line of sight (+z toward the
@@ -125,10 +130,13 @@ double largest_eigenvalue(const LinearOperator& a, int max_iterations, double to
 // 1 for the voxels of x's storage (halo included) within `radius` of the
 // volume's centre, 0 elsewhere.
 std::vector<std::uint8_t> ball_mask(const Field& x, double radius);
-// round(255 (1 − r²/radius²)), at least 1, within `radius` of the centre; 0
-// beyond: the constraint's ε within its support ball. Test: solver_test
-// Constraint.EpsilonTapersInsideTheSupportBall.
-std::vector<std::uint8_t> ball_taper(const Field& x, double radius);
+// round(255 (1 − q)), at least 1, where q = r²/radius² < 1 within `radius` of
+// the centre; 0 beyond: the constraint's ε within its support ball. With a
+// non-empty `outline`, q is the larger of that and ρ²/outline.radius(a)²
+// (ρ the distance from its axis): the ε within the ball and the outline.
+// Tests: solver_test Constraint.EpsilonTapersInsideTheSupportBall,
+// Constraint.OutlinePlacesTheRestWithinIt.
+std::vector<std::uint8_t> ball_taper(const Field& x, double radius, const AxialOutline& outline = {});
 
 double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, int inner, int cg_steps);
 
