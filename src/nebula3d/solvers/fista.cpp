@@ -214,8 +214,11 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   // instead of ending there: a band with hard ends, and the square-edged
   // haze where the ball meets the cube, in the novel views (issue #23 items
   // 4 and 5; NGC 3132's worst clutter 0.46 → 0.34 % and its Earth error
-  // 0.0048 → 0.0028, docs/gallery.md). One byte a voxel, made once per call
-  // that takes steps.
+  // 0.0048 → 0.0028, docs/gallery.md). Within an axial nebula's revolved
+  // outline too (EqualityConstraint::support_outline): at an elongated
+  // nebula's waist the ball is far deeper than the nebula is wide (IC 4406's
+  // clutter beyond its Earth view's 0.028 → 0.000 %, docs/gallery.md "The
+  // outline revolved"). One byte a voxel, made once per call that takes steps.
   const std::vector<std::uint8_t> inside = con.support_radius > 0 && inner > 0
                                                ? ball_taper(x, con.support_radius, con.support_outline)
                                                : std::vector<std::uint8_t>{};
