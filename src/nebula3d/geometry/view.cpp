@@ -97,7 +97,8 @@ ViewSet read_views_file(const std::string& path) {
     set.constraint_power = whole_field(doc, "constraint_power", 1, 2, path);
     if (doc.contains("support_outline")) {
       const json& jo = doc["support_outline"];
-      const std::string bad = path + ": the support outline ('support_outline') must be {axis, step, radius: non-negative numbers}";
+      const std::string bad =
+          path + ": the support outline ('support_outline') must be {axis, step, radius: non-negative numbers}";
       require(jo.is_object() && jo.contains("step") && jo.contains("radius") && jo["step"].is_number() &&
                   jo["step"].get<double>() > 0 && std::isfinite(jo["step"].get<double>()) && jo["radius"].is_array() &&
                   !jo["radius"].empty(),

@@ -203,7 +203,6 @@ double region_radius(const NebulaRegion& region, int w, double cx, double cy) {
   return std::sqrt(r2) + 0.5;
 }
 
-
 // PreparedImage::axial_extent of the region at `scale` output pixels an
 // input pixel.
 std::vector<double> axial_extent(const NebulaRegion& region, int w, double cx, double cy, double axis_deg,
@@ -220,6 +219,7 @@ std::vector<double> axial_extent(const NebulaRegion& region, int w, double cx, d
     }
   return extent;
 }
+
 }  // namespace
 
 double estimate_axis_angle(const Image& img, double cx, double cy, const std::vector<std::uint8_t>& mask) {
