@@ -203,12 +203,12 @@ double region_radius(const NebulaRegion& region, int w, double cx, double cy) {
   return std::sqrt(r2) + 0.5;
 }
 
-// PreparedImage::axial_extent of the region at `scale` output pixels an
-// input pixel.
-std::vector<double> axial_extent(const NebulaRegion& region, int w, double cx, double cy, double axis_deg,
-                                 double scale) {
+// PreparedImage::axial_extent of the region (whose region_radius about the
+// centre is `radius`, input pixels) at `scale` output pixels an input pixel.
+std::vector<double> axial_extent(const NebulaRegion& region, int w, double cx, double cy, double radius,
+                                 double axis_deg, double scale) {
   const double t = axis_deg * kPi / 180, sn = std::sin(t), cs = std::cos(t);
-  const int half = int(std::ceil(region_radius(region, w, cx, cy) * scale)) + 1;
+  const int half = int(std::ceil(radius * scale)) + 1;
   std::vector<double> extent(std::size_t(2 * half + 1), -1.0);
   for (std::size_t i = 0; i < region.mask.size(); ++i)
     if (region.mask[i]) {
@@ -509,7 +509,8 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
     out.input_box = square_box_of_side(cx, cy, n);
   out.image = resample_box(img, out.input_box, n);
   out.nebula_radius = radius * n / out.input_box.width();
-  out.axial_extent = axial_extent(region, img.width, cx, cy, theta, double(n) / out.input_box.width());
+  if (o.axial)
+    out.axial_extent = axial_extent(region, img.width, cx, cy, radius, theta, double(n) / out.input_box.width());
   return out;
 }
 

@@ -104,9 +104,10 @@ struct PreparedImage {
   double axis_angle = 0;
   double centre_x = 0, centre_y = 0;  // symmetry centre, input pixels
   double nebula_radius = 0;           // the nebula's radius in output pixels (voxels)
-  // Along the axis (axis_angle) in steps of one output pixel, sample i at
-  // (i − (size − 1)/2) from the centre: the nebula's region's largest
-  // distance from the axis there, output pixels; −1 where it has none.
+  // Axial runs: along the axis (axis_angle) in steps of one output pixel,
+  // sample i at (i − (size − 1)/2) from the centre, the nebula's region's
+  // largest distance from the axis there, output pixels; −1 where it has
+  // none. Empty for spherical runs.
   std::vector<double> axial_extent;
   int stars_found = 0, stars_removed = 0;
   double fwhm = 0;                    // measured point-spread function, input pixels
