@@ -8,6 +8,7 @@
 
 #include <algorithm>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -111,6 +112,36 @@ TEST(Cli, SavedViewsReproduceTheRun) {
   std::ofstream(dir + "/cfg.toml") << "symmetry = \"spherical\"\nviews = 6\nsize = 12\niterations = 3\nquiet = true\n";
   ASSERT_EQ(run("reconstruct " + dir + "/blob.png -o " + dir + "/c.nrrd --config " + dir + "/cfg.toml --size 10").status, 0);
   EXPECT_EQ(read_volume(dir + "/c.nrrd").geometry.size.x, 10);
+}
+
+// A photograph's --save-views at the defaults (FISTA at a solve size below
+// N, τ auto, an automatic axis; and masked pixels) replays bit for bit with
+// no options: the views file records the schedule, the resolved τ, both
+// starts and the pixel weights. Without them the replay ran 1 iteration at N
+// with a radial τ (M57 at the defaults: 19 % apart, relative L2).
+TEST(Cli, SavedViewsReproduceADefaultRun) {
+  const std::string dir = test_dir();
+  write_photograph(dir + "/photo.png");
+  Image masked = read_image(dir + "/photo.png");
+  for (int r = 30; r < 34; ++r)
+    for (int c = 60; c < 66; ++c) masked.at(c, r, 1) = std::nanf("");
+  write_fits_image(dir + "/masked.fits", masked);
+  for (const std::string input : {"photo.png --symmetry axial --axis-angle auto", "masked.fits --symmetry spherical"}) {
+    std::filesystem::remove_all(dir + "/saved");
+    std::filesystem::create_directory(dir + "/saved");
+    ASSERT_EQ(run("reconstruct " + dir + "/" + input + " -o " + dir + "/a.nrrd --size 48 --solve-size 16 --views 8 -q " +
+                  "--save-views " + dir + "/saved/run.json")
+                  .status,
+              0)
+        << input;
+    const ViewSet saved = read_views_file(dir + "/saved/run.json");
+    EXPECT_EQ(saved.schedule.solve_size, 16);
+    EXPECT_EQ(saved.schedule.iterations, 6);
+    EXPECT_EQ(saved.schedule.tau_kind, input.find("axial") != std::string::npos ? "axial" : "radial");
+    EXPECT_EQ(saved.pixel_weights.empty(), input.find("masked") == std::string::npos);
+    ASSERT_EQ(run("reconstruct --views-file " + dir + "/saved/run.json -o " + dir + "/b.nrrd -q").status, 0) << input;
+    EXPECT_EQ(read_volume(dir + "/a.nrrd").data, read_volume(dir + "/b.nrrd").data) << input;
+  }
 }
 
 // SIGTERM during reconstruct (issue #25, item 3): the current FISTA iteration

@@ -516,6 +516,9 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   ps.columns = {{1, 2, 3, 4}, {0.5, 1, 1.5, 2}};
   s.point_sources = {ps};
   s.support_outline = {{0.6, 0.8, 0}, 0.5, {1, 2.5, 3}};
+  s.schedule = {true, 6, 2, 3, 64, 0, true, 0.25, "axial", 0.125, {1, 2, 3}, {0, 0, 1}};
+  s.solve_start = "start64.nrrd";
+  s.pixel_weights = "weights.fits";
   write_views_file(dir + "/views.json", s);
   const ViewSet back = read_views_file(dir + "/views.json");
   ASSERT_EQ(back.views.size(), 2u);
@@ -532,6 +535,25 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   EXPECT_EQ(back.support_outline.step, 0.5);
   EXPECT_EQ(back.support_outline.radius, s.support_outline.radius);
   EXPECT_EQ(back.emission_radius, 2.5);
+  EXPECT_TRUE(back.schedule.present);
+  EXPECT_EQ(back.schedule.iterations, 6);
+  EXPECT_EQ(back.schedule.levels, 2);
+  EXPECT_EQ(back.schedule.coarse_iterations, 3);
+  EXPECT_EQ(back.schedule.solve_size, 64);
+  EXPECT_EQ(back.schedule.final_inner, 0);
+  EXPECT_TRUE(back.schedule.probe_power);
+  EXPECT_EQ(back.schedule.depth_tilt, 0.25);
+  EXPECT_EQ(back.schedule.tau_kind, "axial");
+  EXPECT_EQ(back.schedule.tau_value, 0.125);
+  EXPECT_EQ(back.schedule.tau_centre.z, 3);
+  EXPECT_EQ(back.schedule.tau_axis.z, 1);
+  EXPECT_EQ(back.solve_start, "start64.nrrd");
+  EXPECT_EQ(back.pixel_weights, "weights.fits");
+  ViewSet plain;
+  plain.volume = s.volume;
+  plain.views = s.views;
+  write_views_file(dir + "/plain.json", plain);
+  EXPECT_FALSE(read_views_file(dir + "/plain.json").schedule.present);
   EXPECT_EQ(back.volume.size, s.volume.size);
   EXPECT_TRUE(back.views[0].constraint);
   EXPECT_NEAR(back.views[1].direction.x, w.direction.x, 1e-12);
@@ -578,6 +600,14 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
     EXPECT_NE(bad("{" + vol + R"(, "support_outline": )" + outline + ", \"views\": [{" + view + "}]}").find("support outline"),
               std::string::npos)
         << outline;
+  for (const char* schedule : {R"([6])", R"({"iterations": -1})", R"({"solve_size": 2.5})", R"({"levels": 0})",
+                               R"({"probe_power": 1})", R"({"tau": {"kind": "cubic", "value": 1}})",
+                               R"({"tau": {"kind": "axial", "value": 1, "axis": [0,0,0]}})",
+                               R"({"tau": {"kind": "radial", "value": -1}})"})
+    EXPECT_NE(bad("{" + vol + R"(, "schedule": )" + schedule + ", \"views\": [{" + view + "}]}").find("schedule"),
+              std::string::npos)
+        << schedule;
+  EXPECT_NE(bad("{" + vol + R"(, "solve_start": 3, "views": [{)" + view + "}]}").find("solve_start"), std::string::npos);
   EXPECT_NE(bad(R"({"views": []})").find("volume"), std::string::npos);
   EXPECT_NE(bad("{" + vol + R"(, "views": []})").find("empty"), std::string::npos);
   EXPECT_NE(bad("{ not json").find("JSON"), std::string::npos);

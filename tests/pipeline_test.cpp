@@ -1171,16 +1171,10 @@ TEST(Jobs, KeptCentralStarIsHeldApartAsABall) {
     return reconstruct(o, Comm::world(), {}).part.to_volume();
   };
   const Volume a = run(true, ""), replay = run(true, dir + "/ring_views.json"), b = run(false, "");
-  // The views file carries the ball; its run is FISTA at N rather than at
-  // the solve size, so it comes within a few per cent of the photograph's
-  // run (2.5 % with the star or without it), not bit for bit.
+  // The views file carries the ball, and its schedule (FISTA at the solve
+  // size): the replay is the photograph's run.
   EXPECT_EQ(read_views_file(dir + "/ring_views.json").point_sources.size(), 1u);
-  double dr = 0, ar = 0;
-  for (std::size_t i = 0; i < a.data.size(); ++i) {
-    dr += (replay.data[i] - a.data[i]) * (replay.data[i] - a.data[i]);
-    ar += a.data[i] * a.data[i];
-  }
-  EXPECT_LT(std::sqrt(dr / ar), 0.05);
+  EXPECT_EQ(replay.data, a.data);
   write_fits_image(dir + "/ring.fits", ring(true));
   const PhotoJob with = uncropped_photo_job(dir + "/ring.fits", 120, Symmetry::spherical);
   ASSERT_EQ(with.job.point_sources.size(), 1u);

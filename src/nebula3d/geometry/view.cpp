@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <tuple>
 
 #include <nlohmann/json.hpp>
 
@@ -155,6 +156,52 @@ ViewSet read_views_file(const std::string& path) {
         set.point_sources.push_back(std::move(ps));
       }
     }
+    if (doc.contains("schedule")) {
+      const json& js = doc["schedule"];
+      const std::string where = path + ": schedule";
+      require(js.is_object(), where + " must be an object");
+      ViewSet::Schedule& sc = set.schedule;
+      sc.present = true;
+      sc.levels = whole_field(js, "levels", 1, 6, where);
+      // 0 is allowed here (the preview, FISTA at N, no final steps): whole_field starts at 1.
+      for (const auto& [key, field, limit] : {std::tuple{"iterations", &sc.iterations, 1 << 20},
+                                              std::tuple{"coarse_iterations", &sc.coarse_iterations, 1 << 20},
+                                              std::tuple{"solve_size", &sc.solve_size, 65536},
+                                              std::tuple{"final_inner", &sc.final_inner, 1 << 20}}) {
+        if (!js.contains(key)) continue;
+        require(js[key].is_number_integer() && js[key].get<std::int64_t>() >= 0 && js[key].get<std::int64_t>() <= limit,
+                where + ": '" + key + "' must be a whole number from 0 to " + std::to_string(limit));
+        *field = int(js[key].get<std::int64_t>());
+      }
+      if (js.contains("probe_power")) {
+        require(js["probe_power"].is_boolean(), where + ": 'probe_power' must be true or false");
+        sc.probe_power = js["probe_power"].get<bool>();
+      }
+      if (js.contains("depth_tilt")) {
+        require(js["depth_tilt"].is_number() && std::isfinite(js["depth_tilt"].get<double>()),
+                where + ": 'depth_tilt' must be a number");
+        sc.depth_tilt = js["depth_tilt"].get<double>();
+      }
+      if (js.contains("tau")) {
+        const json& jt = js["tau"];
+        const std::string bad = where + ": 'tau' must be {kind: constant, radial or axial, value ≥ 0, centre, axis}";
+        require(jt.is_object() && jt.contains("kind") && jt["kind"].is_string() && jt.contains("value") &&
+                    jt["value"].is_number() && std::isfinite(jt["value"].get<double>()) && jt["value"].get<double>() >= 0,
+                bad);
+        sc.tau_kind = jt["kind"].get<std::string>();
+        require(sc.tau_kind == "constant" || sc.tau_kind == "radial" || sc.tau_kind == "axial", bad);
+        sc.tau_value = jt["value"].get<double>();
+        if (jt.contains("centre")) sc.tau_centre = read_vec3(jt, "centre", where + " tau");
+        if (jt.contains("axis")) sc.tau_axis = read_vec3(jt, "axis", where + " tau");
+        require(sc.tau_kind != "axial" || norm(sc.tau_axis) > 0, where + ": the tau's 'axis' must not be zero");
+      }
+    }
+    for (const auto& [key, field] : {std::pair{"solve_start", &set.solve_start},
+                                     std::pair{"pixel_weights", &set.pixel_weights}})
+      if (doc.contains(key)) {
+        require(doc[key].is_string(), path + ": '" + key + "' must be the path of a file");
+        *field = doc[key].get<std::string>();
+      }
     if (doc.contains("emission_radius")) {
       require(doc["emission_radius"].is_number() && doc["emission_radius"].get<double>() >= 0,
               path + ": 'emission_radius' must be a non-negative number");
@@ -220,6 +267,21 @@ void write_views_file(const std::string& path, const ViewSet& set) {
     doc["support_outline"] = {{"axis", vec3_json(set.support_outline.axis)},
                               {"step", set.support_outline.step},
                               {"radius", set.support_outline.radius}};
+  if (set.schedule.present) {
+    const ViewSet::Schedule& sc = set.schedule;
+    json js = {{"iterations", sc.iterations},   {"levels", sc.levels},
+               {"coarse_iterations", sc.coarse_iterations}, {"solve_size", sc.solve_size},
+               {"final_inner", sc.final_inner}, {"probe_power", sc.probe_power}};
+    if (sc.depth_tilt != 0) js["depth_tilt"] = sc.depth_tilt;
+    if (!sc.tau_kind.empty())
+      js["tau"] = {{"kind", sc.tau_kind},
+                   {"value", sc.tau_value},
+                   {"centre", vec3_json(sc.tau_centre)},
+                   {"axis", vec3_json(sc.tau_axis)}};
+    doc["schedule"] = js;
+  }
+  if (!set.solve_start.empty()) doc["solve_start"] = set.solve_start;
+  if (!set.pixel_weights.empty()) doc["pixel_weights"] = set.pixel_weights;
   if (!set.point_sources.empty()) {
     json sources = json::array();
     for (const PointSource& ps : set.point_sources) {

@@ -93,6 +93,29 @@ struct ViewSet {
   // constraint fills empty voxels only inside this solid of revolution too
   // (geometry/outline.h), as an axial photograph's run writes it.
   AxialOutline support_outline{};
+  // Optional "schedule": how the photograph's run that saved the file was
+  // solved, so that `reconstruct --views-file` solves it so too (options
+  // left at "auto" take it; docs/guide.md "Views files"). Without it a views
+  // file is solved as general tomography (FISTA at N, one level).
+  struct Schedule {
+    bool present = false;
+    int iterations = 1, levels = 1, coarse_iterations = 6, solve_size = 0, final_inner = 2;
+    bool probe_power = false;
+    double depth_tilt = 0;
+    // The run's τ as resolved ("auto" measures it where FISTA runs):
+    // "constant", "radial" (value·|p − centre|) or "axial" (value·distance
+    // from the axis through centre); empty: not recorded (a τ volume).
+    std::string tau_kind;
+    double tau_value = 0;
+    Vec3 tau_centre{0, 0, 0}, tau_axis{0, 1, 0};
+  } schedule{};
+  // Optional "solve_start": FISTA's start at the solve size (a volume of
+  // schedule.solve_size³; "start" is the one at N).
+  std::string solve_start;
+  // Optional "pixel_weights": an image of 0/1 weights for every view (a
+  // photograph's pixels that count: ReconstructJob::pixel_weights); the
+  // views' images are taken as zero where it is.
+  std::string pixel_weights;
 };
 
 // Views file (CONTRACT §4). Paths in "image" stay as written; resolve them

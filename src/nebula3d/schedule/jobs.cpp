@@ -275,15 +275,24 @@ std::function<void(int, Field&)> abel_start(const Image& img, bool axial, double
   };
 }
 
-// --save-views: the prepared image (and FISTA's start) beside the views
-// file, so that `reconstruct --views-file` reproduces this run (closely, not
-// always bit for bit: docs/guide.md).
+}  // namespace
+
+// --save-views: the prepared image, FISTA's starts, the pixel weights and
+// the schedule (levels, solve size, iterations, the resolved τ) beside the
+// views file, so that `reconstruct --views-file` reproduces this run bit for
+// bit (Cli.SavedViewsReproduceTheRun*).
 void save_photo_views(const PhotoSetup& s, const ReconstructJob& job, const Image& img,
                       const std::vector<std::string>& fits_cards, double job_axis_angle) {
   const std::filesystem::path vf(s.save_views);
-  const std::string name = vf.stem().string() + "_input.fits";
+  const std::string stem = vf.stem().string();
+  const std::string name = stem + "_input.fits";
   write_fits_image((vf.parent_path() / name).string(), img, fits_cards);
-  ViewSet set{job.geometry, job.views, "", job.support_radius, job.options.emission_radius, job.exact_earth};
+  ViewSet set;
+  set.volume = job.geometry;
+  set.views = job.views;
+  set.support_radius = job.support_radius;
+  set.emission_radius = job.options.emission_radius;
+  set.earth_columns = job.exact_earth;
   set.constraint_power = job.constraint_power;
   set.support_outline = job.support_outline;
   set.point_sources = job.point_sources;
@@ -292,23 +301,48 @@ void save_photo_views(const PhotoSetup& s, const ReconstructJob& job, const Imag
     set.inclination_deg = s.cameras.inclination_deg;
   }
   for (View& v : set.views) v.image = name;
+  ViewSet::Schedule& sc = set.schedule;
+  sc.present = true;
+  sc.iterations = job.options.iterations;
+  sc.levels = job.levels;
+  sc.coarse_iterations = job.coarse_iterations;
+  sc.solve_size = has_hold_level(job) ? job.solve_size : 0;
+  sc.final_inner = job.options.final_inner;
+  sc.probe_power = job.probe_power;
+  sc.depth_tilt = job.depth_tilt;
+  using K = TauField::Kind;
+  if (job.tau.kind != K::volume) {
+    sc.tau_kind = job.tau.kind == K::constant ? "constant" : job.tau.kind == K::radial ? "radial" : "axial";
+    sc.tau_value = job.tau.value;
+    sc.tau_centre = job.tau.centre;
+    sc.tau_axis = job.tau.axis;
+  }
+  if (!job.pixel_weights.empty()) {
+    Image w(img.width, img.height, 1);
+    w.data = *job.pixel_weights[0];
+    set.pixel_weights = stem + "_weights.fits";
+    write_fits_image((vf.parent_path() / set.pixel_weights).string(), w, {});
+  }
   if (job.initial) {
-    // FISTA's start too, so the replay starts where this run did.
-    Volume start;
-    start.geometry = job.geometry;
-    start.channels = img.channels;
-    for (int c = 0; c < img.channels; ++c) {
-      Field x(job.geometry, Box3::whole(job.geometry));
-      job.initial(c, x);
-      start.set_channel(c, x.to_dense());
-    }
-    set.start = vf.stem().string() + "_start.nrrd";
-    write_volume((vf.parent_path() / set.start).string(), start);
+    // FISTA's starts too (at N, and at the solve size where FISTA runs
+    // there), so the replay starts where this run did.
+    const auto save_start = [&](const VolumeGeometry& g, const std::string& file) {
+      Volume start;
+      start.geometry = g;
+      start.channels = img.channels;
+      for (int c = 0; c < img.channels; ++c) {
+        Field x(g, Box3::whole(g));
+        job.initial(c, x);
+        start.set_channel(c, x.to_dense());
+      }
+      write_volume((vf.parent_path() / file).string(), start);
+      return file;
+    };
+    set.start = save_start(job.geometry, stem + "_start.nrrd");
+    if (sc.solve_size > 0) set.solve_start = save_start(solve_geometry(job), stem + "_solve_start.nrrd");
   }
   write_views_file(s.save_views, set);
 }
-
-}  // namespace
 
 PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   PhotoJob out;
@@ -415,13 +449,14 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   job.point_sources = kept_star_balls(prep, job.views[0], job.geometry);
   photo_data(job, prep, comm);
   if (s.abel_start) job.initial = abel_start(img, axial, prep.axis_angle, axial ? cs.jitter : 0.0, cs.inclination_deg);
-  if (!s.save_views.empty() && comm.rank() == 0) save_photo_views(s, job, img, out.fits_cards, prep.axis_angle);
   return out;
 }
 
-ReconstructJob views_file_job(const std::string& path, bool use_start, const Comm& comm) {
+ReconstructJob views_file_job(const std::string& path, bool use_start, const Comm& comm,
+                              ViewSet::Schedule* schedule) {
   ReconstructJob job;
   ViewSet set = read_views_file(path);
+  if (schedule) *schedule = set.schedule;
   job.geometry = set.volume;
   std::map<std::string, std::shared_ptr<const std::vector<float>>> cache;
   int channels = 0;
@@ -451,18 +486,50 @@ ReconstructJob views_file_job(const std::string& path, bool use_start, const Com
   job.constraint_power = set.constraint_power;
   job.point_sources = set.point_sources;
   if (!set.start.empty() && use_start) {
-    // The run this views file was saved from started here.
-    const auto start = std::make_shared<const Volume>(read_volume(resolve_image_path(path, set.start)));
-    require(start->geometry == job.geometry && start->channels == channels,
+    // The run this views file was saved from started here (and at the solve
+    // size, where its FISTA ran there).
+    std::vector<std::shared_ptr<const Volume>> starts;
+    for (const std::string& file : {set.start, set.solve_start}) {
+      if (file.empty()) continue;
+      starts.push_back(std::make_shared<const Volume>(read_volume(resolve_image_path(path, file))));
+      require(starts.back()->channels == channels && starts.back()->geometry.size.x == starts.back()->geometry.size.y &&
+                  starts.back()->geometry.size.y == starts.back()->geometry.size.z,
+              "'" + file + "': the start volume does not match the views file's channels");
+    }
+    require(starts[0]->geometry == job.geometry,
             "'" + set.start + "': the start volume does not match the views file's volume and channels");
-    job.initial = [start](int ch, Field& x) {
+    job.initial = [starts, file = set.start](int ch, Field& x) {
+      const auto it = std::find_if(starts.begin(), starts.end(), [&](const auto& s) { return s->geometry == x.geometry(); });
+      require(it != starts.end(), fmt::format("'{}': the views file has no start at {}³ (the solve size it was saved with "
+                                              "is its 'schedule')",
+                                              file, x.geometry().size.x));
+      const Volume& start = **it;
       const Box3 b = x.box();
-      const Index3 n = start->geometry.size;
+      const Index3 n = start.geometry.size;
       for (int k = b.lo.z; k < b.hi.z; ++k)
         for (int j = b.lo.y; j < b.hi.y; ++j)
           for (int i = b.lo.x; i < b.hi.x; ++i)
-            x.at(i, j, k) = start->data[(i + std::size_t(n.x) * (j + std::size_t(n.y) * k)) * start->channels + ch];
+            x.at(i, j, k) = start.data[(i + std::size_t(n.x) * (j + std::size_t(n.y) * k)) * start.channels + ch];
     };
+  }
+  if (!set.pixel_weights.empty()) {
+    // A photograph's pixels that count, for every view; its images are zero
+    // where they do not (photo_data).
+    const std::string file = resolve_image_path(path, set.pixel_weights);
+    Image w;
+    if (comm.rank() == 0) w = read_image(file);
+    broadcast_image(w, comm);
+    require(w.channels == 1, "'" + file + "': pixel weights need one channel");
+    for (const View& v : job.views)
+      require(v.width == w.width && v.height == w.height, "'" + file + "': the pixel weights do not match the views' images");
+    const auto weights = std::make_shared<const std::vector<float>>(std::move(w.data));
+    job.pixel_weights.assign(job.views.size(), weights);
+    for (auto& pv : per_view)
+      for (auto& plane : pv) {
+        std::vector<float> masked = *plane;
+        for (std::size_t i = 0; i < masked.size(); ++i) masked[i] *= (*weights)[i];
+        plane = std::make_shared<const std::vector<float>>(std::move(masked));
+      }
   }
   job.channel_images.resize(channels);
   for (auto& pv : per_view)

@@ -59,7 +59,17 @@ PhotoJob photo_job(const PhotoSetup& setup, bool talk, const Comm& comm);
 // General tomography: the views file's geometry, views and images (read by
 // rank 0, broadcast), and its start volume when it names one and
 // use_start.
-ReconstructJob views_file_job(const std::string& path, bool use_start, const Comm& comm);
+// `schedule` (optional) receives the file's record of how its photograph's
+// run was solved (ViewSet::Schedule).
+ReconstructJob views_file_job(const std::string& path, bool use_start, const Comm& comm,
+                              ViewSet::Schedule* schedule = nullptr);
+
+// --save-views (rank 0): the views file of a photograph's job, once its
+// options and τ are set, with the prepared image `img`, FISTA's starts, the
+// pixel weights and the schedule beside it, so that `reconstruct
+// --views-file` reproduces the run bit for bit.
+void save_photo_views(const PhotoSetup& setup, const ReconstructJob& job, const Image& img,
+                      const std::vector<std::string>& fits_cards, double job_axis_angle);
 
 // Parses --tau: a number, "r*K" / "K*r" (distance to `centre`, or to the axis
 // through `centre` along `axis` when axial is true), or the path of a volume

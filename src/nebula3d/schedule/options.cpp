@@ -32,14 +32,15 @@ const std::vector<OptionSpec>& reconstruction_option_specs() {
       {"--max-size", "the largest N that --size auto takes", &O::max_size},
       {"--solve-size",
        "photographs: FISTA runs at this edge and the N³ volume is its correction on the symmetric inversion at N, "
-       "held to the Earth view (0: FISTA at N)",
-       &O::solve_size},
+       "held to the Earth view (0: FISTA at N; default 64, or what a views file's run was saved with)",
+       &O::solve_size, false},
       {"--iterations",
        "outer FISTA iterations at the solve size (default 6 for a photograph, 1 for a views file; 0: the symmetric "
        "inversion held to the Earth view; with --inner 0, the inversion alone)",
        &O::iterations, false},
       {"--levels", "coarse to fine: levels in all (1: the full size only), or auto", &O::levels},
-      {"--coarse-iterations", "FISTA iterations at each coarser level", &O::coarse_iterations},
+      {"--coarse-iterations", "FISTA iterations at each coarser level (default 6, or a views file's saved ones)",
+       &O::coarse_iterations, false},
       {"--init",
        "FISTA's start: abel (the symmetric inversion, swept about an inclined axis), zero, or auto (abel)",
        &O::init},

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <optional>
 #include <sstream>
 
 #include <fmt/core.h>
@@ -92,14 +93,18 @@ PhotoSetup photo_setup(const ReconstructionOptions& o) {
 
 
 // The run's options on a job (a photograph's or a views file's): FISTA,
-// the constraint, checkpoints, and the schedule of levels.
-void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) {
+// the constraint, checkpoints, and the schedule of levels. `saved`: a views
+// file's record of its photograph's run (ViewSet::Schedule), which the
+// options left at auto take, so that the replay is that run.
+void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo,
+               const ViewSet::Schedule* saved = nullptr) {
+  if (saved && !saved->present) saved = nullptr;
   job.quiet = o.quiet;
   job.log_json = o.log_json;
-  job.depth_tilt = o.depth_tilt;
+  job.depth_tilt = o.depth_tilt != 0 || !saved ? o.depth_tilt : saved->depth_tilt;
   if (o.constraint_power > 0) job.constraint_power = o.constraint_power;
   job.ensemble_members = o.ensemble;
-  job.options.iterations = o.iterations >= 0 ? o.iterations : photo ? 6 : 1;
+  job.options.iterations = o.iterations >= 0 ? o.iterations : saved ? saved->iterations : photo ? 6 : 1;
   job.options.inner = o.inner;
   job.options.cg_steps = o.cg_steps;
   // A photograph's constraint is its columns' exact projection, whole in one
@@ -107,7 +112,9 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
   // (EarthColumnOperator::project_nonnegative; the 2 more steps count only
   // where a level's Earth view is not its grid's). A views file's are CG
   // steps.
-  job.options.final_inner = o.inner > 0 ? (o.final_inner >= 0 ? o.final_inner : photo || job.exact_earth ? 2 : 8) : 0;
+  job.options.final_inner =
+      o.inner > 0 ? (o.final_inner >= 0 ? o.final_inner : saved ? saved->final_inner : photo || job.exact_earth ? 2 : 8)
+                  : 0;
   job.options.tolerance = o.tolerance;
   // Without --checkpoint, OUT.checkpoint is written only when a signal stops
   // the run (core/interrupt.h), and --resume looks there.
@@ -115,8 +122,9 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
   job.options.checkpoint_every = o.checkpoint.empty() ? 0 : o.checkpoint_every;
   job.options.resume = o.resume;
   // A photograph's FISTA runs at the solve size and its N³ is held to the
-  // Earth view (schedule/reconstruct.h, issue #22); 0: at N.
-  job.solve_size = photo ? o.solve_size : 0;
+  // Earth view (schedule/reconstruct.h, issue #22); 0: at N. -1 (auto): 64,
+  // or a views file's saved one.
+  job.solve_size = o.solve_size >= 0 && (photo || saved) ? o.solve_size : photo ? 64 : saved ? saved->solve_size : 0;
   // Coarse to fine (schedule/multilevel.h): "auto" halves while the coarsest
   // level keeps at least 64 voxels an edge, at most 3 levels, for a
   // photograph (below the solve size: with the default 64, the solve level
@@ -125,20 +133,33 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo) 
   // reconstructions (Abell 39: displayed Earth-view error 0.062 against
   // 0.028; docs/performance.md). A views file is solved as given (one
   // level), as a tomography user expects of FISTA's iterations.
-  int wanted = photo ? 3 : 1;
+  int wanted = saved ? saved->levels : photo ? 3 : 1;
   if (o.levels != "auto") {
     char* end = nullptr;
     const long v = std::strtol(o.levels.c_str(), &end, 10);
     require(end && *end == '\0' && v >= 1 && v <= 6, "--levels must be auto or a number from 1 to 6");
     wanted = int(v);
   }
-  const int possible = possible_levels(solve_geometry(job), solve_views(job), wanted, o.levels == "auto" ? 64 : 4);
+  const int possible =
+      possible_levels(solve_geometry(job), solve_views(job), wanted, o.levels == "auto" && !saved ? 64 : 4);
   require(o.levels == "auto" || possible == wanted,
           fmt::format("--levels {}: the volume and image sizes allow only {} (each level halves them)", wanted,
                       possible));
   job.levels = possible;
-  job.coarse_iterations = o.coarse_iterations;
-  job.probe_power = photo;
+  job.coarse_iterations = o.coarse_iterations >= 0 ? o.coarse_iterations : saved ? saved->coarse_iterations : 6;
+  job.probe_power = photo || (saved && saved->probe_power);
+}
+
+// τ as a views file's photograph's run resolved it.
+TauField saved_tau(const ViewSet::Schedule& s) {
+  TauField t;
+  t.kind = s.tau_kind == "radial" ? TauField::Kind::radial
+           : s.tau_kind == "axial" ? TauField::Kind::axial
+                                   : TauField::Kind::constant;
+  t.value = s.tau_value;
+  t.centre = s.tau_centre;
+  t.axis = normalized(s.tau_axis);
+  return t;
 }
 
 }  // namespace
@@ -152,21 +173,25 @@ Reconstruction::Reconstruction(const ReconstructionOptions& o, const Comm& comm,
           "--iterations 0 writes the symmetric inversion (the preview): it needs an IMAGE and --init abel");
   require(o.inner >= 0, "--inner must not be negative");
   require(o.final_inner >= -1, "--final-inner must not be negative");
-  require(o.coarse_iterations >= 0, "--coarse-iterations must not be negative");
+  require(o.coarse_iterations >= -1, "--coarse-iterations must not be negative");
   require(o.channels == "auto" || o.channels == "rgb" || o.channels == "luma", "--channels must be rgb or luma");
   const Backend backend = choose_backend(o.backend);  // before any work: a missing GPU stops here
   ReconstructJob& job = job_;
+  ViewSet::Schedule saved;
+  std::optional<PhotoSetup> save_setup;  // --save-views: written once the job is configured
+  Image saved_image;
+  double saved_axis_angle = 0;
   bool axial = false;
   Vec3 axis{0, 1, 0};
   if (!o.views_file.empty()) {
     require(o.image.empty() && !photo.pixels, "give either IMAGE or --views-file, not both");
-    job = views_file_job(o.views_file, resolved_init(o) == "abel", comm);
+    job = views_file_job(o.views_file, resolved_init(o) == "abel", comm, &saved);
     if (o.channels == "luma")
       require(job.channel_images.size() == 1, "--channels luma needs a single-channel views file");
   } else {
     require(!o.image.empty() || photo.pixels, "give an IMAGE or --views-file");
     require(o.max_size >= 16 && o.max_size <= 2048, "--max-size must be between 16 and 2048");
-    require(o.solve_size == 0 || (o.solve_size >= 16 && o.solve_size <= 2048),
+    require(o.solve_size == -1 || o.solve_size == 0 || (o.solve_size >= 16 && o.solve_size <= 2048),
             "--solve-size must be 0 (FISTA at N) or between 16 and 2048");
     require(o.views >= 1, "--views must be at least 1");
     require(o.crop == "auto" || o.crop == "none" || o.crop.find(',') != std::string::npos,
@@ -195,15 +220,23 @@ Reconstruction::Reconstruction(const ReconstructionOptions& o, const Comm& comm,
     fits_cards_ = std::move(pj.fits_cards);
     keys_ = std::move(pj.keys);
     prepare_seconds_ = pj.prepare_seconds;
+    if (!setup.save_views.empty() && comm.rank() == 0) {
+      saved_image = std::move(pj.prepared.image);
+      saved_axis_angle = pj.prepared.axis_angle;
+      save_setup = std::move(setup);
+    }
   }
-  configure(job, o, o.views_file.empty());
+  configure(job, o, o.views_file.empty(), &saved);
   job.backend = backend;
   if (job.options.iterations == 0)
     job.tau = TauField{};  // the preview runs no FISTA
+  else if (o.tau == "auto" && o.tau_scale == ReconstructionOptions{}.tau_scale && !saved.tau_kind.empty())
+    job.tau = saved_tau(saved);
   else if (o.tau == "auto" || o.tau == "r*auto")
     job.tau = automatic_tau(job, axial, axis, o.tau_scale, comm);
   else
     job.tau = parse_tau(o.tau, job.geometry, axial, {0, 0, 0}, axis);
+  if (save_setup) save_photo_views(*save_setup, job, saved_image, fits_cards_, saved_axis_angle);
   run_ = std::make_unique<ScheduledRun>(job_, comm);
 }
 
