@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# The 32 photographs of docs/gallery.md "Lines" (the gallery's 13 and 19 more
+# from stellarium-data), each reconstructed with its symmetry and `compare`d:
+# OUT/NAME.{nrrd,log.json,cmp.json,_sheet.png} and OUT/times (the whole
+# reconstruct command: seconds, peak RSS). bench/photo_lines_compare.py
+# tabulates two such folders against each other.
+# Usage: bench/photo_lines.sh OUT [reconstruct options...]
+#   e.g. bench/photo_lines.sh out/lines_base
+#        bench/photo_lines.sh out/lines_seed7 --seed 7
+# KEEP_VOLUMES=0 deletes each volume after its compare (a 512³ colour volume
+# is 1.6 GB; the 32 take 13 GB).
+# About 10 minutes on 2 cores.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+[ $# -ge 1 ] || { echo "usage: bench/photo_lines.sh OUT [reconstruct options...]" >&2; exit 2; }
+out=$1; shift
+bin=${NEB_EXE:-build/src/nebula3d}
+src=/usr/share/stellarium/nebulae/default
+[ -d "$src" ] || { echo "bench/photo_lines.sh: $src is missing (apt-get install stellarium-data)" >&2; exit 1; }
+mkdir -p "$out"
+: > "$out/times"
+photos=("m27dumont axial" "n2346 axial" "ic4406 axial" "Jones-Emberson1-vasey spherical"
+        "abell39 spherical" "m57dumont spherical" "n3132 spherical" "ic418 axial" "n7293 spherical"
+        "n6543 axial" "n2371-vasey axial" "n6302 axial" "n246-vasey spherical"
+        "n7009 axial" "n6826 axial" "n7662 spherical" "m76-vasey axial" "m97dumont spherical"
+        "n2392-vasey spherical" "n6781 spherical" "n7027 axial" "n3242 axial" "ic3568 spherical"
+        "n2440 axial" "n6210 axial" "n6369 spherical" "ic4593 spherical" "n40 spherical"
+        "abell31 spherical" "n1514-vasey spherical" "n6891 spherical" "n7008-vasey axial")
+for spec in "${photos[@]}"; do
+  set -- $spec "$@"
+  name=$1 sym=$2; shift 2
+  axis=(); [ "$sym" = axial ] && axis=(--axis-angle auto)
+  /usr/bin/time -a -o "$out/times" -f "$name: %e s, peak RSS %M KB" \
+    "$bin" reconstruct "$src/$name.png" -o "$out/$name.nrrd" --symmetry "$sym" "${axis[@]}" -q \
+    --log-json "$out/$name.log.json" "$@"
+  "$bin" compare "$src/$name.png" "$out/$name.nrrd" -o "$out/${name}_sheet.png" --tile 256 \
+    --json "$out/$name.cmp.json" > /dev/null
+  [ "${KEEP_VOLUMES:-1}" = 0 ] && rm -f "$out/$name.nrrd"
+done
+echo "bench/photo_lines.sh: 32 photographs in $out"
