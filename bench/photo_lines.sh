@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # The 32 photographs of docs/gallery.md "Lines" (the gallery's 13 and 19 more
 # from stellarium-data), each reconstructed with its symmetry and `compare`d:
-# OUT/NAME.{nrrd,log.json,cmp.json,_sheet.png} and OUT/times (the whole
-# reconstruct command: seconds, peak RSS). bench/photo_lines_compare.py
-# tabulates two such folders against each other.
+# OUT/NAME.{nrrd,log.json,compare.json,_sheet.png} and OUT/times (the whole
+# reconstruct command: seconds, peak RSS), named as scripts/gallery names
+# them, so `scripts/gallery_table.py OUT OUT/times` gives the gallery's
+# figures table for all 32. bench/photo_lines_compare.py tabulates two such
+# folders against each other.
 # Usage: bench/photo_lines.sh OUT [reconstruct options...]
 #   e.g. bench/photo_lines.sh out/lines_base
 #        bench/photo_lines.sh out/lines_seed7 --seed 7
@@ -14,6 +16,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 [ $# -ge 1 ] || { echo "usage: bench/photo_lines.sh OUT [reconstruct options...]" >&2; exit 2; }
 out=$1; shift
+options=("$@")
 bin=${NEB_EXE:-build/src/nebula3d}
 src=/usr/share/stellarium/nebulae/default
 [ -d "$src" ] || { echo "bench/photo_lines.sh: $src is missing (apt-get install stellarium-data)" >&2; exit 1; }
@@ -27,14 +30,13 @@ photos=("m27dumont axial" "n2346 axial" "ic4406 axial" "Jones-Emberson1-vasey sp
         "n2440 axial" "n6210 axial" "n6369 spherical" "ic4593 spherical" "n40 spherical"
         "abell31 spherical" "n1514-vasey spherical" "n6891 spherical" "n7008-vasey axial")
 for spec in "${photos[@]}"; do
-  set -- $spec "$@"
-  name=$1 sym=$2; shift 2
+  read -r name sym <<< "$spec"
   axis=(); [ "$sym" = axial ] && axis=(--axis-angle auto)
   /usr/bin/time -a -o "$out/times" -f "$name: %e s, peak RSS %M KB" \
     "$bin" reconstruct "$src/$name.png" -o "$out/$name.nrrd" --symmetry "$sym" "${axis[@]}" -q \
-    --log-json "$out/$name.log.json" "$@"
+    --log-json "$out/$name.log.json" "${options[@]}"
   "$bin" compare "$src/$name.png" "$out/$name.nrrd" -o "$out/${name}_sheet.png" --tile 256 \
-    --json "$out/$name.cmp.json" > /dev/null
+    --json "$out/$name.compare.json" > /dev/null
   [ "${KEEP_VOLUMES:-1}" = 0 ] && rm -f "$out/$name.nrrd"
 done
 echo "bench/photo_lines.sh: 32 photographs in $out"

@@ -20,10 +20,10 @@ from pathlib import Path
 def load(folder):
     folder = Path(folder)
     figures = {}
-    for f in sorted(folder.glob("*.cmp.json")):
+    for f in sorted(folder.glob("*.compare.json")):
         c = json.loads(f.read_text())
         nv = c["novel_views"]
-        figures[f.name[: -len(".cmp.json")]] = (max(v["lines"] for v in nv), max(v["streak_ratio"] for v in nv),
+        figures[f.name[: -len(".compare.json")]] = (max(v["lines"] for v in nv), max(v["streak_ratio"] for v in nv),
                                                  c["earth_displayed_error_input_as_reconstructed"])
     times = {}
     t = folder / "times"
