@@ -6,12 +6,15 @@
 # them, so `scripts/gallery_table.py OUT OUT/times` gives the gallery's
 # figures table for all 32. bench/photo_lines_compare.py tabulates two such
 # folders against each other.
-# Usage: bench/photo_lines.sh OUT [reconstruct options...]
+# Usage: [LIST=more] bench/photo_lines.sh OUT [reconstruct options...]
 #   e.g. bench/photo_lines.sh out/lines_base
 #        bench/photo_lines.sh out/lines_seed7 --seed 7
 # KEEP_VOLUMES=0 deletes each volume after its compare (a 512³ colour volume
 # is 1.6 GB; the 32 take 13 GB).
-# About 10 minutes on 2 cores.
+# LIST=more takes 16 other photographs instead, none of them tuned on
+# (docs/gallery.md "Halos and spikes that stop at the nebula"): small nebulae
+# in star fields, a supernova remnant, a bubble, a one-sided arc.
+# About 10 minutes on 2 cores (LIST=more: 3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ $# -ge 1 ] || { echo "usage: bench/photo_lines.sh OUT [reconstruct options...]" >&2; exit 2; }
@@ -29,6 +32,11 @@ photos=("m27dumont axial" "n2346 axial" "ic4406 axial" "Jones-Emberson1-vasey sp
         "n2392-vasey spherical" "n6781 spherical" "n7027 axial" "n3242 axial" "ic3568 spherical"
         "n2440 axial" "n6210 axial" "n6369 spherical" "ic4593 spherical" "n40 spherical"
         "abell31 spherical" "n1514-vasey spherical" "n6891 spherical" "n7008-vasey axial")
+if [ "${LIST:-lines}" = more ]; then
+  photos=("m1dumont axial" "n7635-vasey spherical" "n6818 spherical" "n6572 axial" "n6905 axial" "n7354 spherical"
+          "n6741 axial" "n6751 spherical" "n1501 spherical" "n1535 spherical" "n2022 spherical" "red_rectangle axial"
+          "n6537 axial" "n5189 axial" "sh2-188-vasey spherical" "abell33 spherical")
+fi
 for spec in "${photos[@]}"; do
   read -r name sym <<< "$spec"
   axis=(); [ "$sym" = axial ] && axis=(--axis-angle auto)
@@ -39,4 +47,4 @@ for spec in "${photos[@]}"; do
     --json "$out/$name.compare.json" > /dev/null
   [ "${KEEP_VOLUMES:-1}" = 0 ] && rm -f "$out/$name.nrrd"
 done
-echo "bench/photo_lines.sh: 32 photographs in $out"
+echo "bench/photo_lines.sh: ${#photos[@]} photographs in $out"

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Two runs of bench/photo_lines.sh against each other, per photograph: the
 worst lines and worst streaks of the three novel views, the Earth view's error
-against the input as reconstructed (compare --json) and the reconstruct time,
-then the sum of the worst lines and how many photographs moved.
+against the input as reconstructed, the nebula's flux kept and the detail ratio
+(compare --json) and the reconstruct time, then the sum of the worst lines and
+how many photographs moved.
 
 A change of seed alone (`--seed 7` against the default 1) moved the sum of
 the worst lines 38.31 -> 38.54, and single photographs by up to 0.95 (NGC
@@ -24,7 +25,8 @@ def load(folder):
         c = json.loads(f.read_text())
         nv = c["novel_views"]
         figures[f.name[: -len(".compare.json")]] = (max(v["lines"] for v in nv), max(v["streak_ratio"] for v in nv),
-                                                 c["earth_displayed_error_input_as_reconstructed"])
+                                                 c["earth_displayed_error_input_as_reconstructed"],
+                                                 c["nebula_flux_kept"], c["detail"])
     times = {}
     t = folder / "times"
     if t.exists():
@@ -42,14 +44,15 @@ base, base_t = load(sys.argv[2])
 names = sorted(set(new) & set(base))
 if not names:
     sys.exit("bench/photo_lines_compare.py: no photograph is in both folders")
-print("| photograph | worst lines | worst streaks | Earth vs input as reconstructed | time, s |")
-print("|---|---|---|---|---|")
+print("| photograph | worst lines | worst streaks | Earth vs input as reconstructed | flux kept | detail | time, s |")
+print("|---|---|---|---|---|---|---|")
 fell = rose = 0
 for n in names:
     a, b = new[n], base[n]
     fell += a[0] < b[0] - 0.005
     rose += a[0] > b[0] + 0.005
     t = f"{base_t[n]:.1f} → {new_t[n]:.1f}" if n in base_t and n in new_t else ""
-    print(f"| {n} | {b[0]:.2f} → {a[0]:.2f} | {b[1]:.3f} → {a[1]:.3f} | {b[2]:.4f} → {a[2]:.4f} | {t} |")
+    print(f"| {n} | {b[0]:.2f} → {a[0]:.2f} | {b[1]:.3f} → {a[1]:.3f} | {b[2]:.4f} → {a[2]:.4f} | "
+          f"{b[3]:.3f} → {a[3]:.3f} | {b[4]:.2f} → {a[4]:.2f} | {t} |")
 print(f"\nΣ worst lines {sum(base[n][0] for n in names):.2f} → {sum(new[n][0] for n in names):.2f} "
       f"over {len(names)} photographs: lower on {fell}, higher on {rose}")

@@ -426,6 +426,47 @@ TEST(Stars, KeptCentralStarLosesItsSpikes) {
   EXPECT_NEAR(cross_kept.at(int(std::lround(x)), int(std::lround(y))), cross.at(int(std::lround(x)), int(std::lround(y))), 1e-6);
 }
 
+TEST(Stars, NebulaBesideASaturatedStarIsNotItsSpikes) {
+  // NGC 6905 in stellarium's 256² image: a textured nebula 22 px across on
+  // a black, nearly noiseless sky, joined by a faint narrow wing to a clipped
+  // star above it. The star's spikes are the top-hat structure connected to
+  // it, and on such a sky the nebula's whole top-hat stands over 3σ; before
+  // 2026-12-24 the wing joined it to the star, and most of the nebula was
+  // filled as spikes (NGC 6905 kept 7 % of its flux, this one 75 %). The
+  // nebula's top-hat is a ripple on its own smooth level, not a halo on dark
+  // sky, and stays.
+  const int n = 128;
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0.0f, 0.0005f);  // a processed photograph's black sky
+  Image img(n, n, 1);
+  for (float& v : img.data) v = 0.001f + noise(rng);
+  const double nx = 64, ny = 72, star_y = 42;
+  auto nebula_at = [&](int c, int r) {
+    const double q = std::hypot(c - nx, (r - ny) / 1.2) / 11;
+    return q < 1 ? 0.35 * (1 - std::pow(q, 4)) * (1 + 0.25 * std::sin(1.9 * c) * std::sin(2.3 * r)) : 0.0;
+  };
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      img.at(c, r) += float(nebula_at(c, r));
+      // The wing: 3 px wide, from the nebula's top to the star.
+      if (r > star_y && r < ny - 10) img.at(c, r) += float(0.03 * std::exp(-std::pow(c - nx, 2) / (2 * 1.2 * 1.2)));
+    }
+  add_star(img, nx, star_y, 8.0, 1.5);
+  for (int k = 0; k < 10; ++k) add_star(img, 12 + 11 * k, 110 - 3 * (k % 3), 0.4, 0.9);  // they set the PSF
+  for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
+  Image cleaned = img;
+  EXPECT_GE(remove_stars(cleaned), 1);
+  EXPECT_LT(cleaned.at(int(nx), int(star_y)), 0.1f) << "the clipped star stays";
+  double before = 0, after = 0;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      if (nebula_at(c, r) > 0) {
+        before += img.at(c, r);
+        after += cleaned.at(c, r);
+      }
+  EXPECT_GT(after, 0.97 * before) << "the nebula was taken for the star's spikes";
+}
+
 TEST(Stars, FillFollowsItsRimNotAShellNearby) {
   // A crowd of stars (one hole 28 px across) on a dark interior at 0.05,
   // 8 px inside a bright shell at 1.0 (issue #23 item 3): the fill is the

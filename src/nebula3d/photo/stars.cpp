@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <queue>
+#include <tuple>
 #include <utility>
 
 #include <opencv2/imgproc.hpp>
@@ -194,8 +196,11 @@ class StarDetector {
       }
     cv::resize(tiles, local_, cv::Size(w_, h_), 0, 0, cv::INTER_LINEAR);
     taken_ = cv::Mat(h_, w_, CV_8U, cv::Scalar(0));
-    // Connected top-hat structure: the halo and spikes of bright stars.
-    cv::connectedComponents(t_ > 3 * sigma_, labels_, 8, CV_32S);
+    // Where a bright star's halo and spikes may lie: top-hat structure over
+    // 3σ that is at least half the light (or clipped, a star's core). A halo
+    // or a spike on dark sky is nearly all top-hat; a nebula's broad texture
+    // is a ripple on its own smooth level.
+    halo_ = (t_ > 3 * sigma_) & ((2 * t_linear_ >= L_) | (L_ >= 0.95 * saturation_));
   }
 
   // 2. Point-like local maxima, strongest first; plateaus and close pairs keep one.
@@ -288,6 +293,46 @@ class StarDetector {
     return false;
   }
 
+  // A bright star's halo and spikes about p, within rr (a (2rr+1)² window):
+  // the halo pixels (halo_) that a path from the disc of `core` radius
+  // reaches without climbing, every pixel on it at most 2σ over the lowest
+  // before it (displayed luminance; a priority flood, highest running minimum
+  // first). A halo and its spikes fall away from the star all along; a
+  // nebula's filaments rise again from the troughs between them. Connected
+  // structure alone took NGC 6751's radial filaments (128² image, FWHM
+  // 1.5 px, so most of its texture is narrower than the top-hat's disc) for
+  // two clipped knots' spikes, and NGC 6905 whole (22 px, on a black sky
+  // where all of its top-hat stands over 3σ) for a star's above it.
+  // Test: Stars.NebulaBesideASaturatedStarIsNotItsSpikes.
+  cv::Mat spikes_from(cv::Point p, double core, int rr) const {
+    const int side = 2 * rr + 1;
+    cv::Mat reached(side, side, CV_8U, cv::Scalar(0));
+    std::priority_queue<std::tuple<float, int, int>> open;  // (running minimum, x, y) in the window
+    const auto offer = [&](int wx, int wy, float low) {
+      const int x = p.x + wx - rr, y = p.y + wy - rr;
+      if (wx < 0 || wy < 0 || wx >= side || wy >= side || x < 0 || y < 0 || x >= w_ || y >= h_) return;
+      if (reached.at<std::uint8_t>(wy, wx) || !halo_.at<std::uint8_t>(y, x)) return;
+      const float v = D_.at<float>(y, x);
+      if (v > low + 2 * sigma_) return;
+      reached.at<std::uint8_t>(wy, wx) = 1;
+      open.push({std::min(low, v), wx, wy});
+    };
+    const int c = int(std::ceil(core));
+    for (int dy = -c; dy <= c; ++dy)
+      for (int dx = -c; dx <= c; ++dx)
+        if (dx * dx + dy * dy <= core * core) offer(rr + dx, rr + dy, 1e30f);
+    while (!open.empty()) {
+      const auto [low, wx, wy] = open.top();
+      open.pop();
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) offer(wx + dx, wy + dy, low);
+    }
+    for (int wy = 0; wy < side; ++wy)
+      for (int wx = 0; wx < side; ++wx)
+        if ((wx - rr) * (wx - rr) + (wy - rr) * (wy - rr) > rr * rr) reached.at<std::uint8_t>(wy, wx) = 0;
+    return reached;
+  }
+
   // 3. Footprint: out to where the displayed profile has come down to the
   // local sky (the ring median far out) within max(2σ, 2 %), or has
   // flattened onto the nebula under the star. Unsaturated stars are
@@ -318,20 +363,19 @@ class StarDetector {
     s.y = p.y;
     s.peak = peak;
     s.radius = radius;
-    // Diffraction spikes: the connected top-hat structure within 4 radii of
-    // a saturated star on dark sky (on a nebula that structure is the
-    // nebula's).
+    // Diffraction spikes: halo structure within 4 radii of a saturated star
+    // on dark sky (on a nebula that structure is the nebula's), reached
+    // from the core without climbing (spikes_from).
     const bool spikes = saturated && L_.at<float>(p.y, p.x) - t_linear_.at<float>(p.y, p.x) < 0.05 * saturation_;
-    const int label = labels_.at<int>(p.y, p.x);
     const double reach = spikes ? 4 * radius : radius;
     const int rr = int(std::ceil(reach));
+    const cv::Mat spike = spikes ? spikes_from(p, radius, rr) : cv::Mat();
     for (int dy = -rr; dy <= rr; ++dy)
       for (int dx = -rr; dx <= rr; ++dx) {
         const int x = p.x + dx, y = p.y + dy;
         if (x < 0 || y < 0 || x >= w || y >= h) continue;
-        const double d2 = dx * dx + dy * dy;
-        const bool in_disc = d2 <= radius * radius;
-        const bool in_spike = spikes && label > 0 && d2 <= reach * reach && labels_.at<int>(y, x) == label;
+        const bool in_disc = dx * dx + dy * dy <= radius * radius;
+        const bool in_spike = spikes && spike.at<std::uint8_t>(dy + rr, dx + rr);
         if (in_disc || in_spike) {
           int& m = field.owner[std::size_t(y) * w + x];
           if (!m) {
@@ -350,7 +394,7 @@ class StarDetector {
   const double white_;
   cv::Mat L_, D_;
   double saturation_ = 0, fwhm_ = 0, sigma_ = 0;
-  cv::Mat t_, t_linear_, ridge_, local_, taken_, labels_, blobs_, stats_, centres_;
+  cv::Mat t_, t_linear_, ridge_, local_, taken_, halo_, blobs_, stats_, centres_;
   int blobs_n_ = 0;
   StarField* field_ = nullptr;
 };
