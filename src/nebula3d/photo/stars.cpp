@@ -293,7 +293,7 @@ class StarDetector {
     return false;
   }
 
-  // A bright star's halo and spikes about p, within rr (a (2rr+1)² window):
+  // A bright star's halo and spikes within rr of p (a (2rr+1)² window):
   // the halo pixels (halo_) that a path from the disc of `core` radius
   // reaches without climbing, every pixel on it at most 2σ over the lowest
   // before it (displayed luminance; a priority flood, highest running minimum
@@ -310,7 +310,7 @@ class StarDetector {
     std::priority_queue<std::tuple<float, int, int>> open;  // (running minimum, x, y) in the window
     const auto offer = [&](int wx, int wy, float low) {
       const int x = p.x + wx - rr, y = p.y + wy - rr;
-      if (wx < 0 || wy < 0 || wx >= side || wy >= side || x < 0 || y < 0 || x >= w_ || y >= h_) return;
+      if ((wx - rr) * (wx - rr) + (wy - rr) * (wy - rr) > rr * rr || x < 0 || y < 0 || x >= w_ || y >= h_) return;
       if (reached.at<std::uint8_t>(wy, wx) || !halo_.at<std::uint8_t>(y, x)) return;
       const float v = D_.at<float>(y, x);
       if (v > low + 2 * sigma_) return;
@@ -327,9 +327,6 @@ class StarDetector {
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) offer(wx + dx, wy + dy, low);
     }
-    for (int wy = 0; wy < side; ++wy)
-      for (int wx = 0; wx < side; ++wx)
-        if ((wx - rr) * (wx - rr) + (wy - rr) * (wy - rr) > rr * rr) reached.at<std::uint8_t>(wy, wx) = 0;
     return reached;
   }
 
