@@ -318,6 +318,15 @@ TEST(Stars, EmissionKnotsKeptByTheirColour) {
   plant(100.5, 100.5, 0.5, {1, 0.2, 0.17});  // Hα + [N II], on the nebula
   plant(160.5, 160.5, 0.5, {1, 0.15, 0.15});
   plant(60.5, 200.5, 0.5, {1, 0.1, 0.12});   // on its faint outskirts
+  // A bright star with red wings (NGC 6894's field star on red nebula): a
+  // narrow white core, and a wider halo in red alone that clips it in red.
+  // Its core's mean is as red as Hα (0.58 / 0.15 / 0.15); its peak is white
+  // (0.99 / 0.79 / 0.79). Judged by the mean alone, it was kept as a knot.
+  star_at.push_back({220.4, 100.6});
+  plant(220.4, 100.6, 0.9, {1, 1, 1});
+  for (int r = 90; r <= 111; ++r)
+    for (int c = 210; c <= 231; ++c)
+      img.at(c, r, 0) += float(1.0 * std::exp(-(std::pow(c - 220.4, 2) + std::pow(r - 100.6, 2)) / (2 * 2.2 * 2.2)));
   for (float& v : img.data) v = std::min(v, 1.0f);
   const StarField field = detect_stars(img);
   auto found = [&](double x, double y) {

@@ -419,7 +419,8 @@ void keep_stars_if(StarField& field, Keep keep) {
 
 // Whether a detection's light above its surroundings is line emission
 // rather than a star's continuum (issue #23 item 1): its excess per channel
-// over the median of a ring just outside its footprint, over its core.
+// over the median of a ring just outside its footprint, over its core and
+// at its brightest pixel.
 // A star is broadband: from the hottest to a reddened giant (R > G > B,
 // G/B ≥ 2), its green excess is never small beside both of the others. An
 // Hα + [N II] knot is red with G ≈ B (NGC 7009's ansae: 0.78 / 0.18 / 0.14).
@@ -430,7 +431,18 @@ void keep_stars_if(StarField& field, Keep keep) {
 // the colours are well above an 8-bit photograph's steps.
 bool line_dominated(const Image& img, const Star& s) {
   const double core = std::max(1.5, 0.5 * s.radius), outside = s.radius + 1;
-  double excess[3];
+  // The brightest pixel within 1 px of the peak (summed channels).
+  int px = int(s.x), py = int(s.y);
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int x = int(s.x) + dx, y = int(s.y) + dy;
+      if (x < 0 || y < 0 || x >= img.width || y >= img.height) continue;
+      if (img.at(x, y, 0) + img.at(x, y, 1) + img.at(x, y, 2) > img.at(px, py, 0) + img.at(px, py, 1) + img.at(px, py, 2)) {
+        px = x;
+        py = y;
+      }
+    }
+  double excess[3], at_peak[3];
   for (int c = 0; c < 3; ++c) {
     double sum = 0;
     int n = 0;
@@ -448,11 +460,21 @@ bool line_dominated(const Image& img, const Star& s) {
       const int y = std::clamp(int(std::lround(s.y + outside * std::sin(2 * kPi * k / 32))), 0, img.height - 1);
       around[std::size_t(k)] = img.at(x, y, c);
     }
-    excess[c] = std::max(0.0, (n ? sum / n : 0.0) - median_of(around));
+    const double sky = median_of(around);
+    excess[c] = std::max(0.0, (n ? sum / n : 0.0) - sky);
+    at_peak[c] = std::max(0.0, img.at(px, py, c) - sky);
   }
   const double r = excess[0], g = excess[1], b = excess[2];
   if (std::max({r, g, b}) < 0.04) return false;
-  return r >= 3 * std::max(g, b) && g <= 2 * b + 0.01;
+  // The brightest pixel must not be broadband either (green at least half
+  // of red): a bright star on red nebula has red wings (the PSF is wider in
+  // red, and the ring's red median falls short of the nebula under it), so
+  // the core's mean can pass as Hα while its clipped peak is white (NGC
+  // 6894's field: 0.21 / 0.07 / 0.03 over the core, 0.94 / 1.00 / 0.72 at
+  // the peak; kept, it drew a line through every novel view). Knots' peaks
+  // keep their red: NGC 6302's and M27's have green at 0.16–0.45 of red.
+  // Test: Stars.EmissionKnotsKeptByTheirColour.
+  return r >= 3 * std::max(g, b) && g <= 2 * b + 0.01 && at_peak[1] < 0.5 * at_peak[0];
 }
 
 }  // namespace

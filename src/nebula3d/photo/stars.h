@@ -23,9 +23,9 @@
 //  4. Saturated stars wider than the disc (a flat core the top-hat misses)
 //     are the round saturated blobs.
 //  5. Colour: a detection whose excess over its surroundings is red line
-//     emission (R ≫ G ≈ B, from Hα + [N II]) is a nebular knot, not a star,
-//     and stays (issue #23 item 1; stars are broadband, their green never
-//     small beside both other channels).
+//     emission (R ≫ G ≈ B, from Hα + [N II]), with no broadband peak, is a
+//     nebular knot, not a star, and stays (issue #23 item 1; stars are
+//     broadband, their green never small beside both other channels).
 //  6. The footprints are filled per channel from the surrounding nebula
 //     (multi-scale normalized convolution, Knutsson & Westin 1993).
 // Detection works on the luminance as displayed (sRGB-encoded), where a
