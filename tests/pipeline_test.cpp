@@ -438,12 +438,12 @@ TEST(Stars, KeptCentralStarLosesItsSpikes) {
 TEST(Stars, NebulaBesideASaturatedStarIsNotItsSpikes) {
   // NGC 6905 in stellarium's 256² image: a textured nebula 22 px across on
   // a black, nearly noiseless sky, joined by a faint narrow wing to a clipped
-  // star above it. The star's spikes are the top-hat structure connected to
-  // it, and on such a sky the nebula's whole top-hat stands over 3σ; before
-  // 2026-12-24 the wing joined it to the star, and most of the nebula was
-  // filled as spikes (NGC 6905 kept 7 % of its flux, this one 75 %). The
-  // nebula's top-hat is a ripple on its own smooth level, not a halo on dark
-  // sky, and stays.
+  // star above it. On such a sky the nebula's whole top-hat stands over 3σ.
+  // Before 2026-12-24 a clipped star's spikes were all the top-hat structure
+  // connected to it, so the wing joined the nebula to the star, and most of
+  // the nebula was filled as spikes (NGC 6905 kept 7 % of its flux, this one
+  // 75 %). The nebula's top-hat is a ripple on its own smooth level, not a
+  // halo falling away from the star on dark sky, and stays.
   const int n = 128;
   std::mt19937 rng(5);
   std::normal_distribution<float> noise(0.0f, 0.0005f);  // a processed photograph's black sky

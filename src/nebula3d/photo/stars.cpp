@@ -432,12 +432,12 @@ void keep_stars_if(StarField& field, Keep keep) {
 bool line_dominated(const Image& img, const Star& s) {
   const double core = std::max(1.5, 0.5 * s.radius), outside = s.radius + 1;
   // The brightest pixel within 1 px of the peak (summed channels).
+  const auto total = [&](int x, int y) { return img.at(x, y, 0) + img.at(x, y, 1) + img.at(x, y, 2); };
   int px = int(s.x), py = int(s.y);
   for (int dy = -1; dy <= 1; ++dy)
     for (int dx = -1; dx <= 1; ++dx) {
       const int x = int(s.x) + dx, y = int(s.y) + dy;
-      if (x < 0 || y < 0 || x >= img.width || y >= img.height) continue;
-      if (img.at(x, y, 0) + img.at(x, y, 1) + img.at(x, y, 2) > img.at(px, py, 0) + img.at(px, py, 1) + img.at(px, py, 2)) {
+      if (x >= 0 && y >= 0 && x < img.width && y < img.height && total(x, y) > total(px, py)) {
         px = x;
         py = y;
       }

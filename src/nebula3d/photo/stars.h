@@ -18,8 +18,9 @@
 //     on bright nebula its 90th percentile (a knot on a sharp rim is not).
 //  3. Its footprint grows with its brightness: the radius where its radial
 //     profile has come down to the local sky, plus, for saturated stars, the
-//     connected top-hat pixels near it (halo and diffraction spikes), where
-//     the top-hat is at least half the light (a nebula's texture is not).
+//     top-hat pixels near it (halo and diffraction spikes) where the top-hat
+//     is at least half the light and that the star reaches without climbing
+//     (a nebula's texture is neither).
 //  4. Saturated stars wider than the disc (a flat core the top-hat misses)
 //     are the round saturated blobs.
 //  5. Colour: a detection whose excess over its surroundings is red line
