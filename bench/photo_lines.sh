@@ -25,13 +25,12 @@ src=/usr/share/stellarium/nebulae/default
 [ -d "$src" ] || { echo "bench/photo_lines.sh: $src is missing (apt-get install stellarium-data)" >&2; exit 1; }
 mkdir -p "$out"
 : > "$out/times"
-photos=("m27dumont axial" "n2346 axial" "ic4406 axial" "Jones-Emberson1-vasey spherical"
-        "abell39 spherical" "m57dumont spherical" "n3132 spherical" "ic418 axial" "n7293 spherical"
-        "n6543 axial" "n2371-vasey axial" "n6302 axial" "n246-vasey spherical"
-        "n7009 axial" "n6826 axial" "n7662 spherical" "m76-vasey axial" "m97dumont spherical"
-        "n2392-vasey spherical" "n6781 spherical" "n7027 axial" "n3242 axial" "ic3568 spherical"
-        "n2440 axial" "n6210 axial" "n6369 spherical" "ic4593 spherical" "n40 spherical"
-        "abell31 spherical" "n1514-vasey spherical" "n6891 spherical" "n7008-vasey axial")
+# The gallery's 13 (scripts/gallery_photos) and 19 more.
+mapfile -t photos < <(grep -v "^#" scripts/gallery_photos)
+photos+=("n7009 axial" "n6826 axial" "n7662 spherical" "m76-vasey axial" "m97dumont spherical"
+         "n2392-vasey spherical" "n6781 spherical" "n7027 axial" "n3242 axial" "ic3568 spherical"
+         "n2440 axial" "n6210 axial" "n6369 spherical" "ic4593 spherical" "n40 spherical"
+         "abell31 spherical" "n1514-vasey spherical" "n6891 spherical" "n7008-vasey axial")
 if [ "${LIST:-lines}" = more ]; then
   photos=("m1dumont axial" "n7635-vasey spherical" "n6818 spherical" "n6572 axial" "n6905 axial" "n7354 spherical"
           "n6741 axial" "n6751 spherical" "n1501 spherical" "n1535 spherical" "n2022 spherical" "red_rectangle axial"

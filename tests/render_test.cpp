@@ -2,9 +2,10 @@
 // forward projection; the per-pixel ray path (used for perspective and
 // absorption) agrees with it for an orthographic camera; a perspective ball
 // has the silhouette that its geometry predicts; colour channels stay apart;
-// absorption only darkens.
+// absorption only darkens; the automatic white does not clip a red nebula.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "nebula3d/core/error.h"
@@ -167,6 +168,25 @@ TEST(Render, ColourChannelsStayIndependent) {
   EXPECT_GT(g, 0.0);
   const Image t = tone_map(img, {});
   for (int i = 0; i < 16 * 16; ++i) EXPECT_EQ(t.data[3 * i], 0.0f);
+}
+
+// A red nebula's brightest pixel is displayed at white in its red channel,
+// not clipped: the automatic white is the brightest channel's percentile.
+// With the mean of the channels (0.5 here) red would be doubled and clip,
+// and a ramp of red would show as a flat 1 over its upper half.
+TEST(Render, AutomaticWhiteDoesNotClipARedNebula) {
+  Image img(100, 1, 3);
+  for (int x = 0; x < 100; ++x) {
+    const float red = 0.01f * float(x + 1);
+    img.data[3 * x] = red;
+    img.data[3 * x + 1] = img.data[3 * x + 2] = 0.25f * red;
+  }
+  // The nearest rank of the 99.99th percentile of 100 values is the 99th.
+  EXPECT_NEAR(auto_white(img, 99.99), 0.99, 1e-6);
+  EXPECT_NEAR(luminance_level(img, 99.99), 0.495, 1e-6);
+  const Image t = tone_map(img, {});
+  for (int x = 0; x < 100; ++x)
+    EXPECT_NEAR(t.data[3 * x], linear_to_srgb(std::min(1.0f, 0.01f * float(x + 1) / 0.99f)), 1e-5) << x;
 }
 
 }  // namespace

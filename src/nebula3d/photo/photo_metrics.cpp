@@ -64,7 +64,7 @@ double outside_peak(const Image& view, double radius) {
   for_pixels_outside(view, radius, [&](bool outside, float v) {
     if (outside) peak = std::max(peak, double(v));
   });
-  return peak / auto_white(view, ToneMap{}.percentile);
+  return peak / luminance_level(view, ToneMap{}.percentile);
 }
 
 double angular_fine_structure(const Image& view, double radius) {
@@ -98,7 +98,7 @@ double angular_fine_structure(const Image& view, double radius) {
 
 LineEnergy line_energy(const Image& view, double radius, double length) {
   const Image lum = luminance(view);
-  const float white = float(auto_white(view, ToneMap{}.percentile));
+  const float white = float(luminance_level(view, ToneMap{}.percentile));
   cv::Mat shown(lum.height, lum.width, CV_32F), fine, coarse, band;
   for (int y = 0; y < lum.height; ++y)
     for (int x = 0; x < lum.width; ++x)

@@ -26,7 +26,7 @@ double displayed_error(const Image& render, const Image& photo, bool quantise = 
 // rings, streaks, noise).
 double outside_flux_fraction(const Image& view, double radius);
 // The brightest pixel outside the disc as a fraction of the view's white
-// level (its luminance at render's default percentile, what `render` maps to white): how
+// level (render.h luminance_level at the default percentile): how
 // visible the worst streak or ring is.
 double outside_peak(const Image& view, double radius);
 

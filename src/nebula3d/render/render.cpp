@@ -135,19 +135,37 @@ Image Renderer::render(const View& view, const RenderOptions& o) const {
   return out;
 }
 
-double auto_white(const Image& raw, double percentile) {
-  std::vector<float> lum(std::size_t(raw.width) * raw.height);
-  for (std::size_t i = 0; i < lum.size(); ++i) {
-    float s = 0;
-    for (int c = 0; c < raw.channels; ++c) s += std::max(0.0f, raw.data[i * raw.channels + c]);
-    lum[i] = s / raw.channels;
-  }
-  const std::size_t k = std::min(lum.size() - 1, std::size_t(percentile / 100.0 * (lum.size() - 1)));
-  std::vector<float> sorted = lum;
+namespace {
+
+// The p-th percentile of one value per pixel, reduce(pixel's channels ≥ 0).
+template <class Reduce>
+double pixel_percentile(const Image& raw, double percentile, Reduce reduce) {
+  std::vector<float> value(std::size_t(raw.width) * raw.height);
+  for (std::size_t i = 0; i < value.size(); ++i) value[i] = reduce(raw.data.data() + i * raw.channels, raw.channels);
+  const std::size_t k = std::min(value.size() - 1, std::size_t(percentile / 100.0 * (value.size() - 1)));
+  std::vector<float> sorted = value;
   std::nth_element(sorted.begin(), sorted.begin() + k, sorted.end());
-  double white = sorted[k];
-  if (!(white > 0)) white = *std::max_element(lum.begin(), lum.end());
-  return white > 0 ? white : 1.0;
+  double level = sorted[k];
+  if (!(level > 0)) level = *std::max_element(value.begin(), value.end());
+  return level > 0 ? level : 1.0;
+}
+
+}  // namespace
+
+double auto_white(const Image& raw, double percentile) {
+  return pixel_percentile(raw, percentile, [](const float* p, int channels) {
+    float m = 0;
+    for (int c = 0; c < channels; ++c) m = std::max(m, p[c]);
+    return m;
+  });
+}
+
+double luminance_level(const Image& raw, double percentile) {
+  return pixel_percentile(raw, percentile, [](const float* p, int channels) {
+    float s = 0;
+    for (int c = 0; c < channels; ++c) s += std::max(0.0f, p[c]);
+    return s / channels;
+  });
 }
 
 Image tone_map(const Image& raw, const ToneMap& t) {

@@ -58,7 +58,7 @@ inline Image render(const Volume& v, const RenderOptions& o, Backend b = Backend
 
 struct ToneMap {
   double exposure = 0;      // stops added to the automatic exposure
-  // Automatic exposure maps this percentile of the luminance to 1: nearly the
+  // Automatic exposure maps this percentile of the brightest channel to 1: nearly the
   // brightest pixel, as a photograph is displayed (99.5 clipped a shell's
   // rim and its central star, and the Earth view no longer looked like the
   // photograph: displayed error 0.096 against 0.032 on Abell 39), robust to
@@ -72,8 +72,15 @@ struct ToneMap {
 // linear light, so the default encoding is sRGB: the Earth-view render of a
 // reconstruction of an sRGB photograph then shows the photograph's values.
 Image tone_map(const Image& raw, const ToneMap& t);
-// The white level that tone_map would choose.
+// The white level that tone_map would choose: the percentile of each pixel's
+// brightest channel. (The mean of the channels clipped the red channel of
+// every red nebula: NGC 6334's Earth view, where red is 2–3× the mean, was
+// displayed 0.092 from its input, and 0.0085 with this white.)
 double auto_white(const Image& raw, double percentile);
+// The percentile of each pixel's mean over its channels (≥ 0): the level the
+// photo metrics (photo/photo_metrics.h) measure against, as they were
+// defined and recorded before auto_white took the brightest channel.
+double luminance_level(const Image& raw, double percentile);
 
 // Animation frames: a turntable of `frames` views about `axis` through the
 // centre (starting at the camera), or a fly-by on a straight line past the
