@@ -382,6 +382,31 @@ TEST(Constraint, OutlinePlacesTheRestWithinIt) {
   }
 }
 
+// A level's channels share one taper (EqualityConstraint::taper): the first
+// call makes it, the next reuses it, and both place the rest exactly as a
+// call that makes its own.
+TEST(Constraint, SharedTaperPlacesTheRestAsItsOwn) {
+  const VolumeGeometry g{{24, 24, 24}, 1.0};
+  EarthColumnOperator bop(g, Box3::whole(g));
+  EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()), 0.0f)};
+  for (int q = 0; q < 24 * 24; q += 7) con.data[std::size_t(q)] = 1.0f + float(q % 5);
+  con.support_radius = 10.0;
+  con.support_outline = {{1, 0, 0}, 1.0, std::vector<double>(21, 4.0)};
+  auto solved = [&](const EqualityConstraint& c) {
+    Field x(g, Box3::whole(g)), work = bop.make_domain();
+    enforce_constraint(c, x, work, 1, 0);
+    return std::vector<float>(x.data(), x.data() + x.storage_size());
+  };
+  const std::vector<float> own = solved(con);
+  con.taper = std::make_shared<std::vector<std::uint8_t>>();
+  const std::vector<float> first = solved(con);
+  ASSERT_FALSE(con.taper->empty());
+  std::fill(con.taper->begin(), con.taper->end(), std::uint8_t(255));  // now only the reuse can match this
+  const std::vector<float> tampered = solved(con);
+  EXPECT_EQ(first, own);
+  EXPECT_NE(tampered, own);  // the second call used the shared taper, not its own
+}
+
 TEST(Constraint, SquaredWeightsGatherTheCorrectionOntoBrightVoxels) {
   // One ray holds two voxels of x (1 and 3; x̄ = 2, ε = 0.1 x̄ = 0.2). Its
   // pixel's residual is placed in proportion to x + ε (p = 1: 1.2 against

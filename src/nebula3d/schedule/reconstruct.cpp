@@ -161,6 +161,9 @@ struct Level {
   double seconds = 0, power_seconds = 0, constraint_seconds = 0;
   int iterations = 0;            // FISTA iterations per channel
   Box3 box;                      // the part this process holds: whole, or the job's brick
+  // The constraint's support taper, made by the first channel's projection
+  // and shared by the others (EqualityConstraint::taper).
+  std::shared_ptr<std::vector<std::uint8_t>> taper = std::make_shared<std::vector<std::uint8_t>>();
   Field domain() const { return Field(geometry, box); }
 };
 
@@ -227,6 +230,7 @@ EqualityConstraint level_constraint(const Level& l, int ch, const ReconstructJob
   con.support_outline = job.support_outline;
   con.depth_tilt = job.depth_tilt;
   con.weight_power = job.constraint_power;
+  con.taper = l.taper;
   if (l.bop) {
     con.op = l.bop.get();
     for (int k : l.constrained)
@@ -734,6 +738,9 @@ class ScheduleRun {
       const double held =
           enforce_constraint(con, x_, hold_work_, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
       hv.constraint_seconds += seconds_since(tc);
+      // The last channel's taper is freed before the result is assembled
+      // (job_memory_bytes counts one mask).
+      if (ch + 1 == int(job_.channel_images.size())) std::vector<std::uint8_t>().swap(*hv.taper);
       progress_.update(done_ + 1, fmt::format("{}{}³: held to the Earth view, |Bx-c|/|c|={:.3g}", label_,
                                               hv.geometry.size.x, held));
       log_.push_back({{"channel", ch}, {"level_size", hv.geometry.size.x}, {"hold", true}, {"constraint_residual", held}});

@@ -218,10 +218,15 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   // outline too (EqualityConstraint::support_outline): at an elongated
   // nebula's waist the ball is far deeper than the nebula is wide (IC 4406's
   // clutter beyond its Earth view's 0.028 → 0.000 %, docs/gallery.md "The
-  // outline revolved"). One byte a voxel, made once per call that takes steps.
-  const std::vector<std::uint8_t> inside = con.support_radius > 0 && inner > 0
-                                               ? ball_taper(x, con.support_radius, con.support_outline)
-                                               : std::vector<std::uint8_t>{};
+  // outline revolved"). One byte a voxel, made once per call that takes steps
+  // (or once for the calls that share EqualityConstraint::taper).
+  std::vector<std::uint8_t> made;
+  if (con.support_radius > 0 && inner > 0 && !(con.taper && con.taper->size() == x.storage_size())) {
+    made = ball_taper(x, con.support_radius, con.support_outline);
+    if (con.taper) *con.taper = std::move(made);
+  }
+  const std::vector<std::uint8_t>& inside =
+      con.support_radius > 0 && inner > 0 && con.taper && !con.taper->empty() ? *con.taper : made;
   // The depth prior's factor per storage slice (halo slices included).
   std::vector<float> depth;
   if (con.depth_tilt != 0 && inner > 0) {

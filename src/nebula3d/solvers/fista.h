@@ -27,6 +27,7 @@
 #pragma once
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -112,6 +113,11 @@ struct EqualityConstraint {
   // on the shells"). 1 or 2. With 2, where the correction takes away
   // (Bᵀ(c − Bx) < 0) the metric is x³/x̄² + ε (fista.cpp).
   int weight_power = 1;
+  // Where enforce_constraint keeps the support's taper (ball_taper): it
+  // depends on the domain, the radius and the outline only, so the calls
+  // that share them (a level's channels) share one. Null: made per call.
+  // A 512³ one takes 0.35 s to make.
+  std::shared_ptr<std::vector<std::uint8_t>> taper{};
 };
 
 // λmax(AᵀA) by power iteration from a fixed pseudo-random start: the last
