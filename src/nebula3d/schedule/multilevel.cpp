@@ -212,18 +212,26 @@ void prolong_field(const Field& coarse, Field& fine, bool add) {
   };
   const auto tx = taps(fb.lo.x, fb.hi.x, n.x, fg.size.x), ty = taps(fb.lo.y, fb.hi.y, n.y, fg.size.y),
              tz = taps(fb.lo.z, fb.hi.z, n.z, fg.size.z);
+  // Separably: per fine slice the two coarse slices blended in z, per fine
+  // row that slab's two rows blended in y, then two taps per voxel along x
+  // (8 taps per voxel done directly were 7 % of a 512³ run).
+  const int sx = n.x + 2, sy = n.y + 2;  // coarse index −1 … n, the halo included
   parallel_for(fb.extent().z, [&](std::int64_t kk) {
     const Tap z = tz[std::size_t(kk)];
+    std::vector<float> slab(std::size_t(sx) * sy), row(static_cast<std::size_t>(sx));
+    for (int cj = -1; cj <= n.y; ++cj)
+      for (int ci = -1; ci <= n.x; ++ci)
+        slab[std::size_t(cj + 1) * sx + ci + 1] =
+            z.w0 * coarse.at(ci, cj, z.i0) + z.w1 * coarse.at(ci, cj, z.i0 + 1);
     for (int jj = 0; jj < fb.extent().y; ++jj) {
       const Tap y = ty[std::size_t(jj)];
+      const float* r0 = &slab[std::size_t(y.i0 + 1) * sx];
+      const float* r1 = r0 + sx;
+      for (int ci = 0; ci < sx; ++ci) row[std::size_t(ci)] = y.w0 * r0[ci] + y.w1 * r1[ci];
       float* out = &fine.at(fb.lo.x, fb.lo.y + jj, fb.lo.z + int(kk));
       for (int ii = 0; ii < fb.extent().x; ++ii) {
         const Tap x = tx[std::size_t(ii)];
-        float v = 0;
-        for (int c = 0; c < 8; ++c) {
-          const float w = ((c & 1) ? x.w1 : x.w0) * ((c >> 1 & 1) ? y.w1 : y.w0) * ((c >> 2) ? z.w1 : z.w0);
-          v += w * coarse.at(x.i0 + (c & 1), y.i0 + (c >> 1 & 1), z.i0 + (c >> 2));
-        }
+        const float v = x.w0 * row[std::size_t(x.i0 + 1)] + x.w1 * row[std::size_t(x.i0 + 2)];
         out[ii] = add ? std::max(0.0f, out[ii] + v) : v;
       }
     }
