@@ -383,8 +383,8 @@ TEST(Constraint, OutlinePlacesTheRestWithinIt) {
 }
 
 // A level's channels share one taper (EqualityConstraint::taper): the first
-// call makes it, the next reuses it, and both place the rest exactly as a
-// call that makes its own.
+// call makes it and places the rest exactly as a call that makes its own;
+// the next call reuses it (so a taper altered in between alters its result).
 TEST(Constraint, SharedTaperPlacesTheRestAsItsOwn) {
   const VolumeGeometry g{{24, 24, 24}, 1.0};
   EarthColumnOperator bop(g, Box3::whole(g));
