@@ -6,7 +6,7 @@
 # them, so `scripts/gallery_table.py OUT OUT/times` gives the gallery's
 # figures table for all 32. bench/photo_lines_compare.py tabulates two such
 # folders against each other.
-# Usage: [LIST=more] bench/photo_lines.sh OUT [reconstruct options...]
+# Usage: [LIST=more|wide] bench/photo_lines.sh OUT [reconstruct options...]
 #   e.g. bench/photo_lines.sh out/lines_base
 #        bench/photo_lines.sh out/lines_seed7 --seed 7
 # KEEP_VOLUMES=0 deletes each volume after its compare (a 512³ colour volume
@@ -14,7 +14,10 @@
 # LIST=more takes 16 other photographs instead, none of them tuned on
 # (docs/gallery.md "Halos and spikes that stop at the nebula"): small nebulae
 # in star fields, a supernova remnant, a bubble, a one-sided arc.
-# About 10 minutes on 2 cores (LIST=more: 3).
+# LIST=wide takes 22 more (docs/gallery.md "Twenty-two more photographs"):
+# three planetaries, a bipolar, and HII regions, bubbles and remnants, most of
+# them 1024² and larger than the 512³ cap (use KEEP_VOLUMES=0).
+# About 10 minutes on 2 cores (LIST=more: 3; LIST=wide: 13).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ $# -ge 1 ] || { echo "usage: bench/photo_lines.sh OUT [reconstruct options...]" >&2; exit 2; }
@@ -35,6 +38,13 @@ if [ "${LIST:-lines}" = more ]; then
   photos=("m1dumont axial" "n7635-vasey spherical" "n6818 spherical" "n6572 axial" "n6905 axial" "n7354 spherical"
           "n6741 axial" "n6751 spherical" "n1501 spherical" "n1535 spherical" "n2022 spherical" "red_rectangle axial"
           "n6537 axial" "n5189 axial" "sh2-188-vasey spherical" "abell33 spherical")
+fi
+if [ "${LIST:-lines}" = wide ]; then
+  photos=("n6309 axial" "sh2-106 axial" "n6884 spherical" "n7000 spherical" "n7129 spherical" "n7380 spherical"
+          "n7538 spherical" "n6960 spherical" "sh2-101-vasey spherical" "sh2-132 spherical" "sh2-136 spherical"
+          "sh2-240 spherical" "sh2-308 spherical" "ic405-vasey spherical" "ic434 spherical" "ic443-vasey spherical"
+          "ic5146 spherical" "ic4592 spherical" "n6188 spherical" "n2174-vasey spherical" "n1931 spherical"
+          "abell85 spherical")
 fi
 for spec in "${photos[@]}"; do
   read -r name sym <<< "$spec"
