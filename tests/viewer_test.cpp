@@ -100,6 +100,17 @@ double correlation(const std::string& a, const std::string& b, double (*value)(c
   return cov / std::sqrt(vx * vy);
 }
 
+// The ratio of two images' summed luminance (stored values): 1 when the page
+// and `render` chose the same white. (A correlation cannot see the white: it
+// is blind to a scale.)
+double brightness_ratio(const std::string& a, const std::string& b) {
+  const Image x = read_image(a, {true}), y = read_image(b, {true});
+  double sx = 0, sy = 0;
+  for (std::size_t i = 0; i < std::size_t(x.width) * x.height; ++i) sx += mean_of(x, i);
+  for (std::size_t i = 0; i < std::size_t(y.width) * y.height; ++i) sy += mean_of(y, i);
+  return sy > 0 ? sx / sy : 0.0;
+}
+
 std::string render_reference(const std::string& volume, const std::string& png, double az, double el, double roll,
                              int size = 192, const std::string& extra = "") {
   const std::string cmd = "'" + kExe + "' render '" + volume + "' -o '" + png + "' --azimuth " + std::to_string(az) +
@@ -208,9 +219,14 @@ TEST(Viewer, ExportedPageMatchesRenderAtThreeCameras) {
     const std::string url = "file://" + page + "#azimuth=" + std::to_string(c[0]) + "&elevation=" +
                             std::to_string(c[1]) + "&roll=" + std::to_string(c[2]) + "&ui=0";
     ASSERT_TRUE(screenshot(url, shot)) << url;
-    const double r = correlation(shot, render_reference(vol, dir + "/ref_" + tag + ".png", c[0], c[1], c[2]));
-    std::printf("exported page, camera %s: correlation with render %.4f\n", tag.c_str(), r);
+    const std::string ref = render_reference(vol, dir + "/ref_" + tag + ".png", c[0], c[1], c[2]);
+    const double r = correlation(shot, ref), b = brightness_ratio(shot, ref);
+    std::printf("exported page, camera %s: correlation with render %.4f, brightness ratio %.4f\n", tag.c_str(), r, b);
     EXPECT_GE(r, 0.97) << "camera " << tag;
+    // The blobs' brightest channel is 1.7–2× their mean: a page whose white
+    // is the mean's (render's until 2026-12-24) is 1.31× as bright, with a
+    // correlation still 0.999.
+    EXPECT_NEAR(b, 1.0, 0.05) << "camera " << tag;
   }
 }
 
