@@ -45,7 +45,8 @@ void add_render(CLI::App& app) {
   sub->add_option("--zoom", opt->render.camera.zoom, "orthographic magnification");
   sub->add_option("--absorption", opt->render.absorption, "emission-absorption: optical depth per unit emission");
   sub->add_option("--exposure", opt->tone.exposure, "stops over the automatic exposure");
-  sub->add_option("--percentile", opt->tone.percentile, "automatic exposure: percentile mapped to white");
+  sub->add_option("--percentile", opt->tone.percentile,
+                  "automatic exposure: this percentile of each pixel's brightest channel is mapped to white");
   sub->add_option("--gamma", opt->tone.gamma, "display gamma instead of the sRGB curve (e.g. 2.2; 1: linear)");
   sub->add_flag("--log", opt->tone.log, "logarithmic stretch");
   sub->add_option("--bits", opt->bits, "PNG depth: 8 or 16");

@@ -501,7 +501,8 @@ PYBIND11_MODULE(nebula3d, m) {
         return from_image(tone_map(to_image(image), t));
       },
       py::arg("image"), py::arg("exposure") = 0.0, py::arg("percentile") = 99.99, py::arg("gamma") = 0.0,
-      py::arg("log") = false, "render's PNG display mapping: to [0, 1], sRGB unless gamma or log.");
+      py::arg("log") = false,
+      "render's PNG display mapping: to [0, 1] (white: the percentile of each pixel's brightest channel), sRGB unless gamma or log.");
   m.def(
       "reconstruct",
       [](const py::object& image, const py::object& progress, bool with_metadata, const py::kwargs& kw) -> py::object {
