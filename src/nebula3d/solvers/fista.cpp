@@ -220,13 +220,11 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
   // clutter beyond its Earth view's 0.028 → 0.000 %, docs/gallery.md "The
   // outline revolved"). One byte a voxel, made once per call that takes steps
   // (or once for the calls that share EqualityConstraint::taper).
-  std::vector<std::uint8_t> made;
-  if (con.support_radius > 0 && inner > 0 && !(con.taper && con.taper->size() == x.storage_size())) {
-    made = ball_taper(x, con.support_radius, con.support_outline);
-    if (con.taper) *con.taper = std::move(made);
-  }
-  const std::vector<std::uint8_t>& inside =
-      con.support_radius > 0 && inner > 0 && con.taper && !con.taper->empty() ? *con.taper : made;
+  const bool tapered = con.support_radius > 0 && inner > 0;
+  std::vector<std::uint8_t> own;  // without a shared taper; stays empty when untapered
+  std::vector<std::uint8_t>& taper = con.taper ? *con.taper : own;
+  if (tapered && taper.size() != x.storage_size()) taper = ball_taper(x, con.support_radius, con.support_outline);
+  const std::vector<std::uint8_t>& inside = tapered ? taper : own;
   // The depth prior's factor per storage slice (halo slices included).
   std::vector<float> depth;
   if (con.depth_tilt != 0 && inner > 0) {
