@@ -1,5 +1,5 @@
 if(benchmark_FOUND)
-foreach(b projector_bench solver_bench render_bench validate_ml validate_symmetric validate_asymmetric validate_abel_colour)
+foreach(b projector_bench channel_walk_bench solver_bench render_bench validate_ml validate_symmetric validate_asymmetric validate_abel_colour)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${b}.cpp)
     add_executable(${b} ${b}.cpp)
     target_link_libraries(${b} PRIVATE nebula3d_core benchmark::benchmark)
