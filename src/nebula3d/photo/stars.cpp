@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "nebula3d/core/statistics.h"
+#include "nebula3d/photo/prepare.h"
 
 namespace neb {
 
@@ -148,6 +149,32 @@ class StarDetector {
       const cv::Point p(int(std::lround(centres_.at<double>(k, 0))), int(std::lround(centres_.at<double>(k, 1))));
       if (star_like_blob(k, false) && !taken_.at<std::uint8_t>(p.y, p.x))
         add_star(p, D_.at<float>(p.y, p.x), std::sqrt(stats_.at<int>(k, cv::CC_STAT_AREA) / kPi), true);
+    }
+    // 5. Bright stars that do not clip. A processed photograph compresses a
+    // bright star into a broad, flat core below its white: M17's orange
+    // star in stellarium's 1024² image has a core of 0.64–0.88 (linear
+    // luminance) where other stars clip at 1, and a half-width of 8 px
+    // against a 1.5 px PSF. So it is neither saturated nor PSF-sized, and
+    // stayed in the image, where every virtual camera drew it as an arc
+    // through the novel views. Such a star is a round blob above half the
+    // saturation, wider than the seeds' width test admits, of at most
+    // 0.3 % of the image, on a surrounding that falls to under 30 % of the
+    // blob's level (star_like_blob's tests at that level).
+    // Test: Stars.BroadUnclippedCoresAreStars.
+    cv::Mat bright, bright_stats, bright_centres;
+    const int bright_n = cv::connectedComponentsWithStats(L_ >= 0.5 * saturation_, bright, bright_stats,
+                                                          bright_centres, 8, CV_32S);
+    const double narrow = 1.5 * fwhm_ + 0.5;
+    for (int k = 1; k < bright_n; ++k) {
+      const int area = bright_stats.at<int>(k, cv::CC_STAT_AREA);
+      const int side = std::max(bright_stats.at<int>(k, cv::CC_STAT_WIDTH), bright_stats.at<int>(k, cv::CC_STAT_HEIGHT));
+      const double cx = bright_centres.at<double>(k, 0), cy = bright_centres.at<double>(k, 1);
+      const cv::Point p(int(std::lround(cx)), int(std::lround(cy)));
+      if (area <= kPi * narrow * narrow || area > 0.003 * w_ * h_ || area < 0.5 * kPi * 0.25 * side * side) continue;
+      if (bright.at<int>(p.y, p.x) != k || taken_.at<std::uint8_t>(p.y, p.x)) continue;
+      if (ring_median(L_, cx, cy, 2.5 * std::sqrt(area / kPi) + 2) > 0.3 * 0.5 * saturation_) continue;
+      add_star(p, D_.at<float>(p.y, p.x), std::sqrt(area / kPi), true);
+      field.stars.back().broad = true;
     }
   }
 
@@ -574,6 +601,19 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
   if (!(white > 0)) return field;
   StarDetector(std::move(lum), o, white).run(field);
   if (img.channels == 3) keep_stars_if(field, [&](const Star& s) { return !line_dominated(img, s); });
+  // A broad bright core inside the nebula, found on the image without the
+  // other stars, is the nebula's own: the Cat's Eye's centre (644 px, ring
+  // 0.015 of white) and IC 4593's pass every test of step 5.
+  if (std::any_of(field.stars.begin(), field.stars.end(), [](const Star& s) { return s.broad; })) {
+    StarField others = field;
+    keep_stars_if(others, [](const Star& s) { return !s.broad; });
+    Image starless = img;
+    inpaint(starless, others.mask(), true);
+    const NebulaRegion region = find_nebula(starless);
+    keep_stars_if(field, [&](const Star& s) {
+      return !s.broad || !region.mask[std::size_t(std::lround(s.y)) * img.width + std::size_t(std::lround(s.x))];
+    });
+  }
   return field;
 }
 

@@ -50,6 +50,9 @@ struct Star {
   double peak = 0;      // top-hat peak above the local sky (displayed luminance)
   double flux = 0;      // top-hat flux inside the footprint (linear luminance)
   double radius = 0;    // footprint radius, pixels
+  // Found by a broad bright core that does not clip (stars.cpp step 5); such
+  // a core inside the nebula's region is the nebula's and is not a star.
+  bool broad = false;
 };
 
 struct StarOptions {
