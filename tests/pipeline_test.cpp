@@ -229,28 +229,29 @@ TEST(Stars, BroadUnclippedCoresAreStars) {
   // A processed photograph compresses a bright star into a broad, flat core
   // below its white (M17's orange star: 0.64–0.88 where other stars clip at
   // 1, half-width 8 px against a 1.5 px PSF), neither saturated nor
-  // PSF-sized. Such a star, on dark sky, is found (step 5 of stars.cpp); the
-  // same broad core at the centre of a faint nebula is the nebula's (the
-  // Cat's Eye's), and is not.
-  const int n = 384;
+  // PSF-sized. Such a star is found on dark sky and on the nebula (step 5
+  // of stars.cpp); a broader core at the centre of a faint nebula, which
+  // holds half of its light, is the nebula's (the Cat's Eye's), and is not.
+  const int n = 512;
   std::mt19937 rng(5);
   std::normal_distribution<float> noise(0.0f, 0.002f);
   Image img(n, n, 1);
-  const auto broad_core = [](double d) { return std::min(0.8, 2.5 * std::exp(-d * d / (2 * 4.0 * 4.0))); };
-  const double sx = 300, sy = 70, cx = 192, cy = 192;
+  const auto broad = [](double d, double s) { return std::min(0.8, 2.5 * std::exp(-d * d / (2 * s * s))); };
+  const double cx = 256, cy = 256, sx = 420, sy = 80, ox = cx + 40, oy = cy;
   for (int r = 0; r < n; ++r)
     for (int c = 0; c < n; ++c) {
       const double dn = std::hypot(c - cx, r - cy);
-      img.at(c, r) = float(0.01 + 0.1 * std::exp(-dn * dn / (2 * 30.0 * 30.0)) + std::max(broad_core(dn), 0.0) +
-                           broad_core(std::hypot(c - sx, r - sy))) +
+      img.at(c, r) = float(0.01 + 0.1 * std::exp(-dn * dn / (2 * 40.0 * 40.0)) + broad(dn, 8) +
+                           broad(std::hypot(c - sx, r - sy), 4) + broad(std::hypot(c - ox, r - oy), 4)) +
                      noise(rng);
     }
-  for (int k = 0; k < 30; ++k) add_star(img, 20 + 11.5 * k, 330 + 7.0 * (k % 5), 0.2 + 0.015 * k);
+  for (int k = 0; k < 30; ++k) add_star(img, 20 + 15.5 * k, 450 + 7.0 * (k % 5), 0.2 + 0.015 * k);
   add_star(img, 60, 40, 3.0);  // clips: the saturation is 1
   for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
   const StarField field = detect_stars(img);
   EXPECT_EQ(stars_found_near(field, {{sx, sy}}, 3.0), 1) << "the broad star on dark sky";
-  EXPECT_EQ(stars_found_near(field, {{cx, cy}}, 10.0), 0) << "the nebula's broad core";
+  EXPECT_EQ(stars_found_near(field, {{ox, oy}}, 3.0), 1) << "the broad star on the nebula";
+  EXPECT_EQ(stars_found_near(field, {{cx, cy}}, 12.0), 0) << "the nebula's broad core";
   EXPECT_EQ(stars_found_near(field, {{60.0, 40.0}}, 2.0), 1) << "the clipped star";
 }
 

@@ -159,7 +159,11 @@ class StarDetector {
     // through the novel views. Such a star is a round blob above half the
     // saturation, wider than the seeds' width test admits, of at most
     // 0.3 % of the image, on a surrounding that falls to under 30 % of the
-    // blob's level (star_like_blob's tests at that level).
+    // blob's level (star_like_blob's tests at that level) nearly all round:
+    // a bright knot on a planetary's rim (NGC 2022's, 94 px) has the rim
+    // through its ring, whose 90th percentile is then 45 % of the knot's
+    // peak, against at most 29 % for the broad stars of the Rosette, IC 434,
+    // Sh2-136, M8, M17, NGC 6188, NGC 6888, NGC 6960, NGC 7000 and NGC 7380.
     // Test: Stars.BroadUnclippedCoresAreStars.
     cv::Mat bright, bright_stats, bright_centres;
     const int bright_n = cv::connectedComponentsWithStats(L_ >= 0.5 * saturation_, bright, bright_stats,
@@ -172,8 +176,10 @@ class StarDetector {
       const cv::Point p(int(std::lround(cx)), int(std::lround(cy)));
       if (area <= kPi * narrow * narrow || area > 0.003 * w_ * h_ || area < 0.5 * kPi * 0.25 * side * side) continue;
       if (bright.at<int>(p.y, p.x) != k || taken_.at<std::uint8_t>(p.y, p.x)) continue;
-      if (ring_median(L_, cx, cy, 2.5 * std::sqrt(area / kPi) + 2) > 0.3 * 0.5 * saturation_) continue;
-      add_star(p, D_.at<float>(p.y, p.x), std::sqrt(area / kPi), true);
+      const std::vector<float> around = ring(L_, cx, cy, 2.5 * std::sqrt(area / kPi) + 2);
+      if (median_of(around) > 0.3 * 0.5 * saturation_ || percentile_of(around, 90) > 0.4 * L_.at<float>(p.y, p.x))
+        continue;
+      add_star(p, D_.at<float>(p.y, p.x), std::sqrt(area / kPi), true, median_of(around));
       field.stars.back().broad = true;
     }
   }
@@ -362,7 +368,9 @@ class StarDetector {
   // flattened onto the nebula under the star. Unsaturated stars are
   // PSF-shaped: 2 % of the peak is reached at 2.4 half-widths for a
   // Gaussian, so their footprint stays within 3 displayed half-widths.
-  void add_star(cv::Point p, double peak, double core, bool saturated) {
+  // `under`: the level about a saturated star, where it is not what the
+  // top-hat leaves (a broad core is wider than its disc); < 0: that.
+  void add_star(cv::Point p, double peak, double core, bool saturated, double under = -1) {
     StarField& field = *field_;
     const double fwhm = fwhm_, sigma = sigma_;
     const int w = w_, h = h_;
@@ -389,8 +397,12 @@ class StarDetector {
     s.radius = radius;
     // Diffraction spikes: halo structure within 4 radii of a saturated star
     // on dark sky (on a nebula that structure is the nebula's), reached
-    // from the core without climbing (spikes_from).
-    const bool spikes = saturated && L_.at<float>(p.y, p.x) - t_linear_.at<float>(p.y, p.x) < 0.05 * saturation_;
+    // from the core without climbing (spikes_from). About a broad core the
+    // level is its ring's median, 2.5 radii out, where its halo still adds
+    // (Sh2-136's spiked star: 0.058 of the saturation).
+    const bool dark = under < 0 ? L_.at<float>(p.y, p.x) - t_linear_.at<float>(p.y, p.x) < 0.05 * saturation_
+                                : under < 0.1 * saturation_;
+    const bool spikes = saturated && dark;
     const double reach = spikes ? 4 * radius : radius;
     const int rr = int(std::ceil(reach));
     const cv::Mat spike = spikes ? spikes_from(p, radius, rr) : cv::Mat();
@@ -601,17 +613,32 @@ StarField detect_stars(const Image& img, const StarOptions& o) {
   if (!(white > 0)) return field;
   StarDetector(std::move(lum), o, white).run(field);
   if (img.channels == 3) keep_stars_if(field, [&](const Star& s) { return !line_dominated(img, s); });
-  // A broad bright core inside the nebula, found on the image without the
-  // other stars, is the nebula's own: the Cat's Eye's centre (644 px, ring
-  // 0.015 of white) and IC 4593's pass every test of step 5.
+  // A broad bright core that holds a large part of the nebula's light is the
+  // nebula's own: the Cat's Eye's centre (644 px, ring 0.015 of white) and
+  // IC 4593's pass every test of step 5, and hold 59 % and 56 % of their
+  // regions' light. A broad star on a nebula holds little of it (0.1–12 % on
+  // the Rosette, IC 434 and Sh2-136: Alnitak 10 %, a star lighting its
+  // reflection nebula 12 %). The region is found on the image without the
+  // other stars, and a broad star's light is what its fill takes away.
   if (std::any_of(field.stars.begin(), field.stars.end(), [](const Star& s) { return s.broad; })) {
-    StarField others = field;
+    StarField others = field, broad = field;
     keep_stars_if(others, [](const Star& s) { return !s.broad; });
+    keep_stars_if(broad, [](const Star& s) { return s.broad; });
     Image starless = img;
     inpaint(starless, others.mask(), true);
     const NebulaRegion region = find_nebula(starless);
+    Image filled = starless;
+    inpaint(filled, broad.mask(), true);
+    const Image with = luminance(starless), without = luminance(filled);
+    std::vector<double> light(broad.stars.size(), 0.0);
+    for (std::size_t i = 0; i < broad.owner.size(); ++i)
+      if (broad.owner[i]) light[std::size_t(broad.owner[i] - 1)] += std::max(0.0f, with.data[i] - without.data[i]);
+    std::size_t k = 0;
     keep_stars_if(field, [&](const Star& s) {
-      return !s.broad || !region.mask[std::size_t(std::lround(s.y)) * img.width + std::size_t(std::lround(s.x))];
+      if (!s.broad) return true;
+      const double own = light[k++];
+      const bool inside = region.mask[std::size_t(std::lround(s.y)) * img.width + std::size_t(std::lround(s.x))];
+      return !inside || own <= 0.25 * region.flux;
     });
   }
   return field;

@@ -51,7 +51,8 @@ struct Star {
   double flux = 0;      // top-hat flux inside the footprint (linear luminance)
   double radius = 0;    // footprint radius, pixels
   // Found by a broad bright core that does not clip (stars.cpp step 5); such
-  // a core inside the nebula's region is the nebula's and is not a star.
+  // a core inside the nebula's region that holds over a quarter of its
+  // light is the nebula's and is not a star (detect_stars).
   bool broad = false;
 };
 
