@@ -6,7 +6,7 @@
 # them, so `scripts/gallery_table.py OUT OUT/times` gives the gallery's
 # figures table for all 32. bench/photo_lines_compare.py tabulates two such
 # folders against each other.
-# Usage: [LIST=more|wide] bench/photo_lines.sh OUT [reconstruct options...]
+# Usage: [LIST=more|wide|fourteen] bench/photo_lines.sh OUT [reconstruct options...]
 #   e.g. bench/photo_lines.sh out/lines_base
 #        bench/photo_lines.sh out/lines_seed7 --seed 7
 # KEEP_VOLUMES=0 deletes each volume after its compare (a 512³ colour volume
@@ -17,7 +17,10 @@
 # LIST=wide takes 22 more (docs/gallery.md "Twenty-two more photographs"):
 # three planetaries, a bipolar, and HII regions, bubbles and remnants, most of
 # them 1024² and larger than the 512³ cap (use KEEP_VOLUMES=0).
-# About 10 minutes on 2 cores (LIST=more: 3; LIST=wide: 13).
+# LIST=fourteen takes the 14 of docs/gallery.md "Fourteen more photographs":
+# Messier HII regions, reflection nebulae, Eta Carinae, the Rosette, the
+# Crescent, the Medusa and three planetaries, most of them frame-filling.
+# About 10 minutes on 2 cores (LIST=more: 3; LIST=wide: 13; LIST=fourteen: 3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ $# -ge 1 ] || { echo "usage: bench/photo_lines.sh OUT [reconstruct options...]" >&2; exit 2; }
@@ -45,6 +48,11 @@ if [ "${LIST:-lines}" = wide ]; then
           "sh2-240 spherical" "sh2-308 spherical" "ic405-vasey spherical" "ic434 spherical" "ic443-vasey spherical"
           "ic5146 spherical" "ic4592 spherical" "n6188 spherical" "n2174-vasey spherical" "n1931 spherical"
           "abell85 spherical")
+fi
+if [ "${LIST:-lines}" = fourteen ]; then
+  photos=("m42 spherical" "m8 spherical" "m16 spherical" "m17 spherical" "m20 spherical" "m78 spherical"
+          "etaCarinae spherical" "n6888 spherical" "Medusa-vasey spherical" "n2244 spherical" "n6563 axial"
+          "n6445 axial" "calabash axial" "n7023 spherical")
 fi
 for spec in "${photos[@]}"; do
   read -r name sym <<< "$spec"
