@@ -157,7 +157,7 @@ class StarDetector {
     // against a 1.5 px PSF. So it is neither saturated nor PSF-sized, and
     // stayed in the image, where every virtual camera drew it as an arc
     // through the novel views. Such a star is a round blob above half the
-    // saturation, wider than the seeds' width test admits, of at most
+    // saturation, wider than a PSF-sized star and not taken by the seeds, of at most
     // 0.3 % of the image, on a surrounding that falls to under 30 % of the
     // blob's level (star_like_blob's tests at that level) nearly all round:
     // a bright knot on a planetary's rim (NGC 2022's, 94 px) has the rim
@@ -168,7 +168,13 @@ class StarDetector {
     cv::Mat bright, bright_stats, bright_centres;
     const int bright_n = cv::connectedComponentsWithStats(L_ >= 0.5 * saturation_, bright, bright_stats,
                                                           bright_centres, 8, CV_32S);
-    const double narrow = 1.5 * fwhm_ + 0.5;
+    // Wider than a PSF-sized star (0.65 FWHM + 0.5 px of radius): the seeds
+    // take wider ones only when their half-width at half maximum is at most
+    // 1.5 FWHM + 0.5, and a plateau's blob at half the saturation is
+    // narrower than that half-width. NGC 281's bright star (plateau 0.64,
+    // half-width 3.25 px against a limit of 2.75, blob 21 px) fell between
+    // the two and drew arcs through the novel views.
+    const double narrow = 0.65 * fwhm_ + 0.5;
     for (int k = 1; k < bright_n; ++k) {
       const int area = bright_stats.at<int>(k, cv::CC_STAT_AREA);
       const int side = std::max(bright_stats.at<int>(k, cv::CC_STAT_WIDTH), bright_stats.at<int>(k, cv::CC_STAT_HEIGHT));
