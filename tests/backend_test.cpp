@@ -96,9 +96,11 @@ TEST_P(BackendSuite, AdjointIdentity) {
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> u(0, 1);
   Field x = a->make_domain(), aty = a->make_domain();
-  for_each_row(x, [&](int i0, int i1, int, int, std::int64_t at) {
-    for (int i = i0; i < i1; ++i) x.data()[at + i - i0] = u(rng);
-  });
+  // Drawn in one thread (for_each_row runs rows in parallel, and one engine
+  // shared by them raced: UBSan saw its state index run past 624).
+  std::vector<float> dense(std::size_t(x.box().count()));
+  for (float& v : dense) v = u(rng);
+  x.from_dense(dense.data());
   std::vector<float> ax(std::size_t(a->range_size())), y(ax.size());
   for (float& v : y) v = u(rng);
   a->apply(x, ax.data());
