@@ -177,13 +177,11 @@ class StarDetector {
     const double narrow = 0.65 * fwhm_ + 0.5;
     for (int k = 1; k < bright_n; ++k) {
       const int area = bright_stats.at<int>(k, cv::CC_STAT_AREA);
-      const int side = std::max(bright_stats.at<int>(k, cv::CC_STAT_WIDTH), bright_stats.at<int>(k, cv::CC_STAT_HEIGHT));
-      const double cx = bright_centres.at<double>(k, 0), cy = bright_centres.at<double>(k, 1);
-      const cv::Point p(int(std::lround(cx)), int(std::lround(cy)));
-      if (area <= kPi * narrow * narrow || area > 0.003 * w_ * h_ || area < 0.5 * kPi * 0.25 * side * side) continue;
-      if (bright.at<int>(p.y, p.x) != k || taken_.at<std::uint8_t>(p.y, p.x)) continue;
-      const std::vector<float> around = ring(L_, cx, cy, 2.5 * std::sqrt(area / kPi) + 2);
-      if (median_of(around) > 0.3 * 0.5 * saturation_ || percentile_of(around, 90) > 0.4 * L_.at<float>(p.y, p.x))
+      const cv::Point p(int(std::lround(bright_centres.at<double>(k, 0))), int(std::lround(bright_centres.at<double>(k, 1))));
+      if (area <= kPi * narrow * narrow || bright.at<int>(p.y, p.x) != k || taken_.at<std::uint8_t>(p.y, p.x)) continue;
+      std::vector<float> around;
+      if (!round_blob_on_dark(bright_stats, bright_centres, k, 0.5 * saturation_, false, &around) ||
+          percentile_of(around, 90) > 0.4 * L_.at<float>(p.y, p.x))
         continue;
       add_star(p, D_.at<float>(p.y, p.x), std::sqrt(area / kPi), true, median_of(around));
       field.stars.back().broad = true;
@@ -265,13 +263,23 @@ class StarDetector {
   // test's area, and stayed in the image, where the axial inversion made
   // each a ring about the axis. A seed on such a core (`seed`) is judged by
   // its own shape tests (point_like) instead.
-  bool star_like_blob(int k, bool seed) const {
-    const int area = stats_.at<int>(k, cv::CC_STAT_AREA);
-    const int side = std::max(stats_.at<int>(k, cv::CC_STAT_WIDTH), stats_.at<int>(k, cv::CC_STAT_HEIGHT));
+  bool star_like_blob(int k, bool seed) const { return round_blob_on_dark(stats_, centres_, k, saturation_, seed); }
+
+  // The tests of star_like_blob for component k of any map of blobs above
+  // `level` (connectedComponentsWithStats' stats and centroids): at most
+  // 0.3 % of the image, round unless a seed's few pixels, and on a ring at
+  // 2.5 radii + 2 px whose median is at most 30 % of `level`. `around`, if
+  // given, receives that ring (when the size tests pass).
+  bool round_blob_on_dark(const cv::Mat& stats, const cv::Mat& centres, int k, double level, bool seed,
+                          std::vector<float>* around = nullptr) const {
+    const int area = stats.at<int>(k, cv::CC_STAT_AREA);
+    const int side = std::max(stats.at<int>(k, cv::CC_STAT_WIDTH), stats.at<int>(k, cv::CC_STAT_HEIGHT));
     const bool small = area <= kPi * fwhm_ * fwhm_;
     if (area > 0.003 * w_ * h_ || (!(seed && small) && area < 0.5 * kPi * 0.25 * side * side)) return false;
-    return ring_median(L_, centres_.at<double>(k, 0), centres_.at<double>(k, 1), 2.5 * std::sqrt(area / kPi) + 2) <=
-           0.3 * saturation_;
+    std::vector<float> r = ring(L_, centres.at<double>(k, 0), centres.at<double>(k, 1), 2.5 * std::sqrt(area / kPi) + 2);
+    const bool dark = float(median_of(r)) <= 0.3 * level;
+    if (around) *around = std::move(r);
+    return dark;
   }
 
   // The shape tests of a seed; `shown` gets its displayed half-width.
