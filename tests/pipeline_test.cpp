@@ -232,17 +232,22 @@ TEST(Stars, BroadUnclippedCoresAreStars) {
   // PSF-sized. Such a star is found on dark sky and on the nebula (step 5
   // of stars.cpp); a broader core at the centre of a faint nebula, which
   // holds half of its light, is the nebula's (the Cat's Eye's), and is not.
+  // A plateau between the two width limits (NGC 281's: half-width over the
+  // seeds' limit, its blob at half the saturation, here 60 px, under the
+  // seeds' limit's disc, 79 px with this PSF) is found too.
   const int n = 512;
   std::mt19937 rng(5);
   std::normal_distribution<float> noise(0.0f, 0.002f);
   Image img(n, n, 1);
   const auto broad = [](double d, double s) { return std::min(0.8, 2.5 * std::exp(-d * d / (2 * s * s))); };
-  const double cx = 256, cy = 256, sx = 420, sy = 80, ox = cx + 40, oy = cy;
+  const auto plateau = [](double d) { return std::min(0.7, 0.8 * std::exp(-d * d / (2 * 4.5 * 4.5))); };
+  const double cx = 256, cy = 256, sx = 420, sy = 80, ox = cx + 40, oy = cy, px = 100, py = 330;
   for (int r = 0; r < n; ++r)
     for (int c = 0; c < n; ++c) {
       const double dn = std::hypot(c - cx, r - cy);
       img.at(c, r) = float(0.01 + 0.1 * std::exp(-dn * dn / (2 * 40.0 * 40.0)) + broad(dn, 8) +
-                           broad(std::hypot(c - sx, r - sy), 4) + broad(std::hypot(c - ox, r - oy), 4)) +
+                           broad(std::hypot(c - sx, r - sy), 4) + broad(std::hypot(c - ox, r - oy), 4) +
+                           plateau(std::hypot(c - px, r - py))) +
                      noise(rng);
     }
   for (int k = 0; k < 30; ++k) add_star(img, 20 + 15.5 * k, 450 + 7.0 * (k % 5), 0.2 + 0.015 * k);
@@ -251,9 +256,11 @@ TEST(Stars, BroadUnclippedCoresAreStars) {
   const StarField field = detect_stars(img);
   EXPECT_EQ(stars_found_near(field, {{sx, sy}}, 3.0), 1) << "the broad star on dark sky";
   EXPECT_EQ(stars_found_near(field, {{ox, oy}}, 3.0), 1) << "the broad star on the nebula";
+  EXPECT_EQ(stars_found_near(field, {{px, py}}, 3.0), 1) << "the plateau between the two width limits";
   EXPECT_EQ(stars_found_near(field, {{cx, cy}}, 12.0), 0) << "the nebula's broad core";
   EXPECT_EQ(stars_found_near(field, {{60.0, 40.0}}, 2.0), 1) << "the clipped star";
 }
+
 
 TEST(Stars, KnotsOnAThinRingKept) {
   // A thin bright ring (radius 30 px, width σ 1.5 px, as NGC 6369's) with
