@@ -1,6 +1,7 @@
 #include "nebula3d/photo/stars.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <queue>
 #include <tuple>
@@ -710,10 +711,16 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
   };
   std::vector<cv::Mat> weight;
   for (double s : scales) weight.push_back(blurred(valid, s));
-  std::vector<std::size_t> holes[2];  // by the parity of row + column
+  // The holes' pixels per 4-connected part (the stencil below couples
+  // only 4-neighbours, so the parts relax independently), each by the
+  // parity of row + column.
+  cv::Mat part;
+  const int parts = cv::connectedComponents(grown, part, 4, CV_32S);
+  std::vector<std::array<std::vector<std::size_t>, 2>> holes(std::size_t(std::max(0, parts - 1)));
   for (int r = 0; r < img.height; ++r)
     for (int c = 0; c < img.width; ++c)
-      if (grown.at<std::uint8_t>(r, c)) holes[(r + c) & 1].push_back(std::size_t(r) * img.width + c);
+      if (const int k = part.at<int>(r, c); k > 0)
+        holes[std::size_t(k - 1)][(r + c) & 1].push_back(std::size_t(r) * img.width + c);
   for (int ch = 0; ch < img.channels; ++ch) {
     Image plane = img.channel(ch);
     cv::Mat p(img.height, img.width, CV_32F, plane.data.data());
@@ -741,8 +748,12 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
     // tens of pixels away, and showed as a lighter or darker patch (issue #23
     // item 3; docs/gallery.md, "Fills").
     // Red–black ordering (a hole pixel's 4 neighbours have the other colour),
-    // so that each half-sweep runs in parallel. Sweeps stop early once no
-    // pixel moves by 1e-6 (of a unit white): small holes settle in tens.
+    // so that the order within a half-sweep does not matter. Each part
+    // stops on its own once none of its pixels moves by 1e-6 (of a unit
+    // white): small holes settle in tens of sweeps, and no longer sweep on
+    // while the largest does (a 2048² galaxy cluster's 44 000 footprints
+    // took 21 s of its 29 s preparation so). Large parts run their
+    // half-sweeps in parallel, the others run in parallel with each other.
     // Under the image: a star only adds light, so what lies under it is no
     // brighter than the photograph there. Where a footprint reaches across
     // a nebula's edge, the harmonic fill averages the two sides and lays the
@@ -756,30 +767,46 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
     // bump that compare counted as a point source 29 times in the renders of
     // 32 photographs (5 with this, 4 before).
     // Test: Stars.FillAcrossAnEdgeStaysUnderThePhotograph.
-    for (int sweep = 0; sweep < 300; ++sweep) {
-      float moved = 0;
-      for (const std::vector<std::size_t>& colour : holes) {
-        const std::int64_t count_of = std::int64_t(colour.size());
-#pragma omp parallel for schedule(static) reduction(max : moved)
-        for (std::int64_t h = 0; h < count_of; ++h) {
-          const std::size_t q = colour[std::size_t(h)];
-          const int r = int(q / std::size_t(img.width)), c = int(q % std::size_t(img.width));
-          float sum = 0;
-          int count = 0;
-          for (const auto& [dr, dc] : {std::pair{-1, 0}, std::pair{1, 0}, std::pair{0, -1}, std::pair{0, 1}})
-            if (r + dr >= 0 && r + dr < img.height && c + dc >= 0 && c + dc < img.width) {
-              sum += img.at(c + dc, r + dr, ch);
-              ++count;
-            }
-          float& v = img.at(c, r, ch);
-          float next = std::max(0.0f, v + 1.9f * (sum / float(count) - v));
-          if (under_the_image) next = std::min(next, ceiling.at(c, r, ch));
-          moved = std::max(moved, std::abs(next - v));
-          v = next;
+    auto update = [&](std::size_t q) {
+      const int r = int(q / std::size_t(img.width)), c = int(q % std::size_t(img.width));
+      float sum = 0;
+      int count = 0;
+      for (const auto& [dr, dc] : {std::pair{-1, 0}, std::pair{1, 0}, std::pair{0, -1}, std::pair{0, 1}})
+        if (r + dr >= 0 && r + dr < img.height && c + dc >= 0 && c + dc < img.width) {
+          sum += img.at(c + dc, r + dr, ch);
+          ++count;
         }
+      float& v = img.at(c, r, ch);
+      float next = std::max(0.0f, v + 1.9f * (sum / float(count) - v));
+      if (under_the_image) next = std::min(next, ceiling.at(c, r, ch));
+      const float moved = std::abs(next - v);
+      v = next;
+      return moved;
+    };
+    auto relax = [&](const std::array<std::vector<std::size_t>, 2>& hole, bool parallel) {
+      for (int sweep = 0; sweep < 300; ++sweep) {
+        float moved = 0;
+        for (const std::vector<std::size_t>& colour : hole) {
+          if (!parallel) {
+            for (std::size_t q : colour) moved = std::max(moved, update(q));
+            continue;
+          }
+          const std::int64_t count_of = std::int64_t(colour.size());
+#pragma omp parallel for schedule(static) reduction(max : moved)
+          for (std::int64_t h = 0; h < count_of; ++h) moved = std::max(moved, update(colour[std::size_t(h)]));
+        }
+        if (moved < 1e-6f) break;
       }
-      if (moved < 1e-6f) break;
-    }
+    };
+    const auto large = [](const std::array<std::vector<std::size_t>, 2>& hole) {
+      return hole[0].size() + hole[1].size() >= 4096;
+    };
+    for (const auto& hole : holes)
+      if (large(hole)) relax(hole, true);
+    const std::int64_t n_holes = std::int64_t(holes.size());
+#pragma omp parallel for schedule(dynamic, 8)
+    for (std::int64_t k = 0; k < n_holes; ++k)
+      if (!large(holes[std::size_t(k)])) relax(holes[std::size_t(k)], false);
   }
 }
 
