@@ -539,6 +539,35 @@ TEST(Stars, FillFollowsItsRimNotAShellNearby) {
   EXPECT_LT(worst, 0.005f) << "the fill strays from the interior's 0.05";
 }
 
+TEST(Stars, EachFillSettlesOnItsOwn) {
+  // The harmonic relaxation stops per hole (each 4-connected part of the
+  // footprints), so a small star's fill is the same, to the bit, beside a
+  // large footprint far away as alone. One stopping test for the whole
+  // image swept it as long as the large one needed (stars.cpp, inpaint).
+  const int w = 320, h = 96;
+  std::mt19937 rng(3);
+  std::normal_distribution<float> noise(0.0f, 0.01f);
+  Image img(w, h, 1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) img.at(c, r) = float(0.2 + 0.3 * c / w + 0.1 * std::sin(r / 7.0)) + noise(rng);
+  const auto disc = [&](double x, double y, double radius, std::vector<std::uint8_t>& m) {
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c)
+        if (std::hypot(c - x, r - y) <= radius) m[std::size_t(r) * w + c] = 1;
+  };
+  std::vector<std::uint8_t> small(std::size_t(w) * h, 0);
+  disc(40, 48, 3, small);
+  std::vector<std::uint8_t> both = small;
+  disc(250, 48, 30, both);
+  Image alone = img, beside = img;
+  inpaint(alone, small, true);
+  inpaint(beside, both, true);
+  int differ = 0;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < 100; ++c) differ += alone.at(c, r) != beside.at(c, r);
+  EXPECT_EQ(differ, 0);
+}
+
 TEST(Stars, FillAcrossAnEdgeStaysUnderThePhotograph) {
   // A star (σ 1.2 px, peak 0.5) with its footprint, a disc of 6 px. A star
   // only adds light, so the fill under the photograph is nowhere brighter

@@ -766,7 +766,7 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
     // keeps the star's own wings wherever they fall below the fill, a smaller
     // bump that compare counted as a point source 29 times in the renders of
     // 32 photographs (5 with this, 4 before).
-    // Test: Stars.FillAcrossAnEdgeStaysUnderThePhotograph.
+    // Tests: Stars.FillAcrossAnEdgeStaysUnderThePhotograph, Stars.EachFillSettlesOnItsOwn.
     auto update = [&](std::size_t q) {
       const int r = int(q / std::size_t(img.width)), c = int(q % std::size_t(img.width));
       float sum = 0;
