@@ -709,8 +709,9 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
     cv::resize(small, out, src.size(), 0, 0, cv::INTER_LINEAR);
     return out;
   };
-  std::vector<cv::Mat> weight;
-  for (double s : scales) weight.push_back(blurred(valid, s));
+  // The valid pixels' weight at each scale, made when a channel first
+  // needs it (most holes are filled at the finest scales).
+  std::vector<cv::Mat> weight(scales.size());
   // The holes' pixels per 4-connected part (the stencil below couples
   // only 4-neighbours, so the parts relax independently), each by the
   // parity of row + column.
@@ -725,21 +726,27 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
     Image plane = img.channel(ch);
     cv::Mat p(img.height, img.width, CV_32F, plane.data.data());
     const cv::Mat pv = p.mul(valid);
-    cv::Mat done(img.height, img.width, CV_8U, cv::Scalar(0));
-    for (std::size_t l = 0; l < scales.size(); ++l) {
+    // The holes' pixels not yet filled, in row order.
+    std::vector<std::size_t> pending;
+    for (int r = 0; r < img.height; ++r)
+      for (int c = 0; c < img.width; ++c)
+        if (grown.at<std::uint8_t>(r, c)) pending.push_back(std::size_t(r) * img.width + c);
+    for (std::size_t l = 0; l < scales.size() && !pending.empty(); ++l) {
+      if (weight[l].empty()) weight[l] = blurred(valid, scales[l]);
       const cv::Mat num = blurred(pv, scales[l]);
       const bool last = l + 1 == scales.size();
-      for (int r = 0; r < img.height; ++r)
-        for (int c = 0; c < img.width; ++c) {
-          if (!grown.at<std::uint8_t>(r, c) || done.at<std::uint8_t>(r, c)) continue;
-          const float wgt = weight[l].at<float>(r, c);
-          if (wgt >= 0.25f || (last && wgt > 0)) {
-            img.at(c, r, ch) = std::max(0.0f, num.at<float>(r, c) / wgt);
-            done.at<std::uint8_t>(r, c) = 1;
-          } else if (last) {
-            img.at(c, r, ch) = 0;
-          }
-        }
+      std::size_t kept = 0;
+      for (std::size_t q : pending) {
+        const int r = int(q / std::size_t(img.width)), c = int(q % std::size_t(img.width));
+        const float wgt = weight[l].at<float>(r, c);
+        if (wgt >= 0.25f || (last && wgt > 0))
+          img.at(c, r, ch) = std::max(0.0f, num.at<float>(r, c) / wgt);
+        else if (last)
+          img.at(c, r, ch) = 0;
+        else
+          pending[kept++] = q;
+      }
+      pending.resize(kept);
     }
     // Then relaxed to the harmonic fill (Laplace's equation inside the holes,
     // the image about them the boundary; SOR, ω 1.9, up to 300 sweeps from the
