@@ -544,6 +544,8 @@ TEST(Stars, EachFillSettlesOnItsOwn) {
   // footprints), so a small star's fill is the same, to the bit, beside a
   // large footprint far away as alone. One stopping test for the whole
   // image swept it as long as the large one needed (stars.cpp, inpaint).
+  // Run under ThreadSanitizer too (scripts/test): both of inpaint's
+  // parallel paths.
   const int w = 320, h = 96;
   std::mt19937 rng(3);
   std::normal_distribution<float> noise(0.0f, 0.01f);
@@ -558,7 +560,7 @@ TEST(Stars, EachFillSettlesOnItsOwn) {
   std::vector<std::uint8_t> small(std::size_t(w) * h, 0);
   disc(40, 48, 3, small);
   std::vector<std::uint8_t> both = small;
-  disc(250, 48, 30, both);
+  disc(250, 48, 38, both);  // 4500 px: relaxed on both cores, the small one beside it
   Image alone = img, beside = img;
   inpaint(alone, small, true);
   inpaint(beside, both, true);
