@@ -261,7 +261,6 @@ TEST(Stars, BroadUnclippedCoresAreStars) {
   EXPECT_EQ(stars_found_near(field, {{60.0, 40.0}}, 2.0), 1) << "the clipped star";
 }
 
-
 TEST(Stars, KnotsOnAThinRingKept) {
   // A thin bright ring (radius 30 px, width σ 1.5 px, as NGC 6369's) with
   // eight knots on it, twice the PSF's width, and 30 field stars on dark sky.

@@ -718,19 +718,18 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
   cv::Mat part;
   const int parts = cv::connectedComponents(grown, part, 4, CV_32S);
   std::vector<std::array<std::vector<std::size_t>, 2>> holes(std::size_t(std::max(0, parts - 1)));
+  std::vector<std::size_t> hole_pixels;  // all of them, in row order
   for (int r = 0; r < img.height; ++r)
     for (int c = 0; c < img.width; ++c)
-      if (const int k = part.at<int>(r, c); k > 0)
-        holes[std::size_t(k - 1)][(r + c) & 1].push_back(std::size_t(r) * img.width + c);
+      if (const int k = part.at<int>(r, c); k > 0) {
+        hole_pixels.push_back(std::size_t(r) * img.width + c);
+        holes[std::size_t(k - 1)][(r + c) & 1].push_back(hole_pixels.back());
+      }
   for (int ch = 0; ch < img.channels; ++ch) {
     Image plane = img.channel(ch);
     cv::Mat p(img.height, img.width, CV_32F, plane.data.data());
     const cv::Mat pv = p.mul(valid);
-    // The holes' pixels not yet filled, in row order.
-    std::vector<std::size_t> pending;
-    for (int r = 0; r < img.height; ++r)
-      for (int c = 0; c < img.width; ++c)
-        if (grown.at<std::uint8_t>(r, c)) pending.push_back(std::size_t(r) * img.width + c);
+    std::vector<std::size_t> pending = hole_pixels;  // not yet filled
     for (std::size_t l = 0; l < scales.size() && !pending.empty(); ++l) {
       if (weight[l].empty()) weight[l] = blurred(valid, scales[l]);
       const cv::Mat num = blurred(pv, scales[l]);
