@@ -81,6 +81,14 @@ TEST(Cli, PhantomProjectReconstructRoundTrip) {
   write_views_file(dir + "/views.json", s);
   ASSERT_EQ(run("project " + dir + "/ball.nrrd --views-file " + dir + "/views.json --out-dir " + dir).status, 0);
   ASSERT_TRUE(std::filesystem::exists(dir + "/p11.fits"));
+  // A volume of another voxel size is refused, not projected as another
+  // object than the views file's reconstruction solves for.
+  ASSERT_EQ(run("phantom ball --size 16 --voxel-size 2 -o " + dir + "/ball2.nrrd").status, 0);
+  std::filesystem::remove_all(dir + "/p2");
+  const Result other = run("project " + dir + "/ball2.nrrd --views-file " + dir + "/views.json --out-dir " + dir + "/p2");
+  EXPECT_NE(other.status, 0);
+  EXPECT_NE(other.err.find("voxel size 2, the views file 1"), std::string::npos) << other.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/p2"));
   const Result r = run("reconstruct --views-file " + dir + "/views.json -o " + dir + "/rec.nrrd --iterations 60 --inner 2 --tau 0 -q");
   ASSERT_EQ(r.status, 0) << r.err;
   const Volume truth = read_volume(dir + "/ball.nrrd"), rec = read_volume(dir + "/rec.nrrd");

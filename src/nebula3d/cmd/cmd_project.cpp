@@ -1,6 +1,9 @@
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <string>
+
+#include <fmt/core.h>
 
 #include "nebula3d/cmd/commands.h"
 #include "nebula3d/core/error.h"
@@ -28,6 +31,12 @@ void add_project(CLI::App& app) {
     const Volume vol = read_volume(opt->volume);
     require(vol.geometry.size == set.volume.size,
             "volume '" + opt->volume + "' does not have the size given in the views file");
+    // The views' pixels are in world units: a volume of another voxel size
+    // would be projected as a different object than the views file's
+    // reconstruction solves for (a round trip that silently scales).
+    require(std::abs(vol.geometry.voxel_size - set.volume.voxel_size) <= 1e-6 * set.volume.voxel_size,
+            fmt::format("volume '{}' has voxel size {:g}, the views file {:g}", opt->volume, vol.geometry.voxel_size,
+                        set.volume.voxel_size));
     std::error_code ec;
     std::filesystem::create_directories(opt->out_dir, ec);
     require(std::filesystem::is_directory(opt->out_dir), "cannot create output folder '" + opt->out_dir + "'");
