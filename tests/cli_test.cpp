@@ -425,6 +425,48 @@ void write_photograph(const std::string& path) {
   write_png(path, img, 8, true);
 }
 
+// compare on a FITS photograph in its own units (counts, a sky of 1000,
+// the nebula 40 000 high, NaN pixels on it): the displayed errors are taken
+// on the photograph stretched to its white, as DS9 shows it, and leave out
+// the masked pixels, so they match the same photograph given in [0, 1]
+// without masks. The sRGB curve had clipped the counts to white (an error of
+// about 0.3), and the masked pixels had counted as 0.
+TEST(Cli, CompareScoresAFitsPhotographInItsOwnUnits) {
+  const std::string dir = test_dir();
+  Image unit(120, 90, 1), counts(120, 90, 1);
+  for (int r = 0; r < 90; ++r)
+    for (int c = 0; c < 120; ++c) {
+      double v = 0.7 * std::exp(-((c - 70.0) * (c - 70.0) + (r - 40.0) * (r - 40.0)) / (2 * 81.0));
+      v *= 1 + 0.3 * std::cos(0.5 * c) * std::sin(0.4 * r);  // texture, so that the fit is not trivial
+      unit.at(c, r) = float(v);
+      counts.at(c, r) = float(1000 + 40000 * v);
+    }
+  for (int k = 0; k < 12; ++k) counts.at(64 + k, 36 + (k % 4)) = std::nanf("");
+  write_fits_image(dir + "/unit.fits", unit);
+  write_fits_image(dir + "/counts.fits", counts);
+  double error[2], detail[2];
+  for (int i = 0; i < 2; ++i) {
+    const std::string name = i ? "counts" : "unit";
+    ASSERT_EQ(run("reconstruct " + dir + "/" + name + ".fits -o " + dir + "/" + name +
+                  ".nrrd --symmetry spherical --size 32 --views 8 --iterations 2 -q")
+                  .status,
+              0);
+    ASSERT_EQ(run("compare " + dir + "/" + name + ".fits " + dir + "/" + name + ".nrrd -o " + dir + "/" + name +
+                  "_sheet.png --json " + dir + "/" + name + ".json")
+                  .status,
+              0);
+    std::ifstream in(dir + "/" + name + ".json");
+    const nlohmann::json j = nlohmann::json::parse(in);
+    error[i] = j.at("earth_displayed_error_input_as_reconstructed").get<double>();
+    detail[i] = j.at("detail").get<double>();
+  }
+  std::printf("input as reconstructed: [0, 1] %.4f, counts %.4f; detail %.3f, %.3f\n", error[0], error[1], detail[0],
+              detail[1]);
+  EXPECT_LT(error[0], 0.05);
+  EXPECT_NEAR(error[1], error[0], 0.01);
+  EXPECT_NEAR(detail[1], detail[0], 0.05);
+}
+
 std::array<int, 4> box_of(const Volume& v) {
   std::array<int, 4> b{};
   std::istringstream in(v.key("nebula3d_input_box"));

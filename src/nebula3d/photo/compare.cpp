@@ -12,11 +12,35 @@
 #include "nebula3d/io/volume_io.h"
 #include "nebula3d/photo/recipe.h"
 #include "nebula3d/photo/photo_metrics.h"
+#include "nebula3d/photo/stars.h"
 #include "nebula3d/render/render.h"
 
 namespace neb {
 
 namespace {
+
+// 1 for each pixel of the box resampled to n × n that a masked pixel of the
+// photograph (image.invalid) falls in; empty when none is masked.
+std::vector<std::uint8_t> masked_in_box(const Image& photo, const CropBox& box, int n) {
+  if (std::find(photo.invalid.begin(), photo.invalid.end(), std::uint8_t(1)) == photo.invalid.end()) return {};
+  Image m(photo.width, photo.height, 1);
+  for (std::size_t i = 0; i < photo.invalid.size(); ++i) m.data[i] = photo.invalid[i];
+  const Image r = resample_box(m, box, n);
+  std::vector<std::uint8_t> out(r.data.size());
+  for (std::size_t i = 0; i < out.size(); ++i) out[i] = r.data[i] > 0 ? 1 : 0;
+  return out;
+}
+
+// 1 for a display-referred photograph (8/16-bit files, values in [0, 1]);
+// 1/white for a FITS one or any with values above 1, white taken as the
+// renders' automatic exposure takes it (its brightest channel's 99.99th
+// percentile) on the photograph's box.
+double photo_display_scale(const std::string& path, const Image& box_image) {
+  const bool above_one = std::any_of(box_image.data.begin(), box_image.data.end(), [](float x) { return x > 1.0f; });
+  if (!is_fits_path(path) && !above_one) return 1.0;
+  const double white = auto_white(box_image, ToneMap{}.percentile);
+  return white > 0 ? 1.0 / white : 1.0;
+}
 
 // The novel views that compare scores and shows (azimuth, elevation).
 constexpr double kNovelViews[3][2] = {{90, 0}, {45, 30}, {0, 90}};
@@ -91,6 +115,10 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   Replay replay = replay_preparation(v, volume_name, photo.width, photo.height);
   if (replay.recorded && replay.linear != o.linear) photo = read_image(image_path, {replay.linear});
   if (!replay.recorded) replay.prepare.background = !o.no_background;
+  // Masked pixels are filled from their surroundings before the replay, as
+  // `reconstruct` fills them before its preparation (schedule/jobs.cpp).
+  if (std::find(photo.invalid.begin(), photo.invalid.end(), std::uint8_t(1)) != photo.invalid.end())
+    inpaint(photo, photo.invalid);
   Comparison c;
   const CropBox box = c.input_box = replay.prepare.box;
   Image sky = photo;
@@ -107,9 +135,24 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   Image seen = prepare_photograph(photo, replay.prepare).image;
   if (replay.luma) seen = luminance(seen);
   if (seen.channels != v.channels) seen = channel_mean(seen);
-  c.earth_displayed_error = displayed_error(earth, as_is);
-  c.earth_displayed_error_sky_subtracted = displayed_error(earth, input);
-  c.earth_displayed_error_input_as_reconstructed = displayed_error(earth, seen);
+  // A FITS photograph (or a float one above 1) is in its own units, often
+  // counts in the thousands, which the sRGB curve would clip to white: it is
+  // displayed as DS9 displays it, stretched linearly to its white (the
+  // renders' automatic exposure, render.h auto_white), and the displayed
+  // errors are taken on that display. 8/16-bit photographs are displayed as
+  // stored ([0, 1]). The flux, star and detail figures are ratios and keep
+  // the photograph's units.
+  const float display = float(photo_display_scale(image_path, as_is));
+  const auto displayed = [display](Image img) {
+    for (float& x : img.data) x *= display;
+    return img;
+  };
+  // The photograph's masked pixels hold no value (they read as 0): the
+  // figures leave out every pixel that one of them falls in.
+  const std::vector<std::uint8_t> masked = masked_in_box(photo, box, n);
+  c.earth_displayed_error = displayed_error(earth, displayed(as_is), true, masked);
+  c.earth_displayed_error_sky_subtracted = displayed_error(earth, displayed(input), true, masked);
+  c.earth_displayed_error_input_as_reconstructed = displayed_error(earth, displayed(seen), true, masked);
   const PointSourceCount stars = point_sources_left(sky, box, earth, 4.0);
   c.point_sources_photo = stars.in_photo;
   c.point_sources_render = stars.in_render;
@@ -117,7 +160,11 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   const int w = c.detail_width = box.width();
   const Image native = resample_box(sky, box, w);
   const Image earth_native = renderer.render(earth_view(w, w, n * v.geometry.voxel_size / w), ro);
-  c.detail = detail_ratio(earth_native, native, point_source_mask(native));
+  std::vector<std::uint8_t> exclude = point_source_mask(native);
+  const std::vector<std::uint8_t> masked_native = masked_in_box(photo, box, w);
+  if (!masked_native.empty()) exclude.resize(masked_native.size(), 0);
+  for (std::size_t i = 0; i < masked_native.size(); ++i) exclude[i] |= masked_native[i];
+  c.detail = detail_ratio(earth_native, native, exclude);
   // The nebula's flux: the photograph's within the box less its stars'
   // (luminance, in the render's units).
   double flux_render = 0, flux_input = 0;
@@ -130,7 +177,7 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   // The sheet: the photograph as displayed and the default renders, at the
   // tile size (the figures are at the volume's own resolution).
   const int t = o.tile > 0 ? o.tile : n;
-  Image shown = resample_box(photo, box, t);
+  Image shown = displayed(resample_box(photo, box, t));
   if (shown.channels != v.channels) shown = channel_mean(shown);
   for (float& x : shown.data) x = linear_to_srgb(x);
   // A view at the sheet's tile size and at the size lines are judged at,

@@ -11,9 +11,13 @@
 
 namespace neb {
 
-double displayed_error(const Image& render, const Image& photo, bool quantise) {
+double displayed_error(const Image& render, const Image& photo, bool quantise,
+                       const std::vector<std::uint8_t>& exclude) {
   require(render.width == photo.width && render.height == photo.height && render.channels == photo.channels,
           "displayed_error: the render and the photograph differ in size or channels");
+  require(exclude.empty() || exclude.size() == std::size_t(photo.width) * photo.height,
+          "displayed_error: the mask differs in size");
+  const auto counted = [&](std::size_t i) { return exclude.empty() || !exclude[i / std::size_t(photo.channels)]; };
   Image r = render;
   if (quantise) {
     r = tone_map(render, {});
@@ -21,12 +25,14 @@ double displayed_error(const Image& render, const Image& photo, bool quantise) {
   }
   double rp = 0, rr = 0;
   for (std::size_t i = 0; i < r.data.size(); ++i) {
+    if (!counted(i)) continue;
     rp += double(r.data[i]) * photo.data[i];
     rr += double(r.data[i]) * r.data[i];
   }
   const double s = rr > 0 ? rp / rr : 0;
   double num = 0, den = 0;
   for (std::size_t i = 0; i < r.data.size(); ++i) {
+    if (!counted(i)) continue;
     const double p = linear_to_srgb(std::max(0.0f, photo.data[i]));
     const double d = linear_to_srgb(float(s * r.data[i])) - p;
     num += d * d;

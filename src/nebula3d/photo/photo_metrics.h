@@ -17,8 +17,11 @@ namespace neb {
 // those of `photo`, after one exposure s fitted in linear light
 // (s = ⟨R, P⟩ / ⟨R, R⟩ over all channels). Both are linear images of one size
 // and channel count. With `quantise`, the render is first rounded to 8 bits
-// after its default tone mapping, as its PNG stores it.
-double displayed_error(const Image& render, const Image& photo, bool quantise = true);
+// after its default tone mapping, as its PNG stores it. Pixels where
+// `exclude` (one per pixel, or empty) is 1 are left out: the photograph's
+// masked ones (FITS NaN, ±inf, BLANK), which hold no value.
+double displayed_error(const Image& render, const Image& photo, bool quantise = true,
+                       const std::vector<std::uint8_t>& exclude = {});
 
 // Fraction of a view's flux outside the disc of `radius` pixels about the
 // image centre: a reconstruction confined to the nebula's ball projects
