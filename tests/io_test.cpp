@@ -63,6 +63,40 @@ TEST(ImageIO, FitsKeepsValuesAndStoresBottomRowFirst) {
   for (std::size_t i = 0; i < img.data.size(); ++i) EXPECT_EQ(back.data[i], img.data[i]);
 }
 
+// A cube of three planes without nebula3d's NEBRGB key (as Siril and
+// PixInsight write colour) is read as RGB, plane k as channel k; with NEBRGB
+// = F, or with another number of planes, as its first plane.
+TEST(ImageIO, FitsCubeOfThreePlanesIsColour) {
+  const std::string dir = test_dir();
+  const auto write_cube = [&](const std::string& p, long planes, int nebrgb) {
+    std::filesystem::remove(p);
+    fitsfile* f = nullptr;
+    int status = 0;
+    long naxes[3] = {4, 2, planes};
+    fits_create_file(&f, p.c_str(), &status);
+    fits_create_img(f, FLOAT_IMG, 3, naxes, &status);
+    if (nebrgb >= 0) fits_write_key(f, TLOGICAL, "NEBRGB", &nebrgb, nullptr, &status);
+    std::vector<float> v(std::size_t(4 * 2 * planes));
+    for (std::size_t i = 0; i < v.size(); ++i) v[i] = float(i);  // plane k, row r (from the bottom), column c
+    long first[3] = {1, 1, 1};
+    fits_write_pix(f, TFLOAT, first, LONGLONG(v.size()), v.data(), &status);
+    fits_close_file(f, &status);
+    ASSERT_EQ(status, 0);
+  };
+  write_cube(dir + "/rgb.fits", 3, -1);
+  const Image rgb = read_image(dir + "/rgb.fits");
+  ASSERT_EQ(rgb.channels, 3);
+  // Top-left pixel: FITS row 2 of each plane, column 1.
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(rgb.at(0, 0, k), float(8 * k + 4)) << k;
+  EXPECT_EQ(rgb.at(3, 1, 2), float(8 * 2 + 3));
+  write_cube(dir + "/planes.fits", 3, 0);
+  EXPECT_EQ(read_image(dir + "/planes.fits").channels, 1);
+  write_cube(dir + "/four.fits", 4, -1);
+  const Image four = read_image(dir + "/four.fits");
+  ASSERT_EQ(four.channels, 1);
+  EXPECT_EQ(four.at(0, 0), 4.0f);
+}
+
 TEST(ImageIO, PngRoundTrip8And16Bit) {
   const std::string dir = test_dir();
   for (int bits : {8, 16})

@@ -237,11 +237,14 @@ Image read_fits(const std::string& path) {
     fits_close_file(f, &status);
     throw;
   }
-  // A cube is read as its first plane, except nebula3d's own colour images
-  // (NAXIS3 = 3 with NEBRGB = T), which are read as RGB.
-  int rgb = 0, ks = 0;
+  // A cube of three planes is R, G and B, as Siril, PixInsight and
+  // nebula3d itself (NEBRGB = T) write colour, and as a narrowband set is
+  // mapped to colour; NEBRGB = F says otherwise. Other cubes are read as
+  // their first plane.
+  int rgb = 1, ks = 0;
   fits_read_key(f, TLOGICAL, "NEBRGB", &rgb, nullptr, &ks);
-  const int channels = (ks == 0 && rgb && naxis == 3 && naxes[2] == 3) ? 3 : 1;
+  if (ks != 0) rgb = 1;  // no NEBRGB: the three planes are colour
+  const int channels = (rgb && naxis == 3 && naxes[2] == 3) ? 3 : 1;
   std::vector<float> plane(std::size_t(w) * h * channels);
   // Undefined pixels (BLANK of an integer image, NaN of a float one) come
   // back flagged, as do ±inf: all are masked, not read as data.

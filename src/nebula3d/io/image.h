@@ -17,8 +17,9 @@ struct ImageReadOptions {
   bool linear = false;
 };
 
-// PNG, JPEG, TIFF (8/16-bit integer, or 32-bit float TIFF) and FITS (float, or
-// the first plane of a cube), chosen by extension. Integer images are scaled
+// PNG, JPEG, TIFF (8/16-bit integer, or 32-bit float TIFF) and FITS (a 2D
+// image; a cube of three planes as RGB unless NEBRGB = F; any other cube's
+// first plane), chosen by extension. Integer images are scaled
 // to [0, 1] and decoded from sRGB unless `linear`; FITS values are used
 // verbatim; alpha is dropped. Throws
 // InputError naming the file and the problem.
