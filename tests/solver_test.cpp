@@ -432,6 +432,49 @@ TEST(Constraint, SquaredWeightsGatherTheCorrectionOntoBrightVoxels) {
   }
 }
 
+TEST(Constraint, FineRestGoesOntoTheBrightestVoxel) {
+  // Every column of a 28 × 28 patch holds two voxels of x (1 and 3, x̄ = 2)
+  // and wants 2 more; one column also wants a spike of 6. Placed in one
+  // metric (x²/x̄ + ε), every column's increments go 4.7 : 0.7 to the bright
+  // voxel. With fine_sigma the spike, the rest's fine part, goes in
+  // x³/x̄² + ε (6.95 : 0.45): its column's bright voxel takes a larger share,
+  // while a column of the smooth part far from the spike keeps 4.7 : 0.7.
+  // Every column's sum is met exactly either way.
+  const int n = 32;
+  const VolumeGeometry g{{n, n, n}, 1.0};
+  EarthColumnOperator bop(g, Box3::whole(g));
+  const auto pixel = [&](int i, int j) { return std::size_t(n - 1 - j) * n + i; };  // row 0 the top
+  double ratio[2][2];  // [fine_sigma off, on][the spike's column, the smooth column]
+  for (int on : {0, 1}) {
+    EqualityConstraint con{&bop, std::vector<float>(std::size_t(bop.range_size()), 0.0f)};
+    con.weight_power = 2;
+    con.fine_sigma = on ? 1.5 : 0.0;
+    Field x(g, Box3::whole(g)), work = bop.make_domain();
+    for (int j = 2; j < 30; ++j)
+      for (int i = 2; i < 30; ++i) {
+        x.at(i, j, 8) = 1.0f;
+        x.at(i, j, 22) = 3.0f;
+        con.data[pixel(i, j)] = 6.0f;
+      }
+    con.data[pixel(10, 10)] += 6.0f;
+    enforce_constraint(con, x, work, 1, 0);
+    for (int j = 2; j < 30; ++j)
+      for (int i = 2; i < 30; ++i) {
+        double sum = 0;
+        for (int k = 0; k < n; ++k) sum += x.at(i, j, k);
+        ASSERT_NEAR(sum, con.data[pixel(i, j)], 1e-4 * con.data[pixel(i, j)]) << i << " " << j << " " << on;
+      }
+    int c = 0;
+    for (auto [i, j] : {std::pair{10, 10}, std::pair{21, 21}}) ratio[on][c++] = (x.at(i, j, 22) - 3.0) / (x.at(i, j, 8) - 1.0);
+  }
+  std::printf("bright : dim increments, one metric: spike %.2f, smooth %.2f; fine part apart: %.2f, %.2f\n",
+              ratio[0][0], ratio[0][1], ratio[1][0], ratio[1][1]);
+  EXPECT_NEAR(ratio[0][0], 4.7 / 0.7, 0.01 * 4.7 / 0.7);
+  EXPECT_NEAR(ratio[0][1], 4.7 / 0.7, 0.01 * 4.7 / 0.7);
+  EXPECT_GT(ratio[1][0], 1.3 * ratio[0][0]);
+  EXPECT_NEAR(ratio[1][1], ratio[0][1], 0.02 * ratio[0][1]);
+}
+
 TEST(Constraint, CorrectionThatTakesAwayComesOffTheBrightestVoxel) {
   // The ray of the test above, its pixel now darker than x (4 now, 3
   // wanted). With p = 2 the loss is placed by x³/x̄² + ε: 6.95 on the bright

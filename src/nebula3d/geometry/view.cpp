@@ -96,6 +96,12 @@ ViewSet read_views_file(const std::string& path) {
       set.earth_columns = doc["earth_columns"].get<bool>();
     }
     set.constraint_power = whole_field(doc, "constraint_power", 1, 2, path);
+    if (doc.contains("constraint_fine_sigma")) {
+      const json& v = doc["constraint_fine_sigma"];
+      require(v.is_number() && std::isfinite(v.get<double>()) && v.get<double>() >= 0 && v.get<double>() <= 64,
+              path + ": 'constraint_fine_sigma' must be a number from 0 to 64");
+      set.constraint_fine_sigma = v.get<double>();
+    }
     if (doc.contains("support_outline")) {
       const json& jo = doc["support_outline"];
       const std::string bad =
@@ -261,6 +267,7 @@ void write_views_file(const std::string& path, const ViewSet& set) {
   if (set.emission_radius > 0) doc["emission_radius"] = set.emission_radius;
   if (set.earth_columns) doc["earth_columns"] = true;
   if (set.constraint_power != 1) doc["constraint_power"] = set.constraint_power;
+  if (set.constraint_fine_sigma > 0) doc["constraint_fine_sigma"] = set.constraint_fine_sigma;
   if (std::isfinite(set.axis_angle_deg)) doc["axis_angle_deg"] = set.axis_angle_deg;
   if (std::isfinite(set.inclination_deg)) doc["inclination_deg"] = set.inclination_deg;
   if (!set.support_outline.empty())

@@ -80,6 +80,10 @@ struct ViewSet {
   // constraint's correction, x + ε or x²/x̄ + ε (EqualityConstraint::
   // weight_power); a photograph's run writes 2.
   int constraint_power = 1;
+  // Optional "constraint_fine_sigma" (pixels, ≥ 0): the residual's fine part
+  // placed apart (EqualityConstraint::fine_sigma); a photograph's run
+  // writes 1.5. 0: none.
+  double constraint_fine_sigma = 0;
   // Optional "symmetry" record of a photograph's run (what made the views;
   // the views themselves are what counts): its axis angle and its
   // inclination out of the sky plane, degrees (CONTRACT §8). Written for

@@ -294,6 +294,7 @@ void save_photo_views(const PhotoSetup& s, const ReconstructJob& job, const Imag
   set.emission_radius = job.options.emission_radius;
   set.earth_columns = job.exact_earth;
   set.constraint_power = job.constraint_power;
+  set.constraint_fine_sigma = job.constraint_fine_sigma;
   set.support_outline = job.support_outline;
   set.point_sources = job.point_sources;
   if (s.cameras.symmetry == Symmetry::axial) {
@@ -396,6 +397,13 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   // phantoms' novel views within 0.001, the gallery's Earth error 0.0154 →
   // 0.0162 (docs/gallery.md "Gathered on the shells").
   job.constraint_power = 2;
+  // The residual's fine part (σ 1.5 px) is placed apart, in x³/x̄² + ε,
+  // onto the brightest voxel of each ray (EqualityConstraint::fine_sigma):
+  // worst lines −11 % over the 32 photographs of docs/gallery.md "Lines"
+  // (Σ 37.9 → 33.8) and −26 % over the 14 mostly frame-filling ones
+  // (51.4 → 38.2), the Earth errors and the phantoms' figures the same
+  // (docs/gallery.md "The fine rest on the shells").
+  job.constraint_fine_sigma = 1.5;
   job.views = make_symmetry_views(cs);
   // Every point of a nebula symmetric about an axis in the sky plane (or a
   // centre) projects within its largest projected distance R from the
@@ -484,6 +492,7 @@ ReconstructJob views_file_job(const std::string& path, bool use_start, const Com
   job.options.emission_radius = set.emission_radius;
   job.exact_earth = set.earth_columns;
   job.constraint_power = set.constraint_power;
+  job.constraint_fine_sigma = set.constraint_fine_sigma;
   job.point_sources = set.point_sources;
   if (!set.start.empty() && use_start) {
     // The run this views file was saved from started here (and at the solve

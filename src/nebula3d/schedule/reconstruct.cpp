@@ -133,6 +133,7 @@ std::uint64_t problem_fingerprint(const ReconstructJob& job, int channel) {
   }
   if (job.depth_tilt != 0) mix(&job.depth_tilt, sizeof(double));
   if (job.constraint_power != 1) mix(&job.constraint_power, sizeof(int));
+  if (job.constraint_fine_sigma != 0) mix(&job.constraint_fine_sigma, sizeof(double));
   mix(&job.options.emission_radius, sizeof(double));
   mix(&channel, sizeof(int));
   return h;
@@ -230,6 +231,7 @@ EqualityConstraint level_constraint(const Level& l, int ch, const ReconstructJob
   con.support_outline = job.support_outline;
   con.depth_tilt = job.depth_tilt;
   con.weight_power = job.constraint_power;
+  con.fine_sigma = job.constraint_fine_sigma;
   con.taper = l.taper;
   if (l.bop) {
     con.op = l.bop.get();

@@ -60,6 +60,7 @@ struct ReconstructJob {
   AxialOutline support_outline{};
   double depth_tilt = 0;  // EqualityConstraint::depth_tilt (an ensemble member's depth prior)
   int constraint_power = 1;  // EqualityConstraint::weight_power (photographs: 2)
+  double constraint_fine_sigma = 0;  // EqualityConstraint::fine_sigma (photographs: 1.5)
   // Balls added to each channel of the result (a kept central star,
   // geometry/view.h PointSource); the solver never sees them.
   std::vector<PointSource> point_sources;

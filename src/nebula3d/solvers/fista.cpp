@@ -8,6 +8,8 @@
 #include <fstream>
 #include <functional>
 
+#include <opencv2/imgproc.hpp>
+
 #include "nebula3d/core/error.h"
 #include "nebula3d/core/interrupt.h"
 #include "nebula3d/core/parallel.h"
@@ -300,6 +302,30 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
     // is solved exactly, per column (LinearOperator::project_nonnegative): the
     // clamping at zero no longer leaves part of a step for the next one, and
     // one step is the whole projection (what remains is rounding).
+    const int width = x.geometry().size.x, height = x.geometry().size.y;
+    const bool split = con.fine_sigma > 0 && gather > 0 && n == std::int64_t(width) * height;
+    if (split) {
+      // The smooth part first, in the metric above; then what is left of
+      // r (its fine part, recomputed as c − Bx) in x³/x̄² + ε
+      // (EqualityConstraint::fine_sigma). Where r = 0 (the pixels a mask
+      // leaves out, and dark sky over empty columns) the smooth part is 0
+      // too: the blur does not carry the rest there.
+      cv::Mat rm(height, width, CV_32F, r.data()), smooth;
+      cv::GaussianBlur(rm, smooth, cv::Size(0, 0), con.fine_sigma, con.fine_sigma, cv::BORDER_REFLECT);
+      std::vector<float> coarse(static_cast<std::size_t>(n));
+      for (std::int64_t i = 0; i < n; ++i) coarse[i] = r[i] != 0 ? smooth.at<float>(int(i / width), int(i % width)) : 0.0f;
+      if (bop.project_nonnegative(work, coarse.data(), x, nullptr)) {
+        x.zero_halo();
+        residual();
+        float* w = work.data();
+        parallel_for_static(m, [&](std::int64_t i) {
+          const float v = xd[i] * xd[i] * gather * xd[i] * gather;
+          w[i] = v + (in_ball ? eps * (1.0f / 255) * float(in_ball[i]) : eps);
+          if (tilt) w[i] *= tilt[i / slice];
+        });
+        work.zero_halo();
+      }
+    }
     if (bop.project_nonnegative(work, r.data(), x, nullptr)) {
       x.zero_halo();
       rel = residual();

@@ -113,6 +113,16 @@ struct EqualityConstraint {
   // on the shells"). 1 or 2. With 2, where the correction takes away
   // (Bᵀ(c − Bx) < 0) the metric is x³/x̄² + ε (fista.cpp).
   int weight_power = 1;
+  // > 0 (with weight_power 2, and B one image of the volume's x × y pixels,
+  // as the Earth view's columns are): the residual r = c − Bx is split into
+  // its smooth part G_σ * r (a Gaussian of σ pixels, where r ≠ 0), placed
+  // in the metric above, and the rest r − G_σ * r, the photograph's fine
+  // asymmetric texture, placed in the metric x³/x̄² + ε: onto the brightest
+  // voxel of each ray rather than along the whole shell, so that novel views
+  // show it as texture on the shells instead of stripes along the Earth
+  // view's rays (docs/gallery.md "The fine rest on the shells"). 0: one
+  // metric for all of r.
+  double fine_sigma = 0;
   // Where enforce_constraint keeps the support's taper (ball_taper): it
   // depends on the domain, the radius and the outline only, so the calls
   // that share them (a level's channels) share one. Null: made per call.
