@@ -121,7 +121,8 @@ struct EqualityConstraint {
   // voxel of each ray rather than along the whole shell, so that novel views
   // show it as texture on the shells instead of stripes along the Earth
   // view's rays (docs/gallery.md "The fine rest on the shells"). 0: one
-  // metric for all of r.
+  // metric for all of r. Test: solver_test
+  // Constraint.FineRestGoesOntoTheBrightestVoxel.
   double fine_sigma = 0;
   // Where enforce_constraint keeps the support's taper (ball_taper): it
   // depends on the domain, the radius and the outline only, so the calls
