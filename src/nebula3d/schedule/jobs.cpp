@@ -400,9 +400,10 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   // The residual's fine part (σ 1.5 px) is placed apart, in x³/x̄² + ε,
   // onto the brightest voxel of each ray (EqualityConstraint::fine_sigma):
   // worst lines −11 % over the 32 photographs of docs/gallery.md "Lines"
-  // (Σ 37.9 → 33.8) and −26 % over the 14 mostly frame-filling ones
-  // (51.4 → 38.2), the Earth errors and the phantoms' figures the same
-  // (docs/gallery.md "The fine rest on the shells").
+  // (Σ 37.9 → 33.8), −26 % and −28 % over 14 and 22 more, mostly
+  // frame-filling (51.4 → 38.2, 102.2 → 73.2), the Earth errors and the
+  // phantoms' figures the same (docs/gallery.md "The fine rest on the
+  // shells").
   job.constraint_fine_sigma = 1.5;
   job.views = make_symmetry_views(cs);
   // Every point of a nebula symmetric about an axis in the sky plane (or a
