@@ -540,6 +540,7 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   s.support_radius = 3.25;
   s.emission_radius = 2.5;
   s.constraint_power = 2;
+  s.constraint_fine_sigma = 1.5;
   PointSource ps;
   ps.centre = {0.5, -1.25, 0};
   ps.spacing = 0.5;
@@ -557,6 +558,7 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   const ViewSet back = read_views_file(dir + "/views.json");
   ASSERT_EQ(back.views.size(), 2u);
   EXPECT_EQ(back.constraint_power, 2);
+  EXPECT_EQ(back.constraint_fine_sigma, 1.5);
   ASSERT_EQ(back.point_sources.size(), 1u);
   EXPECT_EQ(back.point_sources[0].centre.y, -1.25);
   EXPECT_EQ(back.point_sources[0].spacing, 0.5);
@@ -622,6 +624,11 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
                   .find("'constraint_power' must be a whole number from 1 to 2"),
               std::string::npos)
         << power;
+  for (const char* sigma : {"-1", "65", "\"wide\"", "true"})
+    EXPECT_NE(bad("{" + vol + R"(, "constraint_fine_sigma": )" + sigma + ", \"views\": [{" + view + "}]}")
+                  .find("'constraint_fine_sigma' must be a number from 0 to 64"),
+              std::string::npos)
+        << sigma;
   const std::string source = R"("centre": [0,0,0], "spacing": 0.5, "profile": [[1, 0]])";
   for (const std::string& points :
        std::vector<std::string>{std::string("{}"), R"([{"centre": [0,0,0], "spacing": -1, "profile": [[1, 0]]}])", R"([{"centre": [0,0,0], "spacing": 1, "profile": [[-1]]}])",

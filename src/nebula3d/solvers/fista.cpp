@@ -277,8 +277,10 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
       const float* a = work.data();
       parallel_for_static(m, [&](std::int64_t i) { takes[std::size_t(i)] = a[i] < 0; });
     }
-    auto weight = [&](std::int64_t i) {
-      const float v = gather > 0 ? xd[i] * xd[i] * gather * (takes[std::size_t(i)] ? xd[i] * gather : 1.0f) : xd[i];
+    // `cubed`: x³/x̄² + ε wherever the correction goes (the residual's fine
+    // part, EqualityConstraint::fine_sigma).
+    auto weight = [&](std::int64_t i, bool cubed = false) {
+      const float v = gather > 0 ? xd[i] * xd[i] * gather * (cubed || takes[std::size_t(i)] ? xd[i] * gather : 1.0f) : xd[i];
       const float w = v + (in_ball ? eps * (1.0f / 255) * float(in_ball[i]) : eps);
       return tilt ? w * tilt[i / slice] : w;
     };
@@ -312,17 +314,14 @@ double enforce_constraint(const EqualityConstraint& con, Field& x, Field& work, 
       // too: the blur does not carry the rest there.
       cv::Mat rm(height, width, CV_32F, r.data()), smooth;
       cv::GaussianBlur(rm, smooth, cv::Size(0, 0), con.fine_sigma, con.fine_sigma, cv::BORDER_REFLECT);
+      const float* blurred = smooth.ptr<float>();  // continuous: GaussianBlur allocates it whole
       std::vector<float> coarse(static_cast<std::size_t>(n));
-      for (std::int64_t i = 0; i < n; ++i) coarse[i] = r[i] != 0 ? smooth.at<float>(int(i / width), int(i % width)) : 0.0f;
+      for (std::int64_t i = 0; i < n; ++i) coarse[i] = r[i] != 0 ? blurred[i] : 0.0f;
       if (bop.project_nonnegative(work, coarse.data(), x, nullptr)) {
         x.zero_halo();
         residual();
         float* w = work.data();
-        parallel_for_static(m, [&](std::int64_t i) {
-          const float v = xd[i] * xd[i] * gather * xd[i] * gather;
-          w[i] = v + (in_ball ? eps * (1.0f / 255) * float(in_ball[i]) : eps);
-          if (tilt) w[i] *= tilt[i / slice];
-        });
+        parallel_for_static(m, [&](std::int64_t i) { w[i] = weight(i, true); });
         work.zero_halo();
       }
     }
