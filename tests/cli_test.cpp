@@ -430,7 +430,10 @@ void write_photograph(const std::string& path) {
 // on the photograph stretched to its white, as DS9 shows it, and leave out
 // the masked pixels, so they match the same photograph given in [0, 1]
 // without masks. The sRGB curve had clipped the counts to white (an error of
-// about 0.3), and the masked pixels had counted as 0.
+// about 0.3), and the masked pixels had counted as 0. A third copy has a
+// bloomed star's pixels at 65 535, reconstructed with --saturation: the
+// volume records the level, and compare leaves the same pixels out (they
+// had counted, and set the display's white).
 TEST(Cli, CompareScoresAFitsPhotographInItsOwnUnits) {
   const std::string dir = test_dir();
   Image unit(120, 90, 1), counts(120, 90, 1);
@@ -442,13 +445,18 @@ TEST(Cli, CompareScoresAFitsPhotographInItsOwnUnits) {
       counts.at(c, r) = float(1000 + 40000 * v);
     }
   for (int k = 0; k < 12; ++k) counts.at(64 + k, 36 + (k % 4)) = std::nanf("");
+  Image saturated = counts;
+  for (int r = 44; r < 48; ++r)
+    for (int c = 74; c < 78; ++c) saturated.at(c, r) = 65535;
   write_fits_image(dir + "/unit.fits", unit);
   write_fits_image(dir + "/counts.fits", counts);
-  double error[2], detail[2];
-  for (int i = 0; i < 2; ++i) {
-    const std::string name = i ? "counts" : "unit";
+  write_fits_image(dir + "/saturated.fits", saturated);
+  double error[3], detail[3];
+  for (int i = 0; i < 3; ++i) {
+    const std::string name = i == 0 ? "unit" : i == 1 ? "counts" : "saturated";
     ASSERT_EQ(run("reconstruct " + dir + "/" + name + ".fits -o " + dir + "/" + name +
-                  ".nrrd --symmetry spherical --size 32 --views 8 --iterations 2 -q")
+                  ".nrrd --symmetry spherical --size 32 --views 8 --iterations 2 -q" +
+                  (i == 2 ? " --saturation 60000" : ""))
                   .status,
               0);
     ASSERT_EQ(run("compare " + dir + "/" + name + ".fits " + dir + "/" + name + ".nrrd -o " + dir + "/" + name +
@@ -460,11 +468,14 @@ TEST(Cli, CompareScoresAFitsPhotographInItsOwnUnits) {
     error[i] = j.at("earth_displayed_error_input_as_reconstructed").get<double>();
     detail[i] = j.at("detail").get<double>();
   }
-  std::printf("input as reconstructed: [0, 1] %.4f, counts %.4f; detail %.3f, %.3f\n", error[0], error[1], detail[0],
-              detail[1]);
+  std::printf("input as reconstructed: [0, 1] %.4f, counts %.4f, saturated %.4f; detail %.3f, %.3f, %.3f\n",
+              error[0], error[1], error[2], detail[0], detail[1], detail[2]);
   EXPECT_LT(error[0], 0.05);
   EXPECT_NEAR(error[1], error[0], 0.01);
   EXPECT_NEAR(detail[1], detail[0], 0.05);
+  EXPECT_NEAR(error[2], error[0], 0.01);
+  EXPECT_NEAR(detail[2], detail[0], 0.05);
+  EXPECT_EQ(read_volume(dir + "/saturated.nrrd").key("nebula3d_saturation"), "60000");
 }
 
 std::array<int, 4> box_of(const Volume& v) {

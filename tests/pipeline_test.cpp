@@ -1386,6 +1386,29 @@ TEST(Jobs, CompareReplaysTheRecordedPreparation) {
     EXPECT_EQ(r.prepare.keep_stars, s.prepare.keep_stars);
     EXPECT_EQ(r.prepare.background, s.prepare.background);
   }
+  // --saturation is recorded exactly, so that compare masks the same pixels;
+  // a malformed level is refused by name.
+  PhotoSetup s;
+  s.image = path;
+  s.prepare.size = 40;
+  s.cameras.views = 4;
+  s.saturation = 0.1234567890123;
+  Volume v;
+  v.keys = photo_job(s, false, Comm::world()).keys;
+  EXPECT_EQ(replay_preparation(v, "volume", photo.width, photo.height).saturation, s.saturation);
+  for (const char* bad : {"", "-1", "0.5x", "nan"}) {
+    v.keys = {{"nebula3d_background", "1"}, {"nebula3d_centre", "75 75"}, {"nebula3d_saturation", bad}};
+    if (*bad == '\0') {
+      EXPECT_EQ(replay_preparation(v, "volume", 150, 150).saturation, 0.0);
+      continue;
+    }
+    try {
+      replay_preparation(v, "volume", 150, 150);
+      ADD_FAILURE() << "nebula3d_saturation '" << bad << "' accepted";
+    } catch (const std::exception& e) {
+      EXPECT_NE(std::string(e.what()).find("malformed nebula3d_saturation"), std::string::npos) << e.what();
+    }
+  }
   // A volume without a recipe: the box alone, the defaults.
   Volume bare;
   bare.geometry = {{40, 40, 40}, 1.0};

@@ -35,4 +35,13 @@ float linear_to_srgb(float v) {
   return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
 }
 
+std::vector<std::uint8_t> masked_pixels(const Image& img, double saturation) {
+  std::vector<std::uint8_t> m = img.invalid;
+  m.resize(std::size_t(img.width) * img.height, 0);
+  if (saturation > 0)
+    for (std::size_t i = 0; i < m.size(); ++i)
+      for (int c = 0; c < img.channels; ++c) m[i] |= img.data[i * img.channels + c] >= saturation;
+  return m;
+}
+
 }  // namespace neb

@@ -32,6 +32,11 @@ inline float luminance_of(const float* v, int channels) {
 // The mean of the channels, pixel by pixel.
 Image channel_mean(const Image& img);
 
+// Per pixel, 1 where `img` holds no value (Image::invalid) or, with a
+// saturation level above 0, where any channel is at or above it: the pixels
+// that `reconstruct --saturation` gives no weight and `compare` leaves out.
+std::vector<std::uint8_t> masked_pixels(const Image& img, double saturation);
+
 // The sRGB transfer curve (IEC 61966-2-1), on values in [0, 1].
 float srgb_to_linear(float v);
 float linear_to_srgb(float v);

@@ -1,6 +1,7 @@
 #include "nebula3d/photo/recipe.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <sstream>
 
@@ -32,6 +33,8 @@ std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoRec
           {"nebula3d_channels", s.luma ? "luma" : "rgb"},
           {"nebula3d_source", s.source}};
   if (s.inclination_deg != 0) keys.emplace_back("nebula3d_inclination_deg", fmt::format("{:.3f}", s.inclination_deg));
+  // Exact, so that compare masks the very pixels the reconstruction did.
+  if (s.saturation > 0) keys.emplace_back("nebula3d_saturation", fmt::format("{}", s.saturation));
   return keys;
 }
 
@@ -61,6 +64,12 @@ Replay replay_preparation(const Volume& v, const std::string& name, int photo_wi
   r.prepare.keep_stars = v.key("nebula3d_keep_stars") == "1";
   r.linear = v.key("nebula3d_linear") == "1";
   r.luma = v.key("nebula3d_channels") == "luma";
+  if (const std::string sat = v.key("nebula3d_saturation"); !sat.empty()) {
+    char* end = nullptr;
+    r.saturation = std::strtod(sat.c_str(), &end);
+    require(end != sat.c_str() && *end == '\0' && std::isfinite(r.saturation) && r.saturation > 0,
+            "'" + name + "': malformed nebula3d_saturation '" + sat + "'");
+  }
   return r;
 }
 

@@ -22,6 +22,7 @@ struct PhotoRecipe {
   bool luma = false;        // the luminance alone
   std::string source;       // the photograph's absolute path, or "(in memory)"
   double inclination_deg = 0;  // recorded when not 0 (nebula3d_inclination_deg)
+  double saturation = 0;       // --saturation, recorded when not 0 (nebula3d_saturation)
 };
 
 // The header keys of a photograph's volume (nebula3d_input_box, ...).
@@ -34,6 +35,7 @@ std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoRec
 struct Replay {
   PrepareOptions prepare;  // crop: the box; size: the volume's
   bool linear = false, luma = false;
+  double saturation = 0;   // pixels at or above it were masked (core/image.h masked_pixels)
   bool recorded = false;   // whether the volume held the recipe
 };
 Replay replay_preparation(const Volume& v, const std::string& name, int photo_width, int photo_height);

@@ -32,18 +32,6 @@ void broadcast_image(Image& img, const Comm& comm) {
 }
 
 
-// The photograph's masked pixels: the file's (NaN, ±inf, BLANK) and, with a
-// saturation level, those at or above it in any channel. 1 = masked.
-std::vector<std::uint8_t> masked_pixels(const Image& photo, double saturation, std::int64_t& count) {
-  std::vector<std::uint8_t> m = photo.invalid;
-  m.resize(std::size_t(photo.width) * photo.height, 0);
-  if (saturation > 0)
-    for (std::size_t i = 0; i < m.size(); ++i)
-      for (int c = 0; c < photo.channels; ++c) m[i] |= photo.data[i * photo.channels + c] >= saturation;
-  count = std::count(m.begin(), m.end(), std::uint8_t(1));
-  return m;
-}
-
 // Refills the masked pixels of `img` (input coordinates) from the symmetry:
 // each takes the value at its mirror image across the axis through the
 // centre (axial) or through the centre (spherical), when that pixel is
@@ -80,7 +68,8 @@ void prepare_on_root(const PhotoSetup& s, bool axial, bool talk, PhotoJob& out) 
   // Masked pixels are filled from their surroundings for the preparation
   // (background, stars, region, axis), from the symmetry for the start,
   // and get zero weight in the data term and the constraint.
-  const std::vector<std::uint8_t> mask = masked_pixels(photo, s.saturation, out.masked_pixels);
+  const std::vector<std::uint8_t> mask = masked_pixels(photo, s.saturation);
+  out.masked_pixels = std::count(mask.begin(), mask.end(), std::uint8_t(1));
   require(out.masked_pixels < std::int64_t(mask.size()),
           (s.pixels ? std::string("the image") : "'" + s.image + "'") + " has no valid pixel");
   if (out.masked_pixels) {
@@ -369,7 +358,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   }
   out.keys = preparation_keys({s.cameras.symmetry == Symmetry::axial, s.prepare.background, s.prepare.keep_stars, s.linear,
                                s.luma, s.pixels ? std::string("(in memory)") : std::filesystem::absolute(s.image).string(),
-                               s.cameras.inclination_deg},
+                               s.cameras.inclination_deg, s.saturation},
                               prep);
   job.log_extra = {{"input_box", {box.x0, box.y0, box.x1, box.y1}},
                    {"axis_angle_deg", prep.axis_angle},
