@@ -478,6 +478,38 @@ TEST(Cli, CompareScoresAFitsPhotographInItsOwnUnits) {
   EXPECT_EQ(read_volume(dir + "/saturated.nrrd").key("nebula3d_saturation"), "60000");
 }
 
+// The Earth view against the input as reconstructed is taken on the render as
+// computed. Rounded to 8 bits at the render's own exposure, as a PNG stores
+// it, the rounding was most of the figure, and the more so the more of the
+// nebula lies far below the render's white: here a faint nebula (2.5 % of
+// white) about a bright compact core. Rounded, the two scored 0.0042 and
+// 0.0070; as computed, 0.0000 and 0.0001.
+TEST(Cli, CompareEarthErrorIsNotThePngRounding) {
+  const std::string dir = test_dir();
+  double error[2];
+  for (int i = 0; i < 2; ++i) {
+    Image img(96, 96, 3);
+    for (int r = 0; r < 96; ++r)
+      for (int c = 0; c < 96; ++c) {
+        const double d2 = (c - 48.0) * (c - 48.0) + (r - 47.0) * (r - 47.0);
+        double v = std::exp(-d2 / (2 * 100.0)) * (1 + 0.3 * std::cos(0.5 * c) * std::sin(0.4 * r));
+        v = i ? 0.025 * v + 0.9 * std::exp(-d2 / (2 * 2.25 * 2.25)) : 0.8 * v;
+        for (int ch = 0; ch < 3; ++ch) img.at(c, r, ch) = linear_to_srgb(float(v));
+      }
+    const std::string name = dir + (i ? "/cored" : "/plain");
+    write_png(name + ".png", img, 8, true);
+    ASSERT_EQ(run("reconstruct " + name + ".png -o " + name + ".nrrd --symmetry spherical --size 32 --views 8 --iterations 2 -q")
+                  .status,
+              0);
+    ASSERT_EQ(run("compare " + name + ".png " + name + ".nrrd -o " + name + "_sheet.png --json " + name + ".json").status, 0);
+    std::ifstream in(name + ".json");
+    error[i] = nlohmann::json::parse(in).at("earth_displayed_error_input_as_reconstructed").get<double>();
+  }
+  std::printf("input as reconstructed: plain %.4f, faint about a core %.4f\n", error[0], error[1]);
+  EXPECT_LT(error[0], 0.002);
+  EXPECT_LT(error[1], 0.002);
+}
+
 std::array<int, 4> box_of(const Volume& v) {
   std::array<int, 4> b{};
   std::istringstream in(v.key("nebula3d_input_box"));

@@ -154,7 +154,13 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   const std::vector<std::uint8_t> masked = masked_in_box(photo, box, n);
   c.earth_displayed_error = displayed_error(earth, displayed(as_is), true, masked);
   c.earth_displayed_error_sky_subtracted = displayed_error(earth, displayed(input), true, masked);
-  c.earth_displayed_error_input_as_reconstructed = displayed_error(earth, displayed(seen), true, masked);
+  // The input as reconstructed is a float image, and the render is compared
+  // with it as computed, not rounded to 8 bits: that rounding was most of
+  // this figure (0.0008–0.0124 over the gallery's 13, against 0.0000–0.0028
+  // unrounded; Cassiopeia A, a dark photograph, 0.056 against 0.0001) and
+  // hid the reconstruction's own departures. The figures against the
+  // photograph keep the PNG's rounding (docs/validation.md).
+  c.earth_displayed_error_input_as_reconstructed = displayed_error(earth, displayed(seen), false, masked);
   const PointSourceCount stars = point_sources_left(sky, box, earth, 4.0);
   c.point_sources_photo = stars.in_photo;
   c.point_sources_render = stars.in_render;
