@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <numeric>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -373,6 +374,69 @@ TEST(Cli, MaskedHoleIsFilledFromTheSymmetry) {
   EXPECT_NE(said.find("masked: " + std::to_string(holes) + " pixels"), std::string::npos) << said;
   EXPECT_LE(in_hole, 2 * elsewhere);
   EXPECT_GT(dark, 4 * rest);
+}
+
+// --mask X,Y,R masks a disc as the file's NaN pixels are masked: a broad
+// blob on the nebula (a star the detector leaves, as ξ Persei beside NGC
+// 1499) is then left out, and the volume holds the nebula alone. The frame
+// (120 × 90, --crop none) is padded to a square; the padding's zeros stay
+// weighted, so that the Earth view keeps to them (they had lost their
+// weight with any mask, and the Earth view's error against its input rose).
+// compare replays the recorded mask and leaves its pixels out.
+TEST(Cli, MaskedDiscsGetNoWeight) {
+  const std::string dir = test_dir();
+  for (const bool blob : {false, true}) {
+    Image img(120, 90, 3);
+    for (int r = 0; r < 90; ++r)
+      for (int c = 0; c < 120; ++c) {
+        double v = 0.5 * std::exp(-((c - 60.0) * (c - 60.0) + (r - 45.0) * (r - 45.0)) / (2 * 14.0 * 14.0));
+        if (blob) v += 0.4 * std::exp(-((c - 78.0) * (c - 78.0) + (r - 32.0) * (r - 32.0)) / (2 * 4.0 * 4.0));
+        for (int ch = 0; ch < 3; ++ch) img.at(c, r, ch) = linear_to_srgb(float(v));
+      }
+    write_png(dir + (blob ? "/blob.png" : "/plain.png"), img, 8, true);
+  }
+  const std::string common = " --crop none --symmetry spherical --size 40 --views 8 --iterations 2";
+  auto sum_of = [&](const std::string& name) {
+    const Volume v = read_volume(dir + "/" + name + ".nrrd");
+    return std::accumulate(v.data.begin(), v.data.end(), 0.0);
+  };
+  ASSERT_EQ(run("reconstruct " + dir + "/plain.png -o " + dir + "/plain.nrrd" + common + " -q").status, 0);
+  ASSERT_EQ(run("reconstruct " + dir + "/blob.png -o " + dir + "/blob.nrrd" + common + " -q").status, 0);
+  const Result masked = run("reconstruct " + dir + "/blob.png -o " + dir + "/masked.nrrd" + common +
+                            " --mask '78,32,11' --save-views " + dir + "/masked_views.json");
+  ASSERT_EQ(masked.status, 0) << masked.err;
+  // The weights as the run used them (40 × 40 over the 120 px square: rows
+  // 0–4 and 35–39 are the padding), and the disc's pixels without weight.
+  const Image w = read_image(dir + "/masked_views_weights.fits");
+  ASSERT_EQ(w.width, 40);
+  for (const int row : {0, 4, 35, 39})
+    for (const int col : {0, 20, 39}) EXPECT_EQ(w.at(col, row), 1.0f) << "padding at " << col << ", " << row;
+  EXPECT_EQ(w.at(26, 15), 0.0f) << "the disc's centre, (78, 32) in the photograph";
+  int in_disc = 0;
+  for (int r = 0; r < 90; ++r)
+    for (int c = 0; c < 120; ++c) in_disc += (c - 78) * (c - 78) + (r - 32) * (r - 32) <= 121;
+  EXPECT_NE(masked.err.find("masked: " + std::to_string(in_disc) + " pixels"), std::string::npos) << masked.err;
+  EXPECT_EQ(read_volume(dir + "/masked.nrrd").key("nebula3d_mask"), "78,32,11");
+  const double plain = sum_of("plain"), with_blob = sum_of("blob"), without = sum_of("masked");
+  ASSERT_EQ(run("compare " + dir + "/blob.png " + dir + "/masked.nrrd -o " + dir + "/masked_sheet.png --json " + dir +
+                "/masked.json")
+                .status,
+            0);
+  std::ifstream in(dir + "/masked.json");
+  const double earth = nlohmann::json::parse(in).at("earth_displayed_error_input_as_reconstructed").get<double>();
+  std::printf("volume sums: nebula %.2f, with the blob %.2f, the blob masked %.2f; Earth error masked %.5f\n", plain,
+              with_blob, without, earth);
+  EXPECT_GT(with_blob, 1.05 * plain);
+  EXPECT_NEAR(without / plain, 1.0, 0.02);
+  EXPECT_LT(earth, 0.002);
+  // Malformed discs are refused in one line, and nothing is written.
+  for (const std::string bad : {"78,32", "78,32,0", "a,b,c", "78,32,11;1,2"}) {
+    const Result r = run("reconstruct " + dir + "/blob.png -o " + dir + "/bad.nrrd" + common + " --mask '" + bad + "'");
+    EXPECT_EQ(r.status, 1) << bad;
+    EXPECT_NE(r.err.find("--mask must be X,Y,R"), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir + "/bad.nrrd"));
 }
 
 // render, animate and convert refuse what cannot fit with one line naming

@@ -2,6 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
+
+#include <fmt/core.h>
+
+#include "nebula3d/core/error.h"
 
 namespace neb {
 
@@ -42,6 +47,44 @@ std::vector<std::uint8_t> masked_pixels(const Image& img, double saturation) {
     for (std::size_t i = 0; i < m.size(); ++i)
       for (int c = 0; c < img.channels; ++c) m[i] |= img.data[i * img.channels + c] >= saturation;
   return m;
+}
+
+std::vector<MaskDisc> parse_mask_discs(const std::string& text, const std::string& what) {
+  std::vector<MaskDisc> discs;
+  std::size_t at = 0;
+  while (at < text.size()) {
+    const std::size_t end = std::min(text.find(';', at), text.size());
+    const std::string one = text.substr(at, end - at);
+    at = end + 1;
+    if (one.find_first_not_of(' ') == std::string::npos) continue;
+    MaskDisc d;
+    char c1 = 0, c2 = 0;
+    std::istringstream in(one);
+    require(bool(in >> d.x >> c1 >> d.y >> c2 >> d.radius) && c1 == ',' && c2 == ',' && (in >> std::ws).eof() &&
+                std::isfinite(d.x) && std::isfinite(d.y) && std::isfinite(d.radius) && d.radius > 0,
+            what + " must be X,Y,R (pixels, R > 0), several joined by ';', not '" + one + "'");
+    discs.push_back(d);
+  }
+  return discs;
+}
+
+std::string mask_discs_text(const std::vector<MaskDisc>& discs) {
+  std::string s;
+  for (const MaskDisc& d : discs) {
+    if (!s.empty()) s.push_back(';');
+    s.append(fmt::format("{},{},{}", d.x, d.y, d.radius));
+  }
+  return s;
+}
+
+void mask_discs(std::vector<std::uint8_t>& mask, int width, int height, const std::vector<MaskDisc>& discs) {
+  for (const MaskDisc& d : discs) {
+    const int r0 = std::max(0, int(std::floor(d.y - d.radius))), r1 = std::min(height - 1, int(std::ceil(d.y + d.radius)));
+    const int c0 = std::max(0, int(std::floor(d.x - d.radius))), c1 = std::min(width - 1, int(std::ceil(d.x + d.radius)));
+    for (int r = r0; r <= r1; ++r)
+      for (int c = c0; c <= c1; ++c)
+        if ((c - d.x) * (c - d.x) + (r - d.y) * (r - d.y) <= d.radius * d.radius) mask[std::size_t(r) * width + c] = 1;
+  }
 }
 
 }  // namespace neb

@@ -4,6 +4,7 @@
 // (io/ reads and writes it).
 #pragma once
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace neb {
@@ -36,6 +37,20 @@ Image channel_mean(const Image& img);
 // saturation level above 0, where any channel is at or above it: the pixels
 // that `reconstruct --saturation` gives no weight and `compare` leaves out.
 std::vector<std::uint8_t> masked_pixels(const Image& img, double saturation);
+
+// A disc of pixels to mask (`reconstruct --mask`): centre (column, row from
+// the top) and radius, in the image's pixels; a pixel is in it when its
+// centre is within the radius.
+struct MaskDisc {
+  double x = 0, y = 0, radius = 0;
+};
+// "X,Y,R" or several joined by ';' (spaces allowed); "" is none. Throws
+// InputError naming `what` on anything else or a radius that is not positive.
+std::vector<MaskDisc> parse_mask_discs(const std::string& text, const std::string& what);
+// The same list as text that parses back to it exactly.
+std::string mask_discs_text(const std::vector<MaskDisc>& discs);
+// Sets mask[r·width + c] = 1 for the pixels in any disc.
+void mask_discs(std::vector<std::uint8_t>& mask, int width, int height, const std::vector<MaskDisc>& discs);
 
 // The sRGB transfer curve (IEC 61966-2-1), on values in [0, 1].
 float srgb_to_linear(float v);

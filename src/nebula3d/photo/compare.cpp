@@ -115,10 +115,13 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   Replay replay = replay_preparation(v, volume_name, photo.width, photo.height);
   if (replay.recorded && replay.linear != o.linear) photo = read_image(image_path, {replay.linear});
   if (!replay.recorded) replay.prepare.background = !o.no_background;
-  // Masked pixels (the file's, and those at or above a recorded
-  // --saturation) are filled from their surroundings before the replay, as
+  // Masked pixels (the file's, those at or above a recorded --saturation,
+  // and those of a recorded --mask) are filled from their surroundings before the replay, as
   // `reconstruct` fills them before its preparation (schedule/jobs.cpp).
-  if (replay.saturation > 0) photo.invalid = masked_pixels(photo, replay.saturation);
+  if (replay.saturation > 0 || !replay.mask.empty()) {
+    photo.invalid = masked_pixels(photo, replay.saturation);
+    mask_discs(photo.invalid, photo.width, photo.height, replay.mask);
+  }
   if (std::find(photo.invalid.begin(), photo.invalid.end(), std::uint8_t(1)) != photo.invalid.end())
     inpaint(photo, photo.invalid);
   Comparison c;

@@ -35,6 +35,7 @@ std::vector<std::pair<std::string, std::string>> preparation_keys(const PhotoRec
   if (s.inclination_deg != 0) keys.emplace_back("nebula3d_inclination_deg", fmt::format("{:.3f}", s.inclination_deg));
   // Exact, so that compare masks the very pixels the reconstruction did.
   if (s.saturation > 0) keys.emplace_back("nebula3d_saturation", fmt::format("{}", s.saturation));
+  if (!s.mask.empty()) keys.emplace_back("nebula3d_mask", mask_discs_text(s.mask));
   return keys;
 }
 
@@ -70,6 +71,7 @@ Replay replay_preparation(const Volume& v, const std::string& name, int photo_wi
     require(end != sat.c_str() && *end == '\0' && std::isfinite(r.saturation) && r.saturation > 0,
             "'" + name + "': malformed nebula3d_saturation '" + sat + "'");
   }
+  r.mask = parse_mask_discs(v.key("nebula3d_mask"), "'" + name + "': nebula3d_mask");
   return r;
 }
 

@@ -23,6 +23,7 @@ struct PhotoRecipe {
   std::string source;       // the photograph's absolute path, or "(in memory)"
   double inclination_deg = 0;  // recorded when not 0 (nebula3d_inclination_deg)
   double saturation = 0;       // --saturation, recorded when not 0 (nebula3d_saturation)
+  std::vector<MaskDisc> mask;  // --mask, recorded when given (nebula3d_mask)
 };
 
 // The header keys of a photograph's volume (nebula3d_input_box, ...).
@@ -36,6 +37,7 @@ struct Replay {
   PrepareOptions prepare;  // crop: the box; size: the volume's
   bool linear = false, luma = false;
   double saturation = 0;   // pixels at or above it were masked (core/image.h masked_pixels)
+  std::vector<MaskDisc> mask;  // and these discs
   bool recorded = false;   // whether the volume held the recipe
 };
 Replay replay_preparation(const Volume& v, const std::string& name, int photo_width, int photo_height);

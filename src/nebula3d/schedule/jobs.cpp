@@ -68,14 +68,19 @@ void prepare_on_root(const PhotoSetup& s, bool axial, bool talk, PhotoJob& out) 
   // Masked pixels are filled from their surroundings for the preparation
   // (background, stars, region, axis), from the symmetry for the start,
   // and get zero weight in the data term and the constraint.
-  const std::vector<std::uint8_t> mask = masked_pixels(photo, s.saturation);
+  std::vector<std::uint8_t> mask = masked_pixels(photo, s.saturation);
+  mask_discs(mask, photo.width, photo.height, s.mask);
   out.masked_pixels = std::count(mask.begin(), mask.end(), std::uint8_t(1));
   require(out.masked_pixels < std::int64_t(mask.size()),
           (s.pixels ? std::string("the image") : "'" + s.image + "'") + " has no valid pixel");
   if (out.masked_pixels) {
     if (talk)
       std::fprintf(stderr, "masked: %lld pixels (NaN, inf, BLANK%s) get no weight\n",
-                   static_cast<long long>(out.masked_pixels), s.saturation > 0 ? " or saturated" : "");
+                   static_cast<long long>(out.masked_pixels),
+                   s.saturation > 0 && !s.mask.empty() ? ", saturated or in --mask"
+                   : s.saturation > 0                  ? " or saturated"
+                   : !s.mask.empty()                   ? " or in --mask"
+                                                       : "");
     inpaint(photo, mask);
   }
   out.prepared = prepare_photograph(photo, p);
@@ -97,9 +102,16 @@ void prepare_on_root(const PhotoSetup& s, bool axial, bool talk, PhotoJob& out) 
   if (out.masked_pixels) {
     fill_from_symmetry(pr.cleaned, mask, pr, axial);
     pr.image = resample_box(pr.cleaned, pr.input_box, pr.image.width);
-    Image valid(photo.width, photo.height, 1);
-    for (std::size_t i = 0; i < mask.size(); ++i) valid.data[i] = mask[i] ? 0.0f : 1.0f;
-    pr.valid = resample_box(valid, pr.input_box, pr.image.width);
+    // The valid share of each prepared pixel. A box that reaches past the
+    // photograph's edge holds zeros there, which are known (the sky beyond
+    // the frame is taken as empty, as without masks), so the share is one
+    // less the masked share: resampling the valid pixels themselves had
+    // left the padding unweighted, and novel views' rings showed there in
+    // the Earth view (Cli.MaskedDiscsGetNoWeight).
+    Image masked(photo.width, photo.height, 1);
+    for (std::size_t i = 0; i < mask.size(); ++i) masked.data[i] = mask[i] ? 1.0f : 0.0f;
+    pr.valid = resample_box(masked, pr.input_box, pr.image.width);
+    for (float& v : pr.valid.data) v = 1.0f - v;
   }
   if (s.luma) pr.image = luminance(pr.image);
   // A kept central star is held apart from the tomography (geometry/view.h
@@ -358,7 +370,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   }
   out.keys = preparation_keys({s.cameras.symmetry == Symmetry::axial, s.prepare.background, s.prepare.keep_stars, s.linear,
                                s.luma, s.pixels ? std::string("(in memory)") : std::filesystem::absolute(s.image).string(),
-                               s.cameras.inclination_deg, s.saturation},
+                               s.cameras.inclination_deg, s.saturation, s.mask},
                               prep);
   job.log_extra = {{"input_box", {box.x0, box.y0, box.x1, box.y1}},
                    {"axis_angle_deg", prep.axis_angle},

@@ -34,6 +34,7 @@ struct PhotoSetup {
   // for 8/16-bit files, verbatim for FITS) are masked as saturated, like
   // the file's NaN, ±inf and BLANK pixels; 0: none.
   double saturation = 0;
+  std::vector<MaskDisc> mask;  // discs masked too (--mask), in the input's pixels
   PrepareOptions prepare;      // size, crop, centre, axis (auto or given), stars, background
   std::string crop_box;        // crop box: "X0,Y0,X1,Y1", checked against the image (parse_crop_box)
   CameraSetup cameras;         // symmetry, distribution, views, jitter (< 0: the default), seed

@@ -63,6 +63,10 @@ const std::vector<OptionSpec>& reconstruction_option_specs() {
       {"--keep-stars", "leave point sources (stars) in the image", &O::keep_stars},
       {"--saturation", "mask pixels at or above this level in any channel (linear values as read; 0: none)",
        &O::saturation, false},
+      {"--mask",
+       "mask the pixels of discs X,Y,R (input pixels, several joined by ';'), as --saturation masks: a star the "
+       "detector leaves, a satellite trail's knot, a defect",
+       &O::mask, false},
       {"--linear", "take 8/16-bit values as linear instead of decoding sRGB", &O::linear},
       {"--no-background", "keep the sky background", &O::no_background},
       {"--ensemble",

@@ -19,7 +19,7 @@ namespace neb {
 struct ReconstructionOptions {
   std::string image, out, views_file, save_views, log_json, checkpoint, config;
   std::string symmetry = "axial", axis_angle = "0", distribution = "random", tau = "auto", channels = "auto";
-  std::string centre, crop = "auto", init = "auto", levels = "auto", backend = "auto", size = "auto";
+  std::string centre, mask, crop = "auto", init = "auto", levels = "auto", backend = "auto", size = "auto";
   int views = 128, max_size = 512, solve_size = -1, iterations = -1, inner = 2, checkpoint_every = 5, cg_steps = 4;
   int coarse_iterations = -1, final_inner = -1, ensemble = 0;
   double jitter = -1, tolerance = 0, tau_scale = 0.02, saturation = 0, inclination = 0;

@@ -47,6 +47,7 @@ PhotoSetup photo_setup(const ReconstructionOptions& o) {
   s.linear = o.linear;
   require(o.saturation >= 0 && std::isfinite(o.saturation), "--saturation must be a non-negative level");
   s.saturation = o.saturation;
+  s.mask = parse_mask_discs(o.mask, "--mask");
   s.luma = o.channels == "luma";
   s.abel_start = resolved_init(o) == "abel";
   s.save_views = o.save_views;
