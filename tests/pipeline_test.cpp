@@ -731,6 +731,39 @@ TEST(Prepare, AutomaticCropFramesTheNebula) {
   EXPECT_GE(whole.y1, 300);
 }
 
+// A nebula that fills the frame brings its smooth gradient into the border
+// that the region's threshold reads the sky's scatter from. A noise-free
+// glow (σ 24 px in a 120 × 90 frame, 0.5 at its centre) had read that
+// gradient as noise: its threshold was 0.99 of white, its region its core
+// (radius 2.3 voxels of 40 with --crop none, a 19 px box with --crop auto),
+// and its Earth view missed it by 0.6–0.85. The same glow on a noisy flat
+// sky keeps the sky's noise as its scatter, and its region.
+TEST(Prepare, FrameFillingGlowIsFramed) {
+  std::mt19937 rng(3);
+  std::normal_distribution<float> noise(0.0f, 0.01f);
+  for (const bool noisy : {false, true}) {
+    Image img(120, 90, 1);
+    for (int r = 0; r < 90; ++r)
+      for (int c = 0; c < 120; ++c) {
+        const double d2 = (c - 60.0) * (c - 60.0) + (r - 45.0) * (r - 45.0);
+        img.at(c, r) = noisy ? float(0.05 + 0.5 * std::exp(-d2 / (2 * 8.0 * 8.0))) + noise(rng)
+                             : float(0.5 * std::exp(-d2 / (2 * 24.0 * 24.0)));
+      }
+    PrepareOptions o;
+    o.size = 40;
+    const PreparedImage p = prepare_photograph(img, o);
+    std::printf("%s: box %d px, nebula radius %.1f voxels\n", noisy ? "σ 8 on noisy sky" : "σ 24 glow",
+                p.input_box.width(), p.nebula_radius);
+    if (noisy) {
+      // 8 % of white as displayed reaches about 2.6 σ: a box of about 50 px.
+      EXPECT_GT(p.input_box.width(), 40);
+      EXPECT_LT(p.input_box.width(), 64);
+    } else {
+      EXPECT_GT(p.input_box.width(), 100);
+    }
+  }
+}
+
 TEST(Prepare, CropBoxesParsedAndRefused) {
   const CropBox b = parse_crop_box("10,20,110,70", 200, 100);
   EXPECT_EQ(b.as_array(), (std::array<int, 4>{10, 20, 110, 70}));

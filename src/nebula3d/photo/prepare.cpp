@@ -146,10 +146,26 @@ NebulaRegion find_nebula(const Image& starless) {
   require(bright > 0, "the image is black after background subtraction: nothing to reconstruct");
   Image shown(w, h, 1);
   for (std::size_t i = 0; i < smooth.size(); ++i) shown.data[i] = linear_to_srgb(float(smooth[i] / bright));
-  std::vector<float> sigma;
+  std::vector<float> sigma, sigma_fine;
   const std::vector<float> sky = estimate_background(shown, 0.05, &sigma);
-  const double threshold = sky[0] + std::max(5.0 * sigma[0], 0.08);
+  // The frame's scatter is the sky's noise only where the frame is sky. A
+  // nebula that fills the frame brings its smooth gradient into it, which
+  // the clipped median deviation reads as noise: a noise-free glow of σ 24 px
+  // in a 120 × 90 frame got a threshold of 0.99 of white, a region of its
+  // core alone, and a box too small to hold it (Earth error 0.6). So the
+  // scatter is capped at twice that of the frame less its smooth trend (a
+  // Gaussian of 8 blur widths), which keeps a flat sky's noise (the
+  // high-pass keeps nearly all of it) and drops a gradient.
   const cv::Mat d(h, w, CV_32F, shown.data.data());
+  Image fine(w, h, 1);
+  {
+    cv::Mat trend, f(h, w, CV_32F, fine.data.data());
+    cv::GaussianBlur(d, trend, cv::Size(0, 0), 8 * blur);
+    cv::subtract(d, trend, f);
+  }
+  estimate_background(fine, 0.05, &sigma_fine);
+  const double scatter = std::min(double(sigma[0]), 2.0 * sigma_fine[0]);
+  const double threshold = sky[0] + std::max(5.0 * scatter, 0.08);
   cv::Mat labels, stats, centroids;
   const int count = cv::connectedComponentsWithStats(d > threshold, labels, stats, centroids, 8, CV_32S);
   std::vector<double> flux(count, 0.0);
