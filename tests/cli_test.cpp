@@ -430,10 +430,12 @@ TEST(Cli, MaskedDiscsGetNoWeight) {
   EXPECT_NEAR(without / plain, 1.0, 0.02);
   EXPECT_LT(earth, 0.002);
   // Malformed discs are refused in one line, and nothing is written.
-  for (const std::string bad : {"78,32", "78,32,0", "a,b,c", "78,32,11;1,2"}) {
+  for (const std::string bad : {"78,32", "78,32,0", "a,b,c", "78,32,11;1,2", "32,200,5"}) {
     const Result r = run("reconstruct " + dir + "/blob.png -o " + dir + "/bad.nrrd" + common + " --mask '" + bad + "'");
     EXPECT_EQ(r.status, 1) << bad;
-    EXPECT_NE(r.err.find("--mask must be X,Y,R"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(bad == "32,200,5" ? "holds no pixel of the 120 × 90 image" : "--mask must be X,Y,R"),
+              std::string::npos)
+        << r.err;
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   }
   EXPECT_FALSE(std::filesystem::exists(dir + "/bad.nrrd"));

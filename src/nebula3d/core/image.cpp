@@ -77,14 +77,26 @@ std::string mask_discs_text(const std::vector<MaskDisc>& discs) {
   return s;
 }
 
+namespace {
+// Calls f(column, row) for each pixel of the image inside the disc.
+template <class F>
+void for_disc_pixels(const MaskDisc& d, int width, int height, F&& f) {
+  const double r0 = std::max(0.0, std::floor(d.y - d.radius)), r1 = std::min(height - 1.0, std::ceil(d.y + d.radius));
+  const double c0 = std::max(0.0, std::floor(d.x - d.radius)), c1 = std::min(width - 1.0, std::ceil(d.x + d.radius));
+  for (double r = r0; r <= r1; ++r)
+    for (double c = c0; c <= c1; ++c)
+      if ((c - d.x) * (c - d.x) + (r - d.y) * (r - d.y) <= d.radius * d.radius) f(int(c), int(r));
+}
+}  // namespace
+
 void mask_discs(std::vector<std::uint8_t>& mask, int width, int height, const std::vector<MaskDisc>& discs) {
-  for (const MaskDisc& d : discs) {
-    const int r0 = std::max(0, int(std::floor(d.y - d.radius))), r1 = std::min(height - 1, int(std::ceil(d.y + d.radius)));
-    const int c0 = std::max(0, int(std::floor(d.x - d.radius))), c1 = std::min(width - 1, int(std::ceil(d.x + d.radius)));
-    for (int r = r0; r <= r1; ++r)
-      for (int c = c0; c <= c1; ++c)
-        if ((c - d.x) * (c - d.x) + (r - d.y) * (r - d.y) <= d.radius * d.radius) mask[std::size_t(r) * width + c] = 1;
-  }
+  for (const MaskDisc& d : discs) for_disc_pixels(d, width, height, [&](int c, int r) { mask[std::size_t(r) * width + c] = 1; });
+}
+
+bool disc_holds_a_pixel(const MaskDisc& disc, int width, int height) {
+  bool any = false;
+  for_disc_pixels(disc, width, height, [&](int, int) { any = true; });
+  return any;
 }
 
 }  // namespace neb

@@ -51,6 +51,9 @@ std::vector<MaskDisc> parse_mask_discs(const std::string& text, const std::strin
 std::string mask_discs_text(const std::vector<MaskDisc>& discs);
 // Sets mask[r·width + c] = 1 for the pixels in any disc.
 void mask_discs(std::vector<std::uint8_t>& mask, int width, int height, const std::vector<MaskDisc>& discs);
+// Whether the disc holds a pixel of a width × height image (a disc off the
+// image, as from swapped coordinates, masks nothing).
+bool disc_holds_a_pixel(const MaskDisc& disc, int width, int height);
 
 // The sRGB transfer curve (IEC 61966-2-1), on values in [0, 1].
 float srgb_to_linear(float v);

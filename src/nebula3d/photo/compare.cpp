@@ -116,8 +116,9 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   if (replay.recorded && replay.linear != o.linear) photo = read_image(image_path, {replay.linear});
   if (!replay.recorded) replay.prepare.background = !o.no_background;
   // Masked pixels (the file's, those at or above a recorded --saturation,
-  // and those of a recorded --mask) are filled from their surroundings before the replay, as
-  // `reconstruct` fills them before its preparation (schedule/jobs.cpp).
+  // and those of a recorded --mask) are filled from their surroundings
+  // before the replay, as `reconstruct` fills them before its preparation
+  // (schedule/jobs.cpp).
   if (replay.saturation > 0 || !replay.mask.empty()) {
     photo.invalid = masked_pixels(photo, replay.saturation);
     mask_discs(photo.invalid, photo.width, photo.height, replay.mask);
