@@ -90,7 +90,8 @@ void for_disc_pixels(const MaskDisc& d, int width, int height, F&& f) {
 }  // namespace
 
 void mask_discs(std::vector<std::uint8_t>& mask, int width, int height, const std::vector<MaskDisc>& discs) {
-  for (const MaskDisc& d : discs) for_disc_pixels(d, width, height, [&](int c, int r) { mask[std::size_t(r) * width + c] = 1; });
+  for (const MaskDisc& d : discs)
+    for_disc_pixels(d, width, height, [&](int c, int r) { mask[std::size_t(r) * width + c] = 1; });
 }
 
 bool disc_holds_a_pixel(const MaskDisc& disc, int width, int height) {
