@@ -268,6 +268,22 @@ def test_bad_arrays_raise_value_error():
     assert nebula3d.render(good[None].repeat(4, 0)).shape == (12, 12)
 
 
+def test_mask_keyword_masks_a_disc():
+    # mask="X,Y,R" is reconstruct --mask: a bright blob beside the nebula,
+    # masked, leaves the volume as the nebula alone would (Cli.MaskedDiscsGetNoWeight).
+    y, x = np.mgrid[:48, :64]
+    nebula = 0.5 * np.exp(-((x - 32) ** 2 + (y - 24) ** 2) / (2 * 7.0 ** 2))
+    spot = 0.4 * np.exp(-((x - 42) ** 2 + (y - 16) ** 2) / (2 * 2.5 ** 2))
+    common = dict(symmetry="spherical", size=24, views=8, iterations=2, crop="none", quiet=True)
+    plain = nebula3d.reconstruct(nebula.astype(np.float32), **common)
+    spotted = nebula3d.reconstruct((nebula + spot).astype(np.float32), **common)
+    masked = nebula3d.reconstruct((nebula + spot).astype(np.float32), mask="42,16,7", **common)
+    assert spotted.sum() > 1.05 * plain.sum()
+    assert abs(masked.sum() / plain.sum() - 1) < 0.03
+    with pytest.raises(ValueError, match="--mask must be X,Y,R"):
+        nebula3d.reconstruct(nebula.astype(np.float32), mask="42,16", **common)
+
+
 def test_missing_file_raises_value_error(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         nebula3d.read_volume(str(tmp_path / "nothing.nrrd"))
