@@ -764,6 +764,36 @@ TEST(Prepare, FrameFillingGlowIsFramed) {
   }
 }
 
+// A lone compact source on black sky (600 × 20, σ 5 px as displayed) is
+// taken for a star: with --keep-stars it is framed and kept, and without, the
+// refusal says that the stars were everything (it had said the image was
+// black after background subtraction, with --keep-stars too).
+TEST(Prepare, LoneCompactSourceIsNotLost) {
+  // As an 8-bit sRGB file of that profile decodes.
+  Image img(600, 20, 3);
+  for (int r = 0; r < 20; ++r)
+    for (int c = 0; c < 600; ++c) {
+      const double g = std::exp(-((c - 300.0) * (c - 300.0) + (r - 10.0) * (r - 10.0)) / 50.0);
+      for (int ch = 0; ch < 3; ++ch) img.at(c, r, ch) = srgb_to_linear(float(std::floor(g * 255) / 255));
+    }
+  PrepareOptions o;
+  o.size = 32;
+  o.keep_stars = true;
+  const PreparedImage kept = prepare_photograph(img, o);
+  EXPECT_NEAR(kept.centre_x, 300.0, 1.0);
+  EXPECT_NEAR(kept.centre_y, 10.0, 1.5);  // the frame clips the profile unevenly (rows 0–19)
+  double sum = 0;
+  for (float v : kept.image.data) sum += v;
+  EXPECT_GT(sum, 0.0);
+  o.keep_stars = false;
+  try {
+    prepare_photograph(img, o);
+    ADD_FAILURE() << "a photograph of stars alone was accepted";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("taken for a star"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Prepare, CropBoxesParsedAndRefused) {
   const CropBox b = parse_crop_box("10,20,110,70", 200, 100);
   EXPECT_EQ(b.as_array(), (std::array<int, 4>{10, 20, 110, 70}));

@@ -410,6 +410,17 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   out.stars_found = int(stars.stars.size());
   Image starless = img;
   inpaint(starless, stars.mask(), true);
+  // A lone compact nebula on black sky (a small planetary's Gaussian
+  // blob) can be the only source, and so star-like: its own width sets the
+  // PSF. Removed, it left a black image, refused as "black after background
+  // subtraction" even with --keep-stars. Kept stars leave it whole; removal
+  // says what happened (Prepare.LoneCompactSourceIsNotLost).
+  if (!(percentile_of(luminance(starless).data, 99.9) > 0) && percentile_of(luminance(img).data, 99.9) > 0) {
+    require(o.keep_stars,
+            "every source in the image was taken for a star, and nothing is left to reconstruct once they are "
+            "removed (--keep-stars keeps them)");
+    starless = img;
+  }
   const NebulaRegion region = find_nebula(starless);
 
   // Centre: the user's, the crop box's, or the region's refined by symmetry.
