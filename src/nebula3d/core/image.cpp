@@ -40,15 +40,6 @@ float linear_to_srgb(float v) {
   return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
 }
 
-std::vector<std::uint8_t> masked_pixels(const Image& img, double saturation) {
-  std::vector<std::uint8_t> m = img.invalid;
-  m.resize(std::size_t(img.width) * img.height, 0);
-  if (saturation > 0)
-    for (std::size_t i = 0; i < m.size(); ++i)
-      for (int c = 0; c < img.channels; ++c) m[i] |= img.data[i * img.channels + c] >= saturation;
-  return m;
-}
-
 std::vector<MaskDisc> parse_mask_discs(const std::string& text, const std::string& what) {
   std::vector<MaskDisc> discs;
   std::size_t at = 0;
@@ -89,9 +80,15 @@ void for_disc_pixels(const MaskDisc& d, int width, int height, F&& f) {
 }
 }  // namespace
 
-void mask_discs(std::vector<std::uint8_t>& mask, int width, int height, const std::vector<MaskDisc>& discs) {
+std::vector<std::uint8_t> masked_pixels(const Image& img, double saturation, const std::vector<MaskDisc>& discs) {
+  std::vector<std::uint8_t> m = img.invalid;
+  m.resize(std::size_t(img.width) * img.height, 0);
+  if (saturation > 0)
+    for (std::size_t i = 0; i < m.size(); ++i)
+      for (int c = 0; c < img.channels; ++c) m[i] |= img.data[i * img.channels + c] >= saturation;
   for (const MaskDisc& d : discs)
-    for_disc_pixels(d, width, height, [&](int c, int r) { mask[std::size_t(r) * width + c] = 1; });
+    for_disc_pixels(d, img.width, img.height, [&](int c, int r) { m[std::size_t(r) * img.width + c] = 1; });
+  return m;
 }
 
 bool disc_holds_a_pixel(const MaskDisc& disc, int width, int height) {

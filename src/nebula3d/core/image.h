@@ -33,24 +33,23 @@ inline float luminance_of(const float* v, int channels) {
 // The mean of the channels, pixel by pixel.
 Image channel_mean(const Image& img);
 
-// Per pixel, 1 where `img` holds no value (Image::invalid) or, with a
-// saturation level above 0, where any channel is at or above it: the pixels
-// that `reconstruct --saturation` gives no weight and `compare` leaves out.
-std::vector<std::uint8_t> masked_pixels(const Image& img, double saturation);
-
 // A disc of pixels to mask (`reconstruct --mask`): centre (column, row from
 // the top) and radius, in the image's pixels; a pixel is in it when its
 // centre is within the radius.
 struct MaskDisc {
   double x = 0, y = 0, radius = 0;
 };
+
+// Per pixel, 1 where `img` holds no value (Image::invalid), where, with a
+// saturation level above 0, any channel is at or above it, or where it lies
+// in one of `discs`: the pixels that `reconstruct` gives no weight
+// (--saturation, --mask) and `compare` leaves out.
+std::vector<std::uint8_t> masked_pixels(const Image& img, double saturation, const std::vector<MaskDisc>& discs = {});
 // "X,Y,R" or several joined by ';' (spaces allowed); "" is none. Throws
 // InputError naming `what` on anything else or a radius that is not positive.
 std::vector<MaskDisc> parse_mask_discs(const std::string& text, const std::string& what);
 // The same list as text that parses back to it exactly.
 std::string mask_discs_text(const std::vector<MaskDisc>& discs);
-// Sets mask[r·width + c] = 1 for the pixels in any disc.
-void mask_discs(std::vector<std::uint8_t>& mask, int width, int height, const std::vector<MaskDisc>& discs);
 // Whether the disc holds a pixel of a width × height image (a disc off the
 // image, as from swapped coordinates, masks nothing).
 bool disc_holds_a_pixel(const MaskDisc& disc, int width, int height);

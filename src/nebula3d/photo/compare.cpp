@@ -119,10 +119,8 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   // and those of a recorded --mask) are filled from their surroundings
   // before the replay, as `reconstruct` fills them before its preparation
   // (schedule/jobs.cpp).
-  if (replay.saturation > 0 || !replay.mask.empty()) {
-    photo.invalid = masked_pixels(photo, replay.saturation);
-    mask_discs(photo.invalid, photo.width, photo.height, replay.mask);
-  }
+  if (replay.saturation > 0 || !replay.mask.empty())
+    photo.invalid = masked_pixels(photo, replay.saturation, replay.mask);
   if (std::find(photo.invalid.begin(), photo.invalid.end(), std::uint8_t(1)) != photo.invalid.end())
     inpaint(photo, photo.invalid);
   Comparison c;

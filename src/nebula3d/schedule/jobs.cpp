@@ -68,12 +68,11 @@ void prepare_on_root(const PhotoSetup& s, bool axial, bool talk, PhotoJob& out) 
   // Masked pixels are filled from their surroundings for the preparation
   // (background, stars, region, axis), from the symmetry for the start,
   // and get zero weight in the data term and the constraint.
-  std::vector<std::uint8_t> mask = masked_pixels(photo, s.saturation);
   for (const MaskDisc& d : s.mask)
     require(disc_holds_a_pixel(d, photo.width, photo.height),
             fmt::format("--mask {},{},{} holds no pixel of the {} × {} image (X is the column, Y the row from the top)",
                         d.x, d.y, d.radius, photo.width, photo.height));
-  mask_discs(mask, photo.width, photo.height, s.mask);
+  const std::vector<std::uint8_t> mask = masked_pixels(photo, s.saturation, s.mask);
   out.masked_pixels = std::count(mask.begin(), mask.end(), std::uint8_t(1));
   require(out.masked_pixels < std::int64_t(mask.size()),
           (s.pixels ? std::string("the image") : "'" + s.image + "'") + " has no valid pixel");
