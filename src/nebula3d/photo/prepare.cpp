@@ -415,7 +415,18 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   // PSF. Removed, it left a black image, refused as "black after background
   // subtraction" even with --keep-stars. Kept stars leave it whole; removal
   // says what happened (Prepare.LoneCompactSourceIsNotLost).
-  if (!(percentile_of(luminance(starless).data, 99.9) > 0) && percentile_of(luminance(img).data, 99.9) > 0) {
+  // Whether the 99.9th percentile of the image's luminance is above 0,
+  // counted in one pass without a copy of the image: the k-th smallest of n
+  // values is positive when at least n − k of them are.
+  const auto holds_light = [](const Image& im) {
+    const std::size_t n = std::size_t(im.width) * im.height;
+    if (n == 0) return false;
+    const std::size_t k = std::min(n - 1, std::size_t(99.9 / 100.0 * double(n - 1)));
+    std::size_t positive = 0;
+    for (std::size_t i = 0; i < n; ++i) positive += luminance_of(im.data.data() + i * im.channels, im.channels) > 0;
+    return positive >= n - k;
+  };
+  if (!holds_light(starless) && holds_light(img)) {
     require(o.keep_stars,
             "every source in the image was taken for a star, and nothing is left to reconstruct once they are "
             "removed (--keep-stars keeps them)");
