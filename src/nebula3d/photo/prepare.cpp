@@ -155,12 +155,18 @@ NebulaRegion find_nebula(const Image& starless) {
   // core alone, and a box too small to hold it (Earth error 0.6). So the
   // scatter is capped at twice that of the frame less its smooth trend (a
   // Gaussian of 8 blur widths), which keeps a flat sky's noise (the
-  // high-pass keeps nearly all of it) and drops a gradient.
+  // high-pass keeps nearly all of it) and drops a gradient. The trend is
+  // smooth over blur widths, so it is made on the image area-averaged by
+  // about one blur width and interpolated back: at full size a 4096² image's
+  // kernel of σ 131 px took 4.7 s of its preparation.
   const cv::Mat d(h, w, CV_32F, shown.data.data());
   Image fine(w, h, 1);
   {
-    cv::Mat trend, f(h, w, CV_32F, fine.data.data());
-    cv::GaussianBlur(d, trend, cv::Size(0, 0), 8 * blur);
+    const int step = std::max(1, int(blur));
+    cv::Mat small, trend, f(h, w, CV_32F, fine.data.data());
+    cv::resize(d, small, cv::Size(std::max(1, w / step), std::max(1, h / step)), 0, 0, cv::INTER_AREA);
+    cv::GaussianBlur(small, small, cv::Size(0, 0), 8 * blur / step);
+    cv::resize(small, trend, cv::Size(w, h), 0, 0, cv::INTER_LINEAR);
     cv::subtract(d, trend, f);
   }
   estimate_background(fine, 0.05, &sigma_fine);
