@@ -794,6 +794,88 @@ TEST(Prepare, LoneCompactSourceIsNotLost) {
   }
 }
 
+// A bipolar nebula's Earth view with compact features that come in mirror
+// pairs: its hourglass lobes (a cone wall, σ 2 px, cut at |s| = 30 px along
+// the axis) and an equatorial ring (radius 12 px, tube σ `tube`) seen edge
+// on, whose two ends are bright knots, or two ansae (knots of σ `tube` on the
+// axis at ±34 px). The axis at `theta` degrees (CONTRACT §3), centre at the
+// middle of the 96² image; line integrals along z through the voxel centres.
+Image mirrored_knots_image(double theta, double tube, bool ansae) {
+  const int n = 96;
+  const double t = theta * M_PI / 180, ax = -std::sin(t), ay = std::cos(t), h = (n - 1) / 2.0;
+  Image img(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double x = c - h, y = h - r, s = x * ax + y * ay;
+      double sum = 0;
+      for (int k = 0; k < n; ++k) {
+        const double z = k - h, px = x - s * ax, py = y - s * ay, rho = std::sqrt(px * px + py * py + z * z);
+        const double wall = rho - 0.55 * std::abs(s) - 3;
+        if (std::abs(s) < 30) sum += std::exp(-wall * wall / 8);
+        if (ansae)
+          for (double end : {-34.0, 34.0}) sum += 3 * std::exp(-((s - end) * (s - end) + rho * rho) / (2 * tube * tube));
+        else
+          sum += 2 * std::exp(-((rho - 12) * (rho - 12) + s * s) / (2 * tube * tube));
+      }
+      img.at(c, r) = float(sum);
+    }
+  return img;
+}
+
+// The ring's two ends and the ansae were taken for stars (2 to 6 of them,
+// with the PSF measured on themselves) and filled: the Earth view lost 19–43 %
+// of the image (relative L2; docs/guide.md, step 2 of the preparation). They
+// are mirror images of each other about the axis or the centre, which stars
+// are not, and stay. A 300-star field keeps losing its stars, an exact chance
+// pair among them included.
+TEST(Stars, MirrorPairsAreNebula) {
+  for (const bool ansae : {false, true})
+    for (const double theta : {0.0, 30.0, 45.0})
+      for (const double tube : {1.5, 2.5}) {
+        const Image img = mirrored_knots_image(theta, tube, ansae);
+        PrepareOptions o;
+        o.size = 96;
+        o.crop = CropMode::none;
+        o.axial = true;
+        o.axis_angle = theta;
+        const PreparedImage p = prepare_photograph(img, o);
+        double err = 0, norm = 0;
+        for (std::size_t i = 0; i < img.data.size(); ++i) {
+          err += (p.image.data[i] - img.data[i]) * (p.image.data[i] - img.data[i]);
+          norm += double(img.data[i]) * img.data[i];
+        }
+        EXPECT_EQ(p.stars_removed, 0) << (ansae ? "ansae" : "ring") << " at " << theta << "°, tube " << tube;
+        EXPECT_LT(std::sqrt(err / norm), 1e-6) << (ansae ? "ansae" : "ring") << " at " << theta << "°, tube " << tube;
+      }
+  // A field of 300 stars of like brightness, one of them placed at another's
+  // mirror point through the centre: a chance pair is likely among so many, so
+  // none is taken for one.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> where(10, 246);
+  Image field(256, 256, 1);
+  for (float& v : field.data) v = 0.01f;
+  std::vector<std::pair<double, double>> at;
+  for (int k = 0; k < 300; ++k) at.push_back({std::round(where(rng)), std::round(where(rng))});
+  at.back() = {255 - at.front().first, 255 - at.front().second};
+  for (const auto& [x, y] : at) add_star(field, x, y, 0.5);
+  StarField sf = detect_stars(field);
+  const std::size_t found = sf.stars.size();
+  EXPECT_GE(found, 200u);  // some overlap
+  EXPECT_EQ(keep_mirror_pairs(sf, 127.5, 127.5, std::nullopt), 0);
+  EXPECT_EQ(sf.stars.size(), found);
+  // The same pair alone on the sky is a pair.
+  Image two(256, 256, 1);
+  for (float& v : two.data) v = 0.01f;
+  add_star(two, at.front().first, at.front().second, 0.5);
+  add_star(two, at.back().first, at.back().second, 0.5);
+  add_star(two, 40, 200, 0.5);  // and a star without a partner
+  StarField pair = detect_stars(two);
+  ASSERT_EQ(pair.stars.size(), 3u);
+  EXPECT_EQ(keep_mirror_pairs(pair, 127.5, 127.5, std::nullopt), 2);
+  ASSERT_EQ(pair.stars.size(), 1u);
+  EXPECT_NEAR(pair.stars[0].x, 40, 1.0);
+}
+
 TEST(Prepare, CropBoxesParsedAndRefused) {
   const CropBox b = parse_crop_box("10,20,110,70", 200, 100);
   EXPECT_EQ(b.as_array(), (std::array<int, 4>{10, 20, 110, 70}));

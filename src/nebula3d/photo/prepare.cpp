@@ -438,7 +438,7 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
             "removed (--keep-stars keeps them)");
     starless = img;
   }
-  const NebulaRegion region = find_nebula(starless);
+  NebulaRegion region = find_nebula(starless);
 
   // Centre: the user's, the crop box's, or the region's refined by symmetry.
   double cx = region.cx, cy = region.cy;
@@ -501,6 +501,15 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   out.axis_angle = theta;
   out.centre_x = cx;
   out.centre_y = cy;
+  // Knots in mirror pairs about the centre or the axis are the nebula's
+  // (photo/stars.h keep_mirror_pairs): they go back into the image, and the
+  // region is found again with them (a bipolar nebula's ansae reach beyond
+  // its lobes, and the frame must hold them).
+  if (keep_mirror_pairs(stars, cx, cy, o.axial ? std::optional<double>(theta) : std::nullopt) > 0) {
+    starless = img;
+    inpaint(starless, stars.mask(), true);
+    region = find_nebula(starless);
+  }
 
   if (!o.keep_stars) {
     const StarField before = stars;

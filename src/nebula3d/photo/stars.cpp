@@ -138,10 +138,10 @@ class StarDetector {
       double shown = 0;
       if (!point_like(p, saturated, walk_limit, shown)) continue;
       // A saturated star sits at its clipped core's centroid, not at the
-      // plateau pixel that sorted first.
+      // plateau pixel that sorted first; another at its linear peak (uphill).
       const cv::Point at = saturated ? cv::Point(int(std::lround(centres_.at<double>(blobs_.at<int>(p.y, p.x), 0))),
                                                  int(std::lround(centres_.at<double>(blobs_.at<int>(p.y, p.x), 1))))
-                                     : p;
+                                     : uphill(p);
       add_star(at, peak, shown, saturated);
     }
     // 4. Saturated stars wider than the top-hat's disc have a flat core that
@@ -239,6 +239,30 @@ class StarDetector {
     // or a spike on dark sky is nearly all top-hat; a nebula's broad texture
     // is a ripple on its own smooth level.
     halo_ = (t_ > 3 * sigma_) & ((2 * t_linear_ >= L_) | (L_ >= 0.95 * saturation_));
+  }
+
+  // The linear luminance's local maximum reached uphill from p (at most
+  // 2 FWHM away, else p). The displayed luminance clips at the 99.9th
+  // percentile's white, so a bright star's seed is any pixel of its flat
+  // top: stars brighter than that white were placed up to a pixel or two off
+  // their peaks (keep_mirror_pairs needs where they are; test:
+  // Stars.MirrorPairsAreNebula).
+  cv::Point uphill(cv::Point p) const {
+    const cv::Point start = p;
+    const int reach = int(std::ceil(2 * fwhm_));
+    for (int step = 0; step <= 4 * reach; ++step) {
+      cv::Point best = p;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const cv::Point q(p.x + dx, p.y + dy);
+          if (q.x >= 0 && q.y >= 0 && q.x < w_ && q.y < h_ && L_.at<float>(q.y, q.x) > L_.at<float>(best.y, best.x))
+            best = q;
+        }
+      if (best == p) break;
+      p = best;
+      if (std::abs(p.x - start.x) > reach || std::abs(p.y - start.y) > reach) return start;
+    }
+    return p;
   }
 
   // 2. Point-like local maxima, strongest first; plateaus and close pairs keep one.
@@ -814,6 +838,47 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
     for (std::int64_t k = 0; k < n_holes; ++k)
       if (!large(holes[std::size_t(k)])) relax(holes[std::size_t(k)], false);
   }
+}
+
+int keep_mirror_pairs(StarField& field, double cx, double cy, std::optional<double> axis_angle) {
+  const double area = double(field.width) * field.height;
+  // The reflections that map the nebula onto itself, in (column, row)
+  // coordinates about the centre: through the centre; axial, also across the
+  // axis (−sin θ, cos θ) (x right, y up; rows run down) and across the
+  // equator.
+  std::vector<std::array<double, 4>> maps = {{-1, 0, 0, -1}};
+  if (axis_angle) {
+    const double t = *axis_angle * kPi / 180, ax = -std::sin(t), ay = -std::cos(t);
+    maps.push_back({2 * ax * ax - 1, 2 * ax * ay, 2 * ax * ay, 2 * ay * ay - 1});    // across the axis
+    maps.push_back({1 - 2 * ax * ax, -2 * ax * ay, -2 * ax * ay, 1 - 2 * ay * ay});  // across the equator
+  }
+  const double tol0 = std::max(1.0, 0.4 * field.fwhm);
+  const auto similar = [](const Star& a, const Star& b) { return b.flux >= 0.5 * a.flux && b.flux <= 2 * a.flux; };
+  std::vector<char> paired(field.stars.size(), 0);
+  for (std::size_t i = 0; i < field.stars.size(); ++i) {
+    const Star& a = field.stars[i];
+    if (!(a.flux > 0)) continue;
+    const double dx = a.x - cx, dy = a.y - cy, tol = tol0 + 0.005 * std::hypot(dx, dy);
+    // n detections scattered at random over the image make about
+    // n² π tol² (reflections) / area such pairs by chance; n counts those as
+    // bright as this one (within a factor 2), and a pair is taken only where
+    // that is under 1/20.
+    const auto n = double(std::count_if(field.stars.begin(), field.stars.end(), [&](const Star& b) { return similar(a, b); }));
+    if (n * n * kPi * tol * tol * double(maps.size()) / area > 0.05) continue;
+    for (const auto& m : maps) {
+      const double px = cx + m[0] * dx + m[1] * dy, py = cy + m[2] * dx + m[3] * dy;
+      for (std::size_t j = 0; j < field.stars.size(); ++j) {
+        const Star& b = field.stars[j];
+        if (j == i || !similar(a, b) || std::hypot(b.x - px, b.y - py) > tol) continue;
+        if (std::hypot(b.x - a.x, b.y - a.y) < 3 * field.fwhm) continue;  // a close pair across the axis
+        paired[i] = paired[j] = 1;
+      }
+    }
+  }
+  std::size_t k = 0;
+  const int before = int(field.stars.size());
+  keep_stars_if(field, [&](const Star&) { return !paired[k++]; });
+  return before - int(field.stars.size());
 }
 
 std::vector<std::uint8_t> keep_central_star(StarField& field, const Image& img, double x, double y) {

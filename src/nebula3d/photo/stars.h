@@ -89,6 +89,20 @@ void keep_stars_near(StarField& field, double x, double y, double radius);
 // core, so the core stays. Empty without four arms.
 std::vector<std::uint8_t> spike_mask(const Image& img, const Star& star, double fwhm);
 
+// Drops from the field the detections that come in mirror pairs about the
+// nebula's symmetry, and returns how many: two detections of fluxes within a
+// factor 2, each at the other's mirror point within max(1.5 px, FWHM/2) + 1 %
+// of its distance from the centre, under a reflection that maps the
+// symmetric nebula onto itself (through the centre; axial, with the axis
+// angle in degrees, also across the axis or across the equator). Stars fall
+// where they will, so a pair is taken only where the detections as bright
+// would make such a pair by chance less than once in 20 photographs. An
+// equatorial ring seen edge on ends in two such knots, a bipolar nebula's
+// ansae are two more; in a monochrome or synthetic image they have no colour
+// to tell them from stars (line_dominated), and the PSF measured on them
+// makes them point-like. Test: Stars.MirrorPairsAreNebula.
+int keep_mirror_pairs(StarField& field, double cx, double cy, std::optional<double> axis_angle);
+
 // Drops the star at (x, y) from the field (keep_stars_near, the radius
 // max(4, 3 FWHM)) and returns the mask to fill: the other footprints and the
 // kept star's spikes.
