@@ -764,6 +764,42 @@ TEST(Prepare, FrameFillingGlowIsFramed) {
   }
 }
 
+// A nebula that fills the frame, dim at the top and bright at the bottom
+// (0.1 to 1, with a core): the border's median (0.55) was taken for the
+// sky and the image's upper half was cut to black. The border's darkest
+// part is the level instead. A sky with a gradient about a nebula, and a
+// flat pedestal of raw counts under one, keep the median.
+TEST(Prepare, FrameFillingNebulaKeepsItsDimSide) {
+  const auto image = [](double sky, double gradient, double ramp) {
+    Image img(120, 90, 1);
+    for (int r = 0; r < 90; ++r)
+      for (int c = 0; c < 120; ++c) {
+        const double d2 = (c - 60.0) * (c - 60.0) + (r - 45.0) * (r - 45.0);
+        img.at(c, r) = float(sky + gradient * c / 119.0 + ramp * (0.1 + 0.9 * r / 89.0) + 0.8 * std::exp(-d2 / 200));
+      }
+    return img;
+  };
+  bool nebula = false;
+  const Image filled = image(0, 0, 1);
+  const std::vector<float> level = sky_level(filled, &nebula);
+  EXPECT_TRUE(nebula);
+  EXPECT_NEAR(level[0], 0.1 + 0.9 * 1.5 / 89, 0.01);  // the top band's median (rows 0–3)
+  EXPECT_GT(estimate_background(filled)[0], 0.5);     // the frame's median
+  PrepareOptions o;
+  o.size = 40;
+  o.crop = CropMode::none;
+  o.keep_stars = true;
+  const PreparedImage p = prepare_photograph(filled, o);
+  EXPECT_TRUE(p.frame_is_nebula);
+  const auto black = std::count(p.cleaned.data.begin(), p.cleaned.data.end(), 0.0f);
+  EXPECT_LT(double(black) / double(p.cleaned.data.size()), 0.05);  // 45 % before
+  for (const auto& [sky, gradient] : {std::pair{0.05, 0.03}, std::pair{10.0, 0.2}}) {
+    const Image img = image(sky, gradient, 0);
+    EXPECT_EQ(sky_level(img, &nebula), estimate_background(img)) << sky;
+    EXPECT_FALSE(nebula) << sky;
+  }
+}
+
 // A lone compact source on black sky (600 × 20, σ 5 px as displayed) is
 // taken for a star: with --keep-stars it is framed and kept, and without, the
 // refusal says that the stars were everything (it had said the image was

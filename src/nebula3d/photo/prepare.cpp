@@ -112,6 +112,39 @@ std::vector<float> estimate_background(const Image& img, double frame, std::vect
   return level;
 }
 
+std::vector<float> sky_level(const Image& img, bool* frame_is_nebula) {
+  std::vector<float> level = estimate_background(img);
+  if (frame_is_nebula) *frame_is_nebula = false;
+  const int w = img.width, h = img.height, f = std::max(1, int(0.05 * std::min(w, h)));
+  if (w < 8 || h < 8) return level;
+  // The frame's 16 parts: a side's band of width f cut in four.
+  std::vector<Image> parts;
+  for (int side = 0; side < 4; ++side)
+    for (int q = 0; q < 4; ++q) {
+      const bool across = side < 2;  // the top and bottom bands
+      const int x0 = across ? q * w / 4 : (side == 2 ? 0 : w - f), x1 = across ? (q + 1) * w / 4 : x0 + f;
+      const int y0 = across ? (side == 0 ? 0 : h - f) : q * h / 4, y1 = across ? y0 + f : (q + 1) * h / 4;
+      Image part(x1 - x0, y1 - y0, img.channels);
+      for (int r = y0; r < y1; ++r)
+        for (int c = x0; c < x1; ++c)
+          for (int ch = 0; ch < img.channels; ++ch) part.at(c - x0, r - y0, ch) = img.at(c, r, ch);
+      parts.push_back(std::move(part));
+    }
+  // Each part's clipped median (its whole area is its "frame").
+  std::vector<std::vector<float>> levels;
+  std::vector<double> lum;
+  for (const Image& part : parts) {
+    levels.push_back(estimate_background(part, 1.0));
+    lum.push_back(luminance_of(levels.back().data(), img.channels));
+  }
+  const Image l = luminance(img);
+  const double white = percentile_of(l.data, 99.9);
+  const auto [dark, bright] = std::minmax_element(lum.begin(), lum.end());
+  if (!(white > 0) || *dark <= 0.05 * white || *bright <= 2 * *dark) return level;
+  if (frame_is_nebula) *frame_is_nebula = true;
+  return levels[std::size_t(dark - lum.begin())];
+}
+
 void subtract_background(Image& img, const std::vector<float>& level) {
   for (std::size_t i = 0; i < img.data.size(); ++i)
     img.data[i] = std::max(0.0f, img.data[i] - level[i % img.channels]);
@@ -408,7 +441,7 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   require(o.size >= 0, "--size must be positive");
   PreparedImage out;
   Image img = photo;
-  if (o.background) subtract_background(img, estimate_background(img));
+  if (o.background) subtract_background(img, sky_level(img, &out.frame_is_nebula));
 
   // Stars first, so that the region, the centre and the axis see the nebula alone.
   StarField stars = detect_stars(img);

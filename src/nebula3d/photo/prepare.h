@@ -19,6 +19,18 @@ namespace neb {
 // a border frame `frame` (fraction of the shorter side) of the image. With
 // `sigma`, also the clipped noise σ per channel.
 std::vector<float> estimate_background(const Image& img, double frame = 0.05, std::vector<float>* sigma = nullptr);
+// The sky level that a photograph's preparation subtracts (CONTRACT §7;
+// `--no-background` keeps it): estimate_background's, unless the border
+// frame holds no flat sky. A nebula (or a synthetic projection) that fills
+// the frame brings itself into the border, and its median there, taken for
+// the sky, cut half of it away (Marschner–Lobb's Earth view lost its dim
+// half). The frame is taken for nebula where the darkest of its 16 parts (4
+// a side) is above 5 % of white (the 99.9th percentile of the luminance)
+// and under half its brightest: a sky, flat or with a gradient, is dark
+// beside the nebula, and a pedestal of raw counts is flat. The level is then
+// the darkest part's, which a sky under the nebula cannot exceed, and
+// `frame_is_nebula` says so. Test: Prepare.FrameFillingNebulaKeepsItsDimSide.
+std::vector<float> sky_level(const Image& img, bool* frame_is_nebula = nullptr);
 // Subtracts `level` per channel and clamps at zero (emission is non-negative).
 void subtract_background(Image& img, const std::vector<float>& level);
 
@@ -110,6 +122,7 @@ struct PreparedImage {
   // none. Empty for spherical runs.
   std::vector<double> axial_extent;
   int stars_found = 0, stars_removed = 0;
+  bool frame_is_nebula = false;       // sky_level took the border's darkest part, not its median
   double fwhm = 0;                    // measured point-spread function, input pixels
   // The point sources kept in `cleaned` (a planetary nebula's central star,
   // photo/stars.h keep_central_star): their light-weighted centroids, input

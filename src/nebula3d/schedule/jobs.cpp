@@ -382,6 +382,7 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
                    {"stars_found", prep.stars_found},
                    {"stars_removed", prep.stars_removed},
                    {"psf_fwhm_pixels", prep.fwhm},
+                   {"sky_frame_is_nebula", prep.frame_is_nebula},
                    {"prepare_s", out.prepare_seconds}};
   if (talk)
     std::fprintf(stderr,
@@ -389,6 +390,10 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
                  "input box [%d, %d, %d, %d] -> %dx%d\n",
                  prep.centre_x, prep.centre_y, axial ? "axis angle" : "spherical, axis unused", prep.axis_angle,
                  prep.stars_removed, prep.stars_found, prep.fwhm, box.x0, box.y0, box.x1, box.y1, n, n);
+  if (talk && prep.frame_is_nebula)
+    std::fprintf(stderr,
+                 "sky: the border frame holds no flat sky (the nebula fills it), so the level of its darkest part was "
+                 "subtracted; --no-background keeps the image as it is\n");
   CameraSetup cs = s.cameras;
   cs.axis_angle_deg = prep.axis_angle;
   if (cs.jitter < 0) cs.jitter = axial ? 4.0 : 0.0;
