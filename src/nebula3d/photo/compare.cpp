@@ -126,7 +126,7 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   Comparison c;
   const CropBox box = c.input_box = replay.prepare.box;
   Image sky = photo;
-  if (replay.prepare.background) subtract_background(sky, estimate_background(photo));
+  if (replay.prepare.background) subtract_background(sky, sky_level(photo));
   Image as_is = resample_box(photo, box, n), input = resample_box(sky, box, n);
   if (input.channels != v.channels) {
     as_is = channel_mean(as_is);
@@ -163,7 +163,8 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   // hid the reconstruction's own departures. The figures against the
   // photograph keep the PNG's rounding (docs/validation.md).
   c.earth_displayed_error_input_as_reconstructed = displayed_error(earth, displayed(seen), false, masked);
-  const PointSourceCount stars = point_sources_left(sky, box, earth, 4.0);
+  const PointSourceCount stars = point_sources_left(
+      sky, box, earth, 4.0, replay.prepare.axial ? std::optional<double>(replay.prepare.axis_angle) : std::nullopt);
   c.point_sources_photo = stars.in_photo;
   c.point_sources_render = stars.in_render;
   // Fine detail at the photograph's own resolution (the box's pixels).

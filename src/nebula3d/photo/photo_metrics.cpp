@@ -230,13 +230,15 @@ std::vector<std::uint8_t> point_source_mask(const Image& photo, int margin) {
   return out;
 }
 
-PointSourceCount point_sources_left(const Image& photo, const CropBox& box, const Image& render, double keep_radius) {
-  const StarField in_photo = detect_stars(photo);
+PointSourceCount point_sources_left(const Image& photo, const CropBox& box, const Image& render, double keep_radius,
+                                    std::optional<double> axis_angle) {
+  const double cx = 0.5 * (box.x0 + box.x1) - 0.5, cy = 0.5 * (box.y0 + box.y1) - 0.5;
+  StarField in_photo = detect_stars(photo);
+  keep_mirror_pairs(in_photo, cx, cy, axis_angle);
   const double scale = double(render.width) / box.width();  // render pixels per input pixel
   StarOptions at_render;
   at_render.fwhm = std::max(1.2, in_photo.fwhm * scale);
   const StarField in_render = detect_stars(render, at_render);
-  const double cx = 0.5 * (box.x0 + box.x1) - 0.5, cy = 0.5 * (box.y0 + box.y1) - 0.5;
   PointSourceCount n;
   for (const Star& s : in_photo.stars) {
     if (s.x < box.x0 || s.y < box.y0 || s.x >= box.x1 || s.y >= box.y1) continue;
