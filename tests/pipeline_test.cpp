@@ -862,8 +862,9 @@ Image mirrored_knots_image(double theta, double tube, bool ansae) {
 // with the PSF measured on themselves) and filled: the Earth view lost 19–43 %
 // of the image (relative L2; docs/guide.md, step 2 of the preparation). They
 // are mirror images of each other about the axis or the centre, which stars
-// are not, and stay. A 300-star field keeps losing its stars, an exact chance
-// pair among them included.
+// are not, and stay, also where noise hides one of the two from the
+// detector. A 300-star field keeps losing its stars, an exact chance pair
+// among them included.
 TEST(Stars, MirrorPairsAreNebula) {
   for (const bool ansae : {false, true})
     for (const double theta : {0.0, 30.0, 45.0})
@@ -883,6 +884,23 @@ TEST(Stars, MirrorPairsAreNebula) {
         EXPECT_EQ(p.stars_removed, 0) << (ansae ? "ansae" : "ring") << " at " << theta << "°, tube " << tube;
         EXPECT_LT(std::sqrt(err / norm), 1e-6) << (ansae ? "ansae" : "ring") << " at " << theta << "°, tube " << tube;
       }
+  // On a pedestal of raw counts with noise (1000 + 10 × the image, σ 5), the
+  // noise takes one end of the ring below the detector's tests in some
+  // draws: the other then has no detected twin, but its mirror image in the
+  // image is one.
+  for (const unsigned seed : {1u, 2u, 5u, 6u, 11u, 16u}) {  // one end alone is found in draws 5, 6, 11 and 16
+    std::mt19937 noise_rng(seed);
+    std::normal_distribution<float> noise(0.0f, 5.0f);
+    const Image clean = mirrored_knots_image(30, 2.5, false);
+    Image raw = clean;
+    for (float& v : raw.data) v = 1000 + 10 * v + noise(noise_rng);
+    PrepareOptions o;
+    o.size = 96;
+    o.crop = CropMode::none;
+    o.axis_angle = 30;
+    const PreparedImage p = prepare_photograph(raw, o);
+    EXPECT_EQ(p.stars_removed, 0) << "seed " << seed << ", " << p.stars_found << " found";
+  }
   // A field of 300 stars of like brightness, one of them placed at another's
   // mirror point through the centre: a chance pair is likely among so many, so
   // none is taken for one.
@@ -897,7 +915,7 @@ TEST(Stars, MirrorPairsAreNebula) {
   StarField sf = detect_stars(field);
   const std::size_t found = sf.stars.size();
   EXPECT_GE(found, 200u);  // some overlap
-  EXPECT_EQ(keep_mirror_pairs(sf, 127.5, 127.5, std::nullopt), 0);
+  EXPECT_EQ(keep_mirror_pairs(sf, field, 127.5, 127.5, std::nullopt), 0);
   EXPECT_EQ(sf.stars.size(), found);
   // The same pair alone on the sky is a pair.
   Image two(256, 256, 1);
@@ -907,7 +925,7 @@ TEST(Stars, MirrorPairsAreNebula) {
   add_star(two, 40, 200, 0.5);  // and a star without a partner
   StarField pair = detect_stars(two);
   ASSERT_EQ(pair.stars.size(), 3u);
-  EXPECT_EQ(keep_mirror_pairs(pair, 127.5, 127.5, std::nullopt), 2);
+  EXPECT_EQ(keep_mirror_pairs(pair, two, 127.5, 127.5, std::nullopt), 2);
   ASSERT_EQ(pair.stars.size(), 1u);
   EXPECT_NEAR(pair.stars[0].x, 40, 1.0);
 }

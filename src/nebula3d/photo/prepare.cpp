@@ -538,7 +538,7 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   // (photo/stars.h keep_mirror_pairs): they go back into the image, and the
   // region is found again with them (a bipolar nebula's ansae reach beyond
   // its lobes, and the frame must hold them).
-  if (keep_mirror_pairs(stars, cx, cy, o.axial ? std::optional<double>(theta) : std::nullopt) > 0) {
+  if (keep_mirror_pairs(stars, img, cx, cy, o.axial ? std::optional<double>(theta) : std::nullopt) > 0) {
     starless = img;
     inpaint(starless, stars.mask(), true);
     region = find_nebula(starless);

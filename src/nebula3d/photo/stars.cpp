@@ -840,7 +840,7 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
   }
 }
 
-int keep_mirror_pairs(StarField& field, double cx, double cy, std::optional<double> axis_angle) {
+int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, std::optional<double> axis_angle) {
   const double area = double(field.width) * field.height;
   // The reflections that map the nebula onto itself, in (column, row)
   // coordinates about the centre: through the centre; axial, also across the
@@ -854,6 +854,50 @@ int keep_mirror_pairs(StarField& field, double cx, double cy, std::optional<doub
   }
   const double tol0 = std::max(1.0, 0.4 * field.fwhm);
   const auto similar = [](const Star& a, const Star& b) { return b.flux >= 0.5 * a.flux && b.flux <= 2 * a.flux; };
+  // A twin that is not a detection (noise took it below the detector's
+  // tests): no footprint at the mirror point, and the linear top-hat about
+  // the detection, of radius 1.5 FWHM (2 px at least), against the same at
+  // its mirror image (bilinear), correlated at 0.8 or more (Pearson) with a
+  // peak within a factor 2. The top-hat is made on first use.
+  cv::Mat t;
+  Image lum;
+  const auto twin_in_image = [&](const Star& a, const std::array<double, 4>& m, double px, double py) {
+    // A detection there, too faint to be similar, is a star: two stars
+    // about the centre correlate as well as two knots (Medusa's field).
+    const long ox = std::lround(px), oy = std::lround(py);
+    if (ox < 0 || oy < 0 || ox >= field.width || oy >= field.height ||
+        field.owner[std::size_t(oy) * std::size_t(field.width) + std::size_t(ox)] != 0)
+      return false;
+    if (t.empty()) {
+      lum = luminance(img);
+      t = top_hat(cv::Mat(lum.height, lum.width, CV_32F, lum.data.data()), field.fwhm);
+    }
+    const int r = std::max(2, int(std::ceil(1.5 * field.fwhm)));
+    std::vector<double> u, v;
+    for (int dy = -r; dy <= r; ++dy)
+      for (int dx = -r; dx <= r; ++dx) {
+        const double qx = a.x + dx, qy = a.y + dy;
+        const double mx = cx + m[0] * (qx - cx) + m[1] * (qy - cy), my = cy + m[2] * (qx - cx) + m[3] * (qy - cy);
+        if (dx * dx + dy * dy > r * r) continue;
+        if (qx < 0 || qy < 0 || qx >= t.cols || qy >= t.rows || mx < 0 || my < 0 || mx > t.cols - 1 || my > t.rows - 1)
+          return false;
+        u.push_back(t.at<float>(int(qy), int(qx)));
+        v.push_back(bilinear(t, mx, my));
+      }
+    const double pu = *std::max_element(u.begin(), u.end()), pv = *std::max_element(v.begin(), v.end());
+    if (!(pu > 0) || pv < 0.5 * pu || pv > 2 * pu) return false;
+    double mu = 0, mv = 0;
+    for (std::size_t k = 0; k < u.size(); ++k) mu += u[k], mv += v[k];
+    mu /= double(u.size());
+    mv /= double(v.size());
+    double suv = 0, suu = 0, svv = 0;
+    for (std::size_t k = 0; k < u.size(); ++k) {
+      suv += (u[k] - mu) * (v[k] - mv);
+      suu += (u[k] - mu) * (u[k] - mu);
+      svv += (v[k] - mv) * (v[k] - mv);
+    }
+    return suu > 0 && svv > 0 && suv >= 0.8 * std::sqrt(suu * svv);
+  };
   std::vector<char> paired(field.stars.size(), 0);
   for (std::size_t i = 0; i < field.stars.size(); ++i) {
     const Star& a = field.stars[i];
@@ -873,6 +917,7 @@ int keep_mirror_pairs(StarField& field, double cx, double cy, std::optional<doub
         if (std::hypot(b.x - a.x, b.y - a.y) < 3 * field.fwhm) continue;  // a close pair across the axis
         paired[i] = paired[j] = 1;
       }
+      if (!paired[i] && std::hypot(px - a.x, py - a.y) >= 3 * field.fwhm && twin_in_image(a, m, px, py)) paired[i] = 1;
     }
   }
   std::size_t k = 0;

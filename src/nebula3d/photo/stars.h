@@ -96,12 +96,17 @@ std::vector<std::uint8_t> spike_mask(const Image& img, const Star& star, double 
 // symmetric nebula onto itself (through the centre; axial, with the axis
 // angle in degrees, also across the axis or across the equator). Stars fall
 // where they will, so a pair is taken only where the detections as bright
-// would make such a pair by chance less than once in 20 photographs. An
+// would make such a pair by chance less than once in 20 photographs. The
+// twin need not be a detection (noise may take it below the detector's
+// tests): where no footprint lies at the mirror point, the top-hat of `img`
+// (the image the field was detected on) about the detection and about its
+// mirror point, correlated at 0.8 or more with a peak within a factor 2,
+// also makes a pair. An
 // equatorial ring seen edge on ends in two such knots, a bipolar nebula's
 // ansae are two more; in a monochrome or synthetic image they have no colour
 // to tell them from stars (line_dominated), and the PSF measured on them
 // makes them point-like. Test: Stars.MirrorPairsAreNebula.
-int keep_mirror_pairs(StarField& field, double cx, double cy, std::optional<double> axis_angle);
+int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, std::optional<double> axis_angle);
 
 // Drops the star at (x, y) from the field (keep_stars_near, the radius
 // max(4, 3 FWHM)) and returns the mask to fill: the other footprints and the
