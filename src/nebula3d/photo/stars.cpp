@@ -876,9 +876,9 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
     std::vector<double> u, v;
     for (int dy = -r; dy <= r; ++dy)
       for (int dx = -r; dx <= r; ++dx) {
+        if (dx * dx + dy * dy > r * r) continue;
         const double qx = a.x + dx, qy = a.y + dy;
         const double mx = cx + m[0] * (qx - cx) + m[1] * (qy - cy), my = cy + m[2] * (qx - cx) + m[3] * (qy - cy);
-        if (dx * dx + dy * dy > r * r) continue;
         if (qx < 0 || qy < 0 || qx >= t.cols || qy >= t.rows || mx < 0 || my < 0 || mx > t.cols - 1 || my > t.rows - 1)
           return false;
         u.push_back(t.at<float>(int(qy), int(qx)));
@@ -898,6 +898,9 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
     }
     return suu > 0 && svv > 0 && suv >= 0.8 * std::sqrt(suu * svv);
   };
+  std::vector<double> fluxes;  // sorted, to count those as bright as one
+  for (const Star& s : field.stars) fluxes.push_back(s.flux);
+  std::sort(fluxes.begin(), fluxes.end());
   std::vector<char> paired(field.stars.size(), 0);
   for (std::size_t i = 0; i < field.stars.size(); ++i) {
     const Star& a = field.stars[i];
@@ -907,7 +910,8 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
     // n² π tol² (reflections) / area such pairs by chance; n counts those as
     // bright as this one (within a factor 2), and a pair is taken only where
     // that is under 1/20.
-    const auto n = double(std::count_if(field.stars.begin(), field.stars.end(), [&](const Star& b) { return similar(a, b); }));
+    const auto n = double(std::upper_bound(fluxes.begin(), fluxes.end(), 2 * a.flux) -
+                          std::lower_bound(fluxes.begin(), fluxes.end(), 0.5 * a.flux));
     if (n * n * kPi * tol * tol * double(maps.size()) / area > 0.05) continue;
     for (const auto& m : maps) {
       const double px = cx + m[0] * dx + m[1] * dy, py = cy + m[2] * dx + m[3] * dy;

@@ -91,8 +91,8 @@ std::vector<std::uint8_t> spike_mask(const Image& img, const Star& star, double 
 
 // Drops from the field the detections that come in mirror pairs about the
 // nebula's symmetry, and returns how many: two detections of fluxes within a
-// factor 2, each at the other's mirror point within max(1.5 px, FWHM/2) + 1 %
-// of its distance from the centre, under a reflection that maps the
+// factor 2, each at the other's mirror point within max(1 px, 0.4 FWHM) +
+// 0.5 % of its distance from the centre, under a reflection that maps the
 // symmetric nebula onto itself (through the centre; axial, with the axis
 // angle in degrees, also across the axis or across the equator). Stars fall
 // where they will, so a pair is taken only where the detections as bright
@@ -101,11 +101,10 @@ std::vector<std::uint8_t> spike_mask(const Image& img, const Star& star, double 
 // tests): where no footprint lies at the mirror point, the top-hat of `img`
 // (the image the field was detected on) about the detection and about its
 // mirror point, correlated at 0.8 or more with a peak within a factor 2,
-// also makes a pair. An
-// equatorial ring seen edge on ends in two such knots, a bipolar nebula's
-// ansae are two more; in a monochrome or synthetic image they have no colour
-// to tell them from stars (line_dominated), and the PSF measured on them
-// makes them point-like. Test: Stars.MirrorPairsAreNebula.
+// also makes a pair. An equatorial ring seen edge on ends in two such knots,
+// a bipolar nebula's ansae are two more; in a monochrome or synthetic image
+// they have no colour to tell them from stars (line_dominated), and the PSF
+// measured on them makes them point-like. Test: Stars.MirrorPairsAreNebula.
 int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, std::optional<double> axis_angle);
 
 // Drops the star at (x, y) from the field (keep_stars_near, the radius
