@@ -117,17 +117,21 @@ std::vector<float> sky_level(const Image& img, bool* frame_is_nebula) {
   if (frame_is_nebula) *frame_is_nebula = false;
   const int w = img.width, h = img.height, f = std::max(1, int(0.05 * std::min(w, h)));
   if (w < 8 || h < 8) return level;
-  // The frame's 16 parts: a side's band of width f cut in four.
+  // The frame's 16 parts: a side's band of width f cut in four, each taken
+  // on a grid of about 16 000 of its pixels (the clipped median of as many is
+  // the whole part's to well under the noise; a 4096² image's frame holds
+  // 3.3 million).
   std::vector<Image> parts;
   for (int side = 0; side < 4; ++side)
     for (int q = 0; q < 4; ++q) {
       const bool across = side < 2;  // the top and bottom bands
       const int x0 = across ? q * w / 4 : (side == 2 ? 0 : w - f), x1 = across ? (q + 1) * w / 4 : x0 + f;
       const int y0 = across ? (side == 0 ? 0 : h - f) : q * h / 4, y1 = across ? y0 + f : (q + 1) * h / 4;
-      Image part(x1 - x0, y1 - y0, img.channels);
-      for (int r = y0; r < y1; ++r)
-        for (int c = x0; c < x1; ++c)
-          for (int ch = 0; ch < img.channels; ++ch) part.at(c - x0, r - y0, ch) = img.at(c, r, ch);
+      const int step = std::max(1, int(std::sqrt(double(x1 - x0) * (y1 - y0) / 16384.0)));
+      Image part((x1 - x0 + step - 1) / step, (y1 - y0 + step - 1) / step, img.channels);
+      for (int r = 0; r < part.height; ++r)
+        for (int c = 0; c < part.width; ++c)
+          for (int ch = 0; ch < img.channels; ++ch) part.at(c, r, ch) = img.at(x0 + c * step, y0 + r * step, ch);
       parts.push_back(std::move(part));
     }
   // Each part's clipped median (its whole area is its "frame").
@@ -137,10 +141,11 @@ std::vector<float> sky_level(const Image& img, bool* frame_is_nebula) {
     levels.push_back(estimate_background(part, 1.0));
     lum.push_back(luminance_of(levels.back().data(), img.channels));
   }
+  const auto [dark, bright] = std::minmax_element(lum.begin(), lum.end());
+  if (!(*dark > 0) || *bright <= 2 * *dark) return level;  // the white (a pass over the image) only then
   const Image l = luminance(img);
   const double white = percentile_of(l.data, 99.9);
-  const auto [dark, bright] = std::minmax_element(lum.begin(), lum.end());
-  if (!(white > 0) || *dark <= 0.05 * white || *bright <= 2 * *dark) return level;
+  if (!(white > 0) || *dark <= 0.05 * white) return level;
   if (frame_is_nebula) *frame_is_nebula = true;
   return levels[std::size_t(dark - lum.begin())];
 }

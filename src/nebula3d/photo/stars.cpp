@@ -858,9 +858,20 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
   // tests): no footprint at the mirror point, and the linear top-hat about
   // the detection, of radius 1.5 FWHM (2 px at least), against the same at
   // its mirror image (bilinear), correlated at 0.8 or more (Pearson) with a
-  // peak within a factor 2. The top-hat is made on first use.
-  cv::Mat t;
-  Image lum;
+  // peak within a factor 2. The top-hat is made about each of the two points
+  // alone, on a window that holds its opening's reach (twice the disc's
+  // radius) beyond the patch, so that it is the whole image's there.
+  const int patch = std::max(2, int(std::ceil(1.5 * field.fwhm)));
+  const int window = 2 * std::max(3, int(std::ceil(3 * field.fwhm))) + patch + 2;
+  const auto top_hat_about = [&](double x, double y) {
+    const cv::Rect roi = cv::Rect(int(std::floor(x)) - window, int(std::floor(y)) - window, 2 * window + 2, 2 * window + 2) &
+                         cv::Rect(0, 0, img.width, img.height);
+    cv::Mat lum(roi.height, roi.width, CV_32F);
+    for (int r = 0; r < roi.height; ++r)
+      for (int c = 0; c < roi.width; ++c)
+        lum.at<float>(r, c) = luminance_of(&img.data[(std::size_t(roi.y + r) * img.width + std::size_t(roi.x + c)) * img.channels], img.channels);
+    return std::pair{top_hat(lum, field.fwhm), roi.tl()};
+  };
   const auto twin_in_image = [&](const Star& a, const std::array<double, 4>& m, double px, double py) {
     // A detection there, too faint to be similar, is a star: two stars
     // about the centre correlate as well as two knots (Medusa's field).
@@ -868,21 +879,20 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
     if (ox < 0 || oy < 0 || ox >= field.width || oy >= field.height ||
         field.owner[std::size_t(oy) * std::size_t(field.width) + std::size_t(ox)] != 0)
       return false;
-    if (t.empty()) {
-      lum = luminance(img);
-      t = top_hat(cv::Mat(lum.height, lum.width, CV_32F, lum.data.data()), field.fwhm);
-    }
-    const int r = std::max(2, int(std::ceil(1.5 * field.fwhm)));
+    const auto [ta, at] = top_hat_about(a.x, a.y);
+    const auto [tm, mt] = top_hat_about(px, py);
+    const int r = patch;
     std::vector<double> u, v;
     for (int dy = -r; dy <= r; ++dy)
       for (int dx = -r; dx <= r; ++dx) {
         if (dx * dx + dy * dy > r * r) continue;
         const double qx = a.x + dx, qy = a.y + dy;
         const double mx = cx + m[0] * (qx - cx) + m[1] * (qy - cy), my = cy + m[2] * (qx - cx) + m[3] * (qy - cy);
-        if (qx < 0 || qy < 0 || qx >= t.cols || qy >= t.rows || mx < 0 || my < 0 || mx > t.cols - 1 || my > t.rows - 1)
+        if (qx < 0 || qy < 0 || qx >= img.width || qy >= img.height || mx < 0 || my < 0 || mx > img.width - 1 ||
+            my > img.height - 1)
           return false;
-        u.push_back(t.at<float>(int(qy), int(qx)));
-        v.push_back(bilinear(t, mx, my));
+        u.push_back(ta.at<float>(int(qy) - at.y, int(qx) - at.x));
+        v.push_back(bilinear(tm, mx - mt.x, my - mt.y));
       }
     const double pu = *std::max_element(u.begin(), u.end()), pv = *std::max_element(v.begin(), v.end());
     if (!(pu > 0) || pv < 0.5 * pu || pv > 2 * pu) return false;
