@@ -164,7 +164,8 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   // photograph keep the PNG's rounding (docs/validation.md).
   c.earth_displayed_error_input_as_reconstructed = displayed_error(earth, displayed(seen), false, masked);
   const PointSourceCount stars = point_sources_left(
-      sky, box, earth, 4.0, replay.prepare.axial ? std::optional<double>(replay.prepare.axis_angle) : std::nullopt);
+      sky, box, earth, 4.0, replay.prepare.axial ? std::optional<double>(replay.prepare.axis_angle) : std::nullopt,
+      replay.prepare.centre);
   c.point_sources_photo = stars.in_photo;
   c.point_sources_render = stars.in_render;
   // Fine detail at the photograph's own resolution (the box's pixels).

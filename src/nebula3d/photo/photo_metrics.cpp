@@ -231,10 +231,11 @@ std::vector<std::uint8_t> point_source_mask(const Image& photo, int margin) {
 }
 
 PointSourceCount point_sources_left(const Image& photo, const CropBox& box, const Image& render, double keep_radius,
-                                    std::optional<double> axis_angle) {
+                                    std::optional<double> axis_angle,
+                                    std::optional<std::pair<double, double>> centre) {
   const double cx = 0.5 * (box.x0 + box.x1) - 0.5, cy = 0.5 * (box.y0 + box.y1) - 0.5;
   StarField in_photo = detect_stars(photo);
-  keep_mirror_pairs(in_photo, photo, cx, cy, axis_angle);
+  keep_mirror_pairs(in_photo, photo, centre ? centre->first : cx, centre ? centre->second : cy, axis_angle);
   const double scale = double(render.width) / box.width();  // render pixels per input pixel
   StarOptions at_render;
   at_render.fwhm = std::max(1.2, in_photo.fwhm * scale);

@@ -84,14 +84,16 @@ std::vector<std::uint8_t> point_source_mask(const Image& photo, int margin = 2);
 // sources, within 1.5 pixels, in `render` (the Earth view of the box at its
 // own resolution). Stars within `keep_radius` input pixels of the box's
 // centre (a nebula's central star) are not counted, nor the detections that
-// the preparation keeps as mirror pairs about that centre and `axis_angle`
-// (none: spherical; photo/stars.h keep_mirror_pairs). `star_flux` is their
+// the preparation keeps as mirror pairs about `centre` (the recorded
+// symmetry centre; none: the box's) and `axis_angle` (none: spherical;
+// photo/stars.h keep_mirror_pairs). `star_flux` is their
 // top-hat luminance flux in the render's units (summed over its pixels).
 struct PointSourceCount {
   int in_photo = 0, in_render = 0;
   double star_flux = 0;
 };
 PointSourceCount point_sources_left(const Image& photo, const CropBox& box, const Image& render, double keep_radius,
-                                    std::optional<double> axis_angle = std::nullopt);
+                                    std::optional<double> axis_angle = std::nullopt,
+                                    std::optional<std::pair<double, double>> centre = std::nullopt);
 
 }  // namespace neb
