@@ -852,6 +852,9 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
     maps.push_back({2 * ax * ax - 1, 2 * ax * ay, 2 * ax * ay, 2 * ay * ay - 1});    // across the axis
     maps.push_back({1 - 2 * ax * ax, -2 * ax * ay, -2 * ax * ay, 1 - 2 * ay * ay});  // across the equator
   }
+  const auto mirror = [&](const std::array<double, 4>& m, double x, double y) {
+    return std::pair{cx + m[0] * (x - cx) + m[1] * (y - cy), cy + m[2] * (x - cx) + m[3] * (y - cy)};
+  };
   const double tol0 = std::max(1.0, 0.4 * field.fwhm);
   const auto similar = [](const Star& a, const Star& b) { return b.flux >= 0.5 * a.flux && b.flux <= 2 * a.flux; };
   // A twin that is not a detection (noise took it below the detector's
@@ -872,14 +875,16 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
         lum.at<float>(r, c) = luminance_of(&img.data[(std::size_t(roi.y + r) * img.width + std::size_t(roi.x + c)) * img.channels], img.channels);
     return std::pair{top_hat(lum, field.fwhm), roi.tl()};
   };
-  const auto twin_in_image = [&](const Star& a, const std::array<double, 4>& m, double px, double py) {
+  using Window = std::pair<cv::Mat, cv::Point>;  // a top-hat window and its top-left pixel
+  const auto twin_in_image = [&](const Star& a, const Window& own, const std::array<double, 4>& m, double px,
+                                 double py) {
     // A detection there, too faint to be similar, is a star: two stars
     // about the centre correlate as well as two knots (Medusa's field).
     const long ox = std::lround(px), oy = std::lround(py);
     if (ox < 0 || oy < 0 || ox >= field.width || oy >= field.height ||
         field.owner[std::size_t(oy) * std::size_t(field.width) + std::size_t(ox)] != 0)
       return false;
-    const auto [ta, at] = top_hat_about(a.x, a.y);
+    const auto& [ta, at] = own;
     const auto [tm, mt] = top_hat_about(px, py);
     const int r = patch;
     std::vector<double> u, v;
@@ -887,7 +892,7 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
       for (int dx = -r; dx <= r; ++dx) {
         if (dx * dx + dy * dy > r * r) continue;
         const double qx = a.x + dx, qy = a.y + dy;
-        const double mx = cx + m[0] * (qx - cx) + m[1] * (qy - cy), my = cy + m[2] * (qx - cx) + m[3] * (qy - cy);
+        const auto [mx, my] = mirror(m, qx, qy);
         if (qx < 0 || qy < 0 || qx >= img.width || qy >= img.height || mx < 0 || my < 0 || mx > img.width - 1 ||
             my > img.height - 1)
           return false;
@@ -915,7 +920,7 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
   for (std::size_t i = 0; i < field.stars.size(); ++i) {
     const Star& a = field.stars[i];
     if (!(a.flux > 0)) continue;
-    const double dx = a.x - cx, dy = a.y - cy, tol = tol0 + 0.005 * std::hypot(dx, dy);
+    const double tol = tol0 + 0.005 * std::hypot(a.x - cx, a.y - cy);
     // n detections scattered at random over the image make about
     // n² π tol² (reflections) / area such pairs by chance; n counts those as
     // bright as this one (within a factor 2), and a pair is taken only where
@@ -923,15 +928,18 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
     const auto n = double(std::upper_bound(fluxes.begin(), fluxes.end(), 2 * a.flux) -
                           std::lower_bound(fluxes.begin(), fluxes.end(), 0.5 * a.flux));
     if (n * n * kPi * tol * tol * double(maps.size()) / area > 0.05) continue;
+    std::optional<Window> own;  // the detection's top-hat window, made once for all the reflections
     for (const auto& m : maps) {
-      const double px = cx + m[0] * dx + m[1] * dy, py = cy + m[2] * dx + m[3] * dy;
+      const auto [px, py] = mirror(m, a.x, a.y);
       for (std::size_t j = 0; j < field.stars.size(); ++j) {
         const Star& b = field.stars[j];
         if (j == i || !similar(a, b) || std::hypot(b.x - px, b.y - py) > tol) continue;
         if (std::hypot(b.x - a.x, b.y - a.y) < 3 * field.fwhm) continue;  // a close pair across the axis
         paired[i] = paired[j] = 1;
       }
-      if (!paired[i] && std::hypot(px - a.x, py - a.y) >= 3 * field.fwhm && twin_in_image(a, m, px, py)) paired[i] = 1;
+      if (paired[i] || std::hypot(px - a.x, py - a.y) < 3 * field.fwhm) continue;
+      if (!own) own = top_hat_about(a.x, a.y);
+      if (twin_in_image(a, *own, m, px, py)) paired[i] = 1;
     }
   }
   std::size_t k = 0;
