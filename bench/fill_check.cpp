@@ -14,7 +14,8 @@
 // Usage: fill_check PHOTO...   (prints one line per photograph and the totals;
 // FILL_OUT=DIR also writes each photograph's filled copy there, as a PNG;
 // FILL_HARMONIC=1 fills as before 2026-12-22, without holding the fill
-// under the photograph)
+// under the photograph; FILL_SMOOTH=1 as before 2026-12-24, without the
+// surroundings' texture)
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -68,6 +69,7 @@ int main(int argc, char** argv) {
       for (const neb::Star& s : stars.stars) std::printf("  star %.1f %.1f peak %.3f radius %.1f\n", s.x, s.y, s.peak, s.radius);
     Image filled = img;
     neb::inpaint(filled, stars.mask(), !std::getenv("FILL_HARMONIC"));
+    if (!std::getenv("FILL_HARMONIC") && !std::getenv("FILL_SMOOTH")) neb::match_texture(filled, img, stars.mask());
     if (const char* dir = std::getenv("FILL_OUT")) {
       for (const auto& [im, tag] : {std::pair{&img, "_sky_subtracted.png"}, std::pair{&filled, "_filled.png"}}) {
         Image shown = *im;

@@ -538,6 +538,90 @@ TEST(Stars, FillFollowsItsRimNotAShellNearby) {
   EXPECT_LT(worst, 0.005f) << "the fill strays from the interior's 0.05";
 }
 
+TEST(Stars, FillTakesTheTextureOfItsSurroundings) {
+  // Stars on grainy nebula (issue #23 item 3): a level of 0.3 with white
+  // noise of σ 0.02, and faint speckles of 0.05 on one pixel in 40. The
+  // harmonic fill is smooth, a blotch on the grain; match_texture gives
+  // each hole the grain of its surroundings. The grain is measured as a
+  // pixel less the mean of its 4 neighbours, inside the holes and on the
+  // untouched pixels between them; the level must stay.
+  const int n = 160;
+  std::mt19937 rng(7);
+  std::normal_distribution<float> noise(0.0f, 0.02f);
+  std::uniform_int_distribution<int> one_in(0, 39);
+  Image img(n, n, 1);
+  for (float& v : img.data) v = 0.3f + noise(rng) + (one_in(rng) == 0 ? 0.05f : 0.0f);
+  std::vector<std::uint8_t> hole(std::size_t(n) * n, 0);
+  for (int k = 0; k < 9; ++k) {
+    const double x = 32 + 48 * (k % 3), y = 32 + 48 * (k / 3), radius = 3 + k;
+    for (int r = 0; r < n; ++r)
+      for (int c = 0; c < n; ++c)
+        if (std::hypot(c - x, r - y) <= radius) {
+          hole[std::size_t(r) * n + c] = 1;
+          img.at(c, r) += float(0.8 * std::exp(-std::pow(std::hypot(c - x, r - y) / 2, 2)));  // the star
+        }
+  }
+  std::vector<std::uint8_t> near(hole.size(), 0);  // within 3 px of a hole (inpaint fills 2 px about each)
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      for (int dr = -3; dr <= 3; ++dr)
+        for (int dc = -3; dc <= 3; ++dc)
+          if (r + dr >= 0 && r + dr < n && c + dc >= 0 && c + dc < n && hole[std::size_t(r + dr) * n + c + dc])
+            near[std::size_t(r) * n + c] = 1;
+  const auto grain = [&](const Image& im, bool inside) {
+    double s = 0, ss = 0, cnt = 0;
+    for (int r = 8; r < n - 8; ++r)
+      for (int c = 8; c < n - 8; ++c) {
+        const std::size_t i = std::size_t(r) * n + c;
+        if (inside ? !hole[i] : near[i] != 0) continue;
+        const double v = im.at(c, r), d = v - 0.25 * (im.at(c - 1, r) + im.at(c + 1, r) + im.at(c, r - 1) + im.at(c, r + 1));
+        s += v, ss += d * d, cnt += 1;
+      }
+    return std::pair{s / cnt, std::sqrt(ss / cnt)};
+  };
+  Image smooth = img;
+  inpaint(smooth, hole, true);
+  Image textured = smooth;
+  match_texture(textured, img, hole);
+  const auto [ring_level, ring_grain] = grain(img, false);
+  const auto [smooth_level, smooth_grain] = grain(smooth, true);
+  const auto [level, fill_grain] = grain(textured, true);
+  EXPECT_LT(smooth_grain, 0.3 * ring_grain) << "the harmonic fill was expected smooth";
+  EXPECT_GT(fill_grain, 0.75 * ring_grain) << "the fills stay smoother than the nebula about them";
+  EXPECT_LT(fill_grain, 1.3 * ring_grain) << "the fills are grainier than the nebula about them";
+  EXPECT_NEAR(level, ring_level, 0.005) << "the texture moved the fills' level";
+  for (std::size_t i = 0; i < hole.size(); ++i) {
+    if (!near[i]) {
+      ASSERT_EQ(textured.data[i], smooth.data[i]) << "a pixel outside the fills changed";
+    }
+  }
+  // Dark sky, its noise clipped at 0 (as a processed photograph's is),
+  // with faint stars left in it (0.05 on one pixel in 40): the fills stay
+  // near black, with no speck a star count would find (a rise is at most
+  // the fill's own level).
+  Image sky(n, n, 1);
+  for (float& v : sky.data) v = std::max(0.0f, 0.5f * noise(rng)) + (one_in(rng) == 0 ? 0.05f : 0.0f);
+  Image sky_filled = sky;
+  inpaint(sky_filled, hole, true);
+  Image sky_textured = sky_filled;
+  match_texture(sky_textured, sky, hole);
+  float speck = 0;
+  for (std::size_t i = 0; i < hole.size(); ++i)
+    if (hole[i]) speck = std::max(speck, sky_textured.data[i] - sky_filled.data[i]);
+  EXPECT_LT(speck, 0.01f) << "a fill on dark sky took a speck of its grain";  // 0.0077; 0.0117 unbounded
+  // A smooth nebula has no grain to give.
+  Image flat(n, n, 1);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) flat.at(c, r) = float(0.2 + 0.001 * c);
+  Image flat_filled = flat;
+  inpaint(flat_filled, hole, true);
+  Image flat_textured = flat_filled;
+  match_texture(flat_textured, flat, hole);
+  float moved = 0;
+  for (std::size_t i = 0; i < hole.size(); ++i) moved = std::max(moved, std::abs(flat_textured.data[i] - flat_filled.data[i]));
+  EXPECT_LT(moved, 1e-4f) << "texture was added to a smooth nebula's fill";
+}
+
 TEST(Stars, EachFillSettlesOnItsOwn) {
   // The harmonic relaxation stops per hole (each 4-connected part of the
   // footprints), so a small star's fill is the same, to the bit, beside a

@@ -567,11 +567,15 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
       for (std::size_t i = 0; i < mask.size(); ++i) out.kept_star_mask[i] = before.owner[i] != 0 && !mask[i];
     }
     out.stars_removed = int(stars.stars.size());
-    // The starless image serves unless a central star stays.
+    // The starless image serves unless a central star stays; the fills
+    // then take their surroundings' grain.
+    Image filled = img;
     if (out.stars_removed == out.stars_found)
-      img = starless;
+      filled = starless;
     else
-      inpaint(img, mask, true);
+      inpaint(filled, mask, true);
+    match_texture(filled, img, mask);
+    img = std::move(filled);
   }
   out.cleaned = img;
 

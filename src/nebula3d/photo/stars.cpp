@@ -840,6 +840,166 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
   }
 }
 
+void match_texture(Image& filled, const Image& photo, const std::vector<std::uint8_t>& mask) {
+  const int w = filled.width, h = filled.height, nc = filled.channels;
+  cv::Mat m(h, w, CV_8U, const_cast<std::uint8_t*>(mask.data()));
+  if (cv::countNonZero(m) == 0) return;
+  cv::Mat grown, wings;  // what inpaint filled (the footprints and 2 px about them), and 3 px more
+  cv::dilate(m, grown, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
+  cv::dilate(grown, wings, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7)));
+  // The texture is taken only clear of the fills and of the stars' last
+  // wings about them (which are the stars' colour, not the nebula's).
+  cv::Mat clear(h, w, CV_32F);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) clear.at<float>(r, c) = wings.at<std::uint8_t>(r, c) ? 0.0f : 1.0f;
+  // The fine texture per channel: the image less its 2 px blur (the scale
+  // of a faint star and of the grain, what the harmonic fill lacks). The
+  // blur is taken over the filled image, whose fills continue their
+  // surroundings smoothly, so that a gradient's blur is the gradient beside
+  // a hole too (a normalized convolution of the untouched pixels alone is
+  // one-sided there, and took the gradient for grain).
+  constexpr double kScale = 2;
+  std::vector<cv::Mat> fine(static_cast<std::size_t>(nc));
+  for (int ch = 0; ch < nc; ++ch) {
+    Image plane = filled.channel(ch);
+    const cv::Mat p(h, w, CV_32F, plane.data.data());
+    cv::Mat blur;
+    cv::GaussianBlur(p, blur, cv::Size(0, 0), kScale);
+    fine[std::size_t(ch)] = (p - blur).mul(clear);
+  }
+  // The bound of inpaint(…, under_the_image): the photograph's largest value within 1 px.
+  Image ceiling = photo;
+  {
+    cv::Mat all(h, w, CV_32FC(photo.channels), ceiling.data.data());
+    cv::dilate(all, all, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  }
+  cv::Mat part;
+  const int parts = cv::connectedComponents(grown, part, 8, CV_32S);
+  std::vector<std::vector<int>> holes(std::size_t(std::max(0, parts - 1)));
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c)
+      if (const int k = part.at<int>(r, c); k > 0) holes[std::size_t(k - 1)].push_back(r * w + c);
+  // A texture's spread per channel: its RMS about its mean.
+  struct Spread {
+    std::vector<double> s, ss;
+    double n = 0;
+    explicit Spread(int channels) : s(std::size_t(channels)), ss(std::size_t(channels)) {}
+    void add(const std::vector<cv::Mat>& f, int r, int c) {
+      for (std::size_t ch = 0; ch < f.size(); ++ch) {
+        const double v = f[ch].at<float>(r, c);
+        s[ch] += v, ss[ch] += v * v;
+      }
+      n += 1;
+    }
+    double rms(std::size_t ch) const { return n < 8 ? 0.0 : std::sqrt(std::max(0.0, ss[ch] / n - (s[ch] / n) * (s[ch] / n))); }
+  };
+  const std::int64_t n_holes = std::int64_t(holes.size());
+#pragma omp parallel for schedule(dynamic, 4)
+  for (std::int64_t k = 0; k < n_holes; ++k) {
+    const std::vector<int>& hole = holes[std::size_t(k)];
+    int r0 = h, r1 = -1, c0 = w, c1 = -1;
+    for (int q : hole) {
+      r0 = std::min(r0, q / w), r1 = std::max(r1, q / w);
+      c0 = std::min(c0, q % w), c1 = std::max(c1, q % w);
+    }
+    // The texture about the hole: the clear pixels within 8 px of its box.
+    // Its spread asked of the source, per channel, is the RMS but at most
+    // three robust σ (the MAD's): a kept star's core or a bright edge
+    // beside a hole (the spikes of a central star are filled beside its
+    // core) would otherwise ask for a patch as wild as itself.
+    Spread about(nc);
+    std::vector<std::vector<float>> about_values(static_cast<std::size_t>(nc + 1));  // per channel, then their mean
+    for (int r = std::max(0, r0 - 8); r <= std::min(h - 1, r1 + 8); ++r)
+      for (int c = std::max(0, c0 - 8); c <= std::min(w - 1, c1 + 8); ++c)
+        if (clear.at<float>(r, c) > 0) {
+          about.add(fine, r, c);
+          float m = 0;
+          for (int ch = 0; ch < nc; ++ch) {
+            about_values[std::size_t(ch)].push_back(fine[std::size_t(ch)].at<float>(r, c));
+            m += about_values[std::size_t(ch)].back() / float(nc);
+          }
+          about_values.back().push_back(m);
+        }
+    const auto robust_sd = [](std::vector<float> v) {
+      if (v.size() < 8) return 0.0;
+      const float med = float(median_of(v));
+      for (float& x : v) x = std::abs(x - med);
+      return 1.4826 * median_of(std::move(v));
+    };
+    std::vector<double> want(static_cast<std::size_t>(nc));
+    bool grainy = false;
+    for (int ch = 0; ch < nc; ++ch) {
+      want[std::size_t(ch)] = std::min(about.rms(std::size_t(ch)), 3 * robust_sd(about_values[std::size_t(ch)]));
+      grainy |= want[std::size_t(ch)] > 0;
+    }
+    if (!grainy) continue;
+    // A source pixel standing more than 3 robust σ out is a faint star's
+    // peak or a knot's, and is brought down to 3σ, so that the fills do not
+    // hold point sources of their own.
+    const float bump = float(3 * robust_sd(std::move(about_values.back())));
+    // The source: the hole's shape moved to a nearby clear place, with each
+    // channel's spread nearest the hole's surroundings' (so that a patch
+    // holding an edge or another colour's grain is not taken).
+    const int span = std::max(r1 - r0, c1 - c0) + 1;
+    const int edge = std::min({6, h / 8, w / 8});  // the blur's reach into the image's border
+    int best_dr = 0, best_dc = 0;
+    double best = 1e300, best_gain = 0;
+    for (double reach : {1.0, 1.5, 2.0, 3.0, 4.0}) {
+      const double dist = reach * (span + 8);
+      for (int a = 0; a < 16; ++a) {
+        const int dr = int(std::lround(dist * std::sin(a * kPi / 8))), dc = int(std::lround(dist * std::cos(a * kPi / 8)));
+        if (r0 + dr < edge || r1 + dr >= h - edge || c0 + dc < edge || c1 + dc >= w - edge) continue;
+        Spread source(nc);
+        std::size_t blocked = 0;  // source pixels near fills (no texture there)
+        for (int q : hole) {
+          const int r = q / w + dr, c = q % w + dc;
+          if (clear.at<float>(r, c) == 0) {
+            if (++blocked * 3 > hole.size()) break;
+          } else {
+            source.add(fine, r, c);
+          }
+        }
+        if (blocked * 3 > hole.size()) continue;
+        double cost = 0.05 * reach + 2.0 * double(blocked) / double(hole.size()), gain = 1;
+        for (int ch = 0; ch < nc && cost < 1e300; ++ch) {
+          const double asked = want[std::size_t(ch)], have = source.rms(std::size_t(ch));
+          if (asked > 0 && have > 0) {
+            cost += std::abs(std::log(have / asked)) / nc;
+            gain = std::min(gain, asked / have);
+          } else if (asked != have) {
+            cost = 1e300;
+          }
+        }
+        if (cost < best) best = cost, best_dr = dr, best_dc = dc, best_gain = gain;
+      }
+    }
+    if (best >= 1e300) continue;
+    std::vector<float> add(static_cast<std::size_t>(nc));
+    for (int q : hole) {
+      const int r = q / w, c = q % w;
+      // One factor for all channels, the largest that keeps every channel's
+      // dip within half its fill's level and its rise within the level and
+      // under the ceiling. Clipping each channel on its own coloured the
+      // grain (a channel's dip held at 0 on dark sky while another rose);
+      // dips to black showed as dark specks on NGC 2346's lobes; and on
+      // dark sky, where the fill is near black, a speck of grain is what the
+      // eye (and compare's star count, on the displayed values) takes for a
+      // faint star that was left (4 of NGC 2346's 163 without the bound).
+      float keep = float(best_gain), mean = 0;
+      for (int ch = 0; ch < nc; ++ch) mean += fine[std::size_t(ch)].at<float>(r + best_dr, c + best_dc) / float(nc);
+      if (keep * std::abs(mean) > bump) keep = bump / std::abs(mean);
+      for (int ch = 0; ch < nc; ++ch) {
+        const float v = filled.at(c, r, ch), t = fine[std::size_t(ch)].at<float>(r + best_dr, c + best_dc);
+        add[std::size_t(ch)] = t;
+        const float room = t < 0 ? 0.5f * v : std::min(v, ceiling.at(c, r, ch) - v);
+        if (std::abs(t) * keep > room) keep = std::max(0.0f, room / std::abs(t));
+      }
+      for (int ch = 0; ch < nc; ++ch)
+        filled.at(c, r, ch) = std::clamp(filled.at(c, r, ch) + keep * add[std::size_t(ch)], 0.0f, ceiling.at(c, r, ch));
+    }
+  }
+}
+
 int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, std::optional<double> axis_angle) {
   const double area = double(field.width) * field.height;
   // The reflections that map the nebula onto itself, in (column, row)
@@ -965,7 +1125,10 @@ int remove_stars(Image& img, const StarOptions& options, std::optional<std::pair
   StarField field = detect_stars(img, options);
   const std::vector<std::uint8_t> mask =
       keep_centre ? keep_central_star(field, img, keep_centre->first, keep_centre->second) : field.mask();
-  inpaint(img, mask, true);
+  Image filled = img;
+  inpaint(filled, mask, true);
+  match_texture(filled, img, mask);
+  img = std::move(filled);
   return int(field.stars.size());
 }
 

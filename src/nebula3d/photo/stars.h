@@ -122,6 +122,23 @@ std::vector<std::uint8_t> keep_central_star(StarField& field, const Image& img, 
 // solved (projected SOR). Test: Stars.FillAcrossAnEdgeStaysUnderThePhotograph.
 void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_image = false);
 
+// Gives the fills of `inpaint(filled, mask, true)` the fine texture of
+// their surroundings (issue #23 item 3): a harmonic fill is smooth, and on
+// grainy nebula or in a field of faint stars it shows as a blotch. Each hole
+// (a footprint and the 2 px about it that inpaint fills) takes the fine
+// texture (the image less its 2 px blur) of the same shape moved to a
+// nearby place clear of fills and of the stars' wings about them, from 16
+// directions at 1–4 times its span: the place whose spread per channel is
+// nearest that of the clear pixels about the hole (their RMS, at most 3
+// robust σ), scaled down to it, never up. All channels take the same place
+// and one factor per pixel, so the grain keeps its colour. A pixel of the
+// source more than 3 robust σ out (a faint star's peak) is brought down to
+// 3σ; a dip is at most half the fill's level and a rise at most the level,
+// so dark sky takes no specks; and the result stays at or under `photo`
+// (the image before the fill, its largest value within 1 px), as the fill
+// does. Test: Stars.FillTakesTheTextureOfItsSurroundings.
+void match_texture(Image& filled, const Image& photo, const std::vector<std::uint8_t>& mask);
+
 // Detects and removes the stars; returns the number removed.
 int remove_stars(Image& img, const StarOptions& options = {},
                  std::optional<std::pair<double, double>> keep_centre = {});
