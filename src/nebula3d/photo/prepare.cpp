@@ -569,11 +569,8 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
     out.stars_removed = int(stars.stars.size());
     // The starless image serves unless a central star stays; the fills
     // then take their surroundings' grain.
-    Image filled = img;
-    if (out.stars_removed == out.stars_found)
-      filled = starless;
-    else
-      inpaint(filled, mask, true);
+    Image filled = out.stars_removed == out.stars_found ? starless : img;
+    if (out.stars_removed != out.stars_found) inpaint(filled, mask, true);
     match_texture(filled, img, mask);
     img = std::move(filled);
   }
