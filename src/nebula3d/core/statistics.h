@@ -2,6 +2,7 @@
 // steps). The vector is taken by value: nth_element reorders it.
 #pragma once
 #include <algorithm>
+#include <cmath>
 #include <vector>
 
 namespace neb {
@@ -19,6 +20,14 @@ inline double percentile_of(std::vector<float> v, double p) {
   const auto k = v.begin() + std::ptrdiff_t(std::min(v.size() - 1, std::size_t(p / 100.0 * double(v.size() - 1))));
   std::nth_element(v.begin(), k, v.end());
   return *k;
+}
+
+// The noise σ of a sample by its median absolute deviation about `median`
+// (its median, or a level found otherwise): 1.4826 MAD, the σ of a normal
+// distribution's MAD.
+inline double mad_sigma_of(std::vector<float> v, double median) {
+  for (float& x : v) x = std::abs(x - float(median));
+  return 1.4826 * median_of(std::move(v));
 }
 
 }  // namespace neb

@@ -94,11 +94,8 @@ std::vector<float> estimate_background(const Image& img, double frame, std::vect
         if (r < f || r >= img.height - f || c < f || c >= img.width - f) v.push_back(img.at(c, r, ch));
     double med = 0, sigma = 0;
     for (int round = 0; round < 5; ++round) {
-      std::vector<float> w = v;
-      med = median_of(w);
-      std::vector<float> dev;
-      for (float x : v) dev.push_back(std::abs(x - float(med)));
-      sigma = 1.4826 * median_of(dev);
+      med = median_of(v);
+      sigma = mad_sigma_of(v, med);
       std::vector<float> kept;
       for (float x : v)
         if (std::abs(x - med) <= 3 * sigma) kept.push_back(x);

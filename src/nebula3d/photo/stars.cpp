@@ -588,9 +588,7 @@ std::vector<std::uint8_t> spike_mask(const Image& img, const Star& star, double 
     profile[std::size_t(k)] = float(median_of(along));
   }
   const double level = median_of(profile);
-  std::vector<float> dev(profile.size());
-  for (std::size_t k = 0; k < profile.size(); ++k) dev[k] = std::abs(profile[k] - float(level));
-  const double spread = 1.4826 * median_of(dev);
+  const double spread = mad_sigma_of(profile, level);
   const double threshold = std::max(level + 8 * spread, 3 * sigma);
   const auto at = [&](int k) { return profile[std::size_t(((k % m) + m) % m)]; };
   std::vector<int> peaks;
@@ -920,12 +918,7 @@ void match_texture(Image& filled, const Image& photo, const std::vector<std::uin
           }
           about_values.back().push_back(m);
         }
-    const auto robust_sd = [](std::vector<float> v) {
-      if (v.size() < 8) return 0.0;
-      const float med = float(median_of(v));
-      for (float& x : v) x = std::abs(x - med);
-      return 1.4826 * median_of(std::move(v));
-    };
+    const auto robust_sd = [](std::vector<float> v) { return v.size() < 8 ? 0.0 : mad_sigma_of(v, median_of(v)); };
     std::vector<double> want(static_cast<std::size_t>(nc));
     bool grainy = false;
     for (int ch = 0; ch < nc; ++ch) {
