@@ -691,6 +691,28 @@ void keep_stars_near(StarField& field, double x, double y, double radius) {
   keep_stars_if(field, [&](const Star& s) { return !near_point(s, x, y, radius); });
 }
 
+namespace {
+
+// What a star fill replaces: the footprints and 2 px about them (a star's
+// last wing). inpaint fills it, and match_texture gives it its grain.
+cv::Mat fill_region(const cv::Mat& footprints) {
+  cv::Mat grown;
+  cv::dilate(footprints, grown, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
+  return grown;
+}
+
+// The bound of a fill held under the photograph: its largest value within
+// 1 px (3 × 3, per channel), so that the noise's low pixels do not pull the
+// fill down.
+Image fill_ceiling(const Image& photo) {
+  Image ceiling = photo;
+  cv::Mat all(photo.height, photo.width, CV_32FC(photo.channels), ceiling.data.data());
+  cv::dilate(all, all, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  return ceiling;
+}
+
+}  // namespace
+
 void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_image) {
   cv::Mat m(img.height, img.width, CV_8U, const_cast<std::uint8_t*>(mask.data()));
   if (cv::countNonZero(m) == 0) return;
@@ -699,13 +721,8 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
   // themselves, 11 % of the gallery's 3046 fills were more than 1σ darker
   // or lighter than the ring about them (bench/fill_check), against 0.4 %
   // unbounded and 0.2 % with this.
-  Image ceiling = under_the_image ? img : Image();
-  if (under_the_image) {
-    cv::Mat all(img.height, img.width, CV_32FC(img.channels), ceiling.data.data());
-    cv::dilate(all, all, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));  // per channel
-  }
-  cv::Mat grown;  // the footprints and 2 px about them (a star's last wing)
-  cv::dilate(m, grown, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
+  const Image ceiling = under_the_image ? fill_ceiling(img) : Image();
+  const cv::Mat grown = fill_region(m);
   // Multi-scale normalized convolution (Knutsson & Westin 1993): a hole's
   // pixel takes the Gaussian-weighted mean of the valid pixels around it, at
   // the finest scale whose window holds enough of them (a quarter of its
@@ -842,8 +859,8 @@ void match_texture(Image& filled, const Image& photo, const std::vector<std::uin
   const int w = filled.width, h = filled.height, nc = filled.channels;
   cv::Mat m(h, w, CV_8U, const_cast<std::uint8_t*>(mask.data()));
   if (cv::countNonZero(m) == 0) return;
-  cv::Mat grown, wings;  // what inpaint filled (the footprints and 2 px about them), and 3 px more
-  cv::dilate(m, grown, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
+  const cv::Mat grown = fill_region(m);  // what inpaint filled
+  cv::Mat wings;                         // and 3 px more
   cv::dilate(grown, wings, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7)));
   // The texture is taken only clear of the fills and of the stars' last
   // wings about them (which are the stars' colour, not the nebula's).
@@ -865,12 +882,7 @@ void match_texture(Image& filled, const Image& photo, const std::vector<std::uin
     cv::GaussianBlur(p, blur, cv::Size(0, 0), kScale);
     fine[std::size_t(ch)] = (p - blur).mul(clear);
   }
-  // The bound of inpaint(…, under_the_image): the photograph's largest value within 1 px.
-  Image ceiling = photo;
-  {
-    cv::Mat all(h, w, CV_32FC(photo.channels), ceiling.data.data());
-    cv::dilate(all, all, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
-  }
+  const Image ceiling = fill_ceiling(photo);  // the bound of inpaint(…, under_the_image)
   cv::Mat part;
   const int parts = cv::connectedComponents(grown, part, 8, CV_32S);
   std::vector<std::vector<int>> holes(std::size_t(std::max(0, parts - 1)));
