@@ -681,6 +681,8 @@ class ScheduleRun {
       lv.constraint_seconds += r.constraint_seconds;
     }
     done_ += o.iterations;
+    if (l == 0 && !s_.hold && o.iterations > 0 && lv.bop && o.emission_radius > 0 && !starts_.empty())
+      hold_beyond_ball(con, starts_[0], o.emission_radius);
     report.iterations = o.iterations;
     report.constraint_residual = residual_;
     if (l > 0) {
@@ -694,6 +696,33 @@ class ScheduleRun {
     lv.seconds += seconds;
     report.seconds = seconds;
     return report;
+  }
+
+  // Without a hold level, FISTA's answer at N is the result, and FISTA keeps
+  // it inside the emission ball. The light that the Earth view has beyond
+  // the ball (the box's corners: sky noise, a faint field, a cluster's glow)
+  // then has no voxel to go to, and the Earth view misses it: a noisy 96²
+  // shell at 64³ was 0.103 from its input as reconstructed, the star
+  // cluster NGC 6025 at 48³ 0.41, where every run with a hold level was
+  // within 0.001. The hold level keeps the inversion beyond the ball and
+  // holds it; so does this: the inversion goes back beyond the ball, and a
+  // last iteration's constraint steps hold the whole to the Earth view.
+  // Test: pipeline_test Jobs.EarthViewHeldBeyondTheEmissionBall.
+  void hold_beyond_ball(const EqualityConstraint& con, const Field& start, double radius) {
+    const std::vector<std::uint8_t> inside = ball_mask(x_, radius);
+    float* x = x_.data();
+    const float* s = start.data();
+    for (std::size_t i = 0; i < inside.size(); ++i)
+      if (!inside[i]) x[i] += s[i];
+    x_.zero_halo();
+    Field work = x_;
+    const auto tc = clock::now();
+    residual_ = enforce_constraint(con, x_, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
+    s_.levels[0].constraint_seconds += seconds_since(tc);
+    progress_.message(fmt::format("{}beyond the emission ball, the inversion held to the Earth view: |Bx-c|/|c| = {:.3g}",
+                                  label_, residual_));
+    log_.push_back({{"channel", ch_}, {"level_size", x_.geometry().size.x}, {"beyond_ball", true},
+                    {"constraint_residual", residual_}});
   }
 
   // One FISTA iteration's progress line and log entry.
