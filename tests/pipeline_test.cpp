@@ -292,6 +292,34 @@ TEST(Stars, KnotsOnAThinRingKept) {
   EXPECT_LE(found(knots), 1);
 }
 
+// A thin noisy ring in an image where nothing clips (a synthetic shell, or a
+// photograph exposed below its stars' clipping): its brightest grain lies
+// within 5 % of the image's maximum, and was taken for clipped stars, whose
+// tests skip the PSF's. Five such blobs were filled on a shell 56 px across
+// (its Earth view 0.36 from the photograph), 6 on this ring. Where the
+// maximum is no clip, a peak within 5 % of it is saturated only where it
+// stands alone: the ring keeps its grain, and PSF-sized field stars as
+// bright as the ring are still found.
+TEST(Stars, UnclippedCrestIsNotSaturated) {
+  const int n = 96;
+  Image img = ring_image(n, 24, 1.0, 0.8, 5);
+  std::mt19937 rng(3);
+  std::normal_distribution<float> noise(0.0f, 1.0f);
+  for (float& v : img.data) v += (0.003f + 0.04f * v) * noise(rng);  // photon-like: σ 0.035 on the crest
+  std::vector<std::pair<double, double>> field;
+  for (int k = 0; k < 8; ++k) {
+    field.push_back({10.0 + 10 * k, k % 2 ? 8.0 : 88.0});
+    add_star(img, field.back().first, field.back().second, 0.6, 1.1);
+  }
+  for (float& v : img.data) v = std::round(std::clamp(v, 0.0f, 1.0f) * 255) / 255;  // 8 bits, as a PNG
+  ASSERT_LT(*std::max_element(img.data.begin(), img.data.end()), 1.0f);
+  const StarField sf = detect_stars(img);
+  int on_ring = 0;
+  for (const Star& s : sf.stars) on_ring += std::abs(std::hypot(s.x - n / 2.0, s.y - n / 2.0) - 24) < 4;
+  EXPECT_EQ(on_ring, 0);
+  EXPECT_GE(stars_found_near(sf, field, 2.5), 7);
+}
+
 // Bumps on the dark fringe just outside a bright nebula's edge (IC 418's rim
 // ends in stellarium's 256² image): PSF-wide, isolated by the ring test (the
 // nebula fills a minority of it) and on dark sky, they passed as stars, and

@@ -122,6 +122,22 @@ class StarDetector {
     // Saturation: the linear maximum (8-bit photographs clip stars at 1).
     double lmin = 0;
     cv::minMaxLoc(L_, &lmin, &saturation_);
+    // A star's clipped core is a plateau at that maximum, which is the
+    // format's white or near it (a processed photograph's stars clip there;
+    // stellarium's photographs peak at 0.76–1.0 of white in linear
+    // luminance, and those below 0.9 have 3 or more pixels at it, or 20 or
+    // more within 2 % of it). Where the maximum is below 0.9, fewer than 3
+    // pixels reach it and fewer than 10 come within 2 % of it, nothing
+    // clipped (clipped_ false; 9 of stellarium's 555, DSS plates and the
+    // SMC's). There the brightest pixel may still be a star's unclipped
+    // peak (NGC 6914's), or the nebula's own crest: the saturated tests
+    // (within 5 % of the maximum; they skip the PSF's) took the noisy crest
+    // of a thin synthetic shell, 5 blobs of its brightest grain, for stars
+    // and filled them (its Earth view 0.36 from the photograph, 0.07 with
+    // none taken). So in such an image a peak counts as saturated only
+    // where it stands alone (stands_alone). Test: Stars.UnclippedCrestIsNotSaturated.
+    clipped_ = saturation_ >= 0.9 || cv::countNonZero(L_ >= (1 - 1e-4) * saturation_) >= 3 ||
+               cv::countNonZero(L_ >= 0.98 * saturation_) >= 10;
   }
 
   void run(StarField& field) {
@@ -133,7 +149,8 @@ class StarDetector {
     const double walk_limit = std::max(4.0, 6 * fwhm_);
     for (const auto& [peak, p] : seeds()) {
       if (taken_.at<std::uint8_t>(p.y, p.x)) continue;
-      const bool saturated = L_.at<float>(p.y, p.x) >= 0.95 * saturation_;
+      const bool saturated = L_.at<float>(p.y, p.x) >= 0.95 * saturation_ &&
+                             (clipped_ || stands_alone(p));
       if (saturated && !star_like_blob(blobs_.at<int>(p.y, p.x), true)) continue;
       double shown = 0;
       if (!point_like(p, saturated, walk_limit, shown)) continue;
@@ -148,7 +165,7 @@ class StarDetector {
     // the top-hat misses.
     for (int k = 1; k < blobs_n_; ++k) {
       const cv::Point p(int(std::lround(centres_.at<double>(k, 0))), int(std::lround(centres_.at<double>(k, 1))));
-      if (star_like_blob(k, false) && !taken_.at<std::uint8_t>(p.y, p.x))
+      if (star_like_blob(k, false) && !taken_.at<std::uint8_t>(p.y, p.x) && (clipped_ || stands_alone(p)))
         add_star(p, D_.at<float>(p.y, p.x), std::sqrt(stats_.at<int>(k, cv::CC_STAT_AREA) / kPi), true);
     }
     // 5. Bright stars that do not clip. A processed photograph compresses a
@@ -190,6 +207,14 @@ class StarDetector {
   }
 
  private:
+  // An unclipped peak brighter than everything about it: the linear
+  // luminance 1.5 FWHM out (2 px at least) under half the peak's over 90 % of
+  // the ring. A star's unclipped core is; a noisy crest is not, since the
+  // crest crosses the ring and holds about a fifth of it at nearly its level.
+  bool stands_alone(cv::Point p) const {
+    return percentile_of(ring(L_, p.x, p.y, std::max(2.0, 1.5 * fwhm_)), 90) < 0.5 * L_.at<float>(p.y, p.x);
+  }
+
   // PSF scale: the half-maximum width, in linear light, of the brightest
   // unsaturated peaks on dark sky (chosen by their displayed significance;
   // not on a thin ridge either, whose maxima along it are as wide as the
@@ -469,6 +494,8 @@ class StarDetector {
   const double white_;
   cv::Mat L_, D_;
   double saturation_ = 0, fwhm_ = 0, sigma_ = 0;
+  // Whether the maximum is a clip (a saturated star's core), see above.
+  bool clipped_ = true;
   cv::Mat t_, t_linear_, ridge_, local_, taken_, halo_, blobs_, stats_, centres_;
   int blobs_n_ = 0;
   StarField* field_ = nullptr;
