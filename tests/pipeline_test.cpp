@@ -1640,51 +1640,64 @@ TEST(Jobs, KeptCentralStarIsHeldApartAsABall) {
   EXPECT_GT(near / all, 0.85);
 }
 
-TEST(Jobs, EarthViewHeldBeyondTheEmissionBall) {
-  // A spherical photograph small enough that FISTA runs at N itself (48 <
-  // the solve size 64: no hold level). FISTA keeps x inside the emission
-  // ball, so the light of the frame beyond it (here the sky's noise, σ 0.03
-  // beside a ring of 0.4) had no voxel to go to: the Earth view missed its
-  // prepared image by 0.083 (measured with the fix taken out; a noisy 96²
-  // shell at 64³ by 0.103, the star cluster NGC 6025 by 0.41). The inversion
-  // beyond the ball, held, gives the Earth view exactly, as the hold level
-  // does for larger N.
+TEST(Jobs, EarthViewHeldBeyondTheSupport) {
+  // A photograph small enough that FISTA runs at N itself (48 < the solve
+  // size 64: no hold level). The Earth view's constraint may fill empty
+  // voxels only inside its support ball, and a spherical run keeps FISTA's x
+  // inside its emission ball, so the light of the frame beyond it (the sky's
+  // noise, σ 0.03 beside a ring of 0.4) had no voxel to go to: the Earth view
+  // missed its prepared image by 0.083, measured with the fix taken out (a
+  // noisy 96² shell at 64³ by 0.103, the star cluster NGC 6025 by 0.41). The
+  // inversion beyond the support, held, gives the Earth view exactly, as the
+  // hold level does for larger N. On axial lobes FISTA leaves some light
+  // beyond the support and misses by 0.0011 alone; the held inversion came
+  // to 0.0034 there (the constraint's steps on this uncropped frame are not
+  // the exact projection), so FISTA's answer stays: the step never makes the
+  // Earth view worse. (A noisy bipolar 64² PNG at the defaults: 0.029 → 1e-7.)
   const int n = 48;
-  Image img = ring_image(n, 12, 2.0, 0.4, 7);
-  std::mt19937 rng(11);
-  std::normal_distribution<float> noise(0.0f, 0.03f);
-  for (float& v : img.data) v += noise(rng);
   const std::string dir = test::test_dir("pipeline_test_files");
-  write_fits_image(dir + "/noisy_ring.fits", img);
-  ReconstructionOptions o;
-  o.image = dir + "/noisy_ring.fits";
-  o.symmetry = "spherical";
-  o.views = 16;
-  o.iterations = 3;
-  o.final_inner = 2;
-  o.size = "48";
-  o.crop = "none";
-  o.quiet = true;
-  const Volume a = reconstruct(o, Comm::world(), {}).part.to_volume();
-  const PhotoJob pj = uncropped_photo_job(o.image, n, Symmetry::spherical);
-  ASSERT_EQ(a.geometry, pj.job.geometry);
-  const double ball = pj.job.options.emission_radius / pj.job.geometry.voxel_size;
-  ASSERT_GT(ball, 0.0);
-  const int m = pj.job.geometry.size.x;
-  double d2 = 0, p2 = 0, beyond = 0, all = 0;
-  for (int r = 0; r < m; ++r)
-    for (int c = 0; c < m; ++c) {
-      double sum = 0;
-      for (int k = 0; k < m; ++k)
-        sum += a.data[std::size_t(c) + std::size_t(m) * (std::size_t(m - 1 - r) + std::size_t(m) * std::size_t(k))];
-      const double want = pj.prepared.image.data[std::size_t(r) * m + std::size_t(c)];
-      d2 += (sum - want) * (sum - want);
-      p2 += want * want;
-      all += std::abs(want);
-      if (std::hypot(c - 0.5 * (m - 1), r - 0.5 * (m - 1)) > ball) beyond += std::abs(want);
-    }
-  EXPECT_GT(beyond / all, 0.05);  // the case: light beyond the ball
-  EXPECT_LT(std::sqrt(d2 / p2), 1e-3);
+  for (const Symmetry symmetry : {Symmetry::spherical, Symmetry::axial}) {
+    // A ring for the ball; for the axis, lobes along it, narrower across.
+    Image img = ring_image(n, 12, 2.0, 0.4, 7);
+    if (symmetry == Symmetry::axial)
+      for (int r = 0; r < n; ++r)
+        for (int c = 0; c < n; ++c) {
+          const double x = c - 23.5, y = r - 23.5;
+          img.at(c, r) = float(0.01 + 0.4 * std::exp(-(x * x / 18.0 + (std::abs(y) - 9) * (std::abs(y) - 9) / 30.0)) +
+                               0.2 * std::exp(-(x * x / 120.0 + y * y / 3.0)));
+        }
+    std::mt19937 rng(11);
+    std::normal_distribution<float> noise(0.0f, 0.03f);
+    for (float& v : img.data) v += noise(rng);
+    write_fits_image(dir + "/noisy_ring.fits", img);
+    ReconstructionOptions o;
+    o.image = dir + "/noisy_ring.fits";
+    o.symmetry = symmetry == Symmetry::spherical ? "spherical" : "axial";
+    o.views = 16;
+    o.size = "48";
+    o.crop = "none";
+    o.quiet = true;
+    const Volume a = reconstruct(o, Comm::world(), {}).part.to_volume();
+    const PhotoJob pj = uncropped_photo_job(o.image, n, symmetry);
+    ASSERT_EQ(a.geometry, pj.job.geometry);
+    const double ball = pj.job.support_radius / pj.job.geometry.voxel_size;
+    ASSERT_GT(ball, 0.0);
+    const int m = pj.job.geometry.size.x;
+    double d2 = 0, p2 = 0, beyond = 0, all = 0;
+    for (int r = 0; r < m; ++r)
+      for (int c = 0; c < m; ++c) {
+        double sum = 0;
+        for (int k = 0; k < m; ++k)
+          sum += a.data[std::size_t(c) + std::size_t(m) * (std::size_t(m - 1 - r) + std::size_t(m) * std::size_t(k))];
+        const double want = pj.prepared.image.data[std::size_t(r) * m + std::size_t(c)];
+        d2 += (sum - want) * (sum - want);
+        p2 += want * want;
+        all += std::abs(want);
+        if (std::hypot(c - 0.5 * (m - 1), r - 0.5 * (m - 1)) > ball) beyond += std::abs(want);
+      }
+    EXPECT_GT(beyond / all, 0.02) << o.symmetry;  // the case: light beyond the support ball
+    EXPECT_LT(std::sqrt(d2 / p2), symmetry == Symmetry::spherical ? 1e-4 : 2e-3) << o.symmetry;
+  }
 }
 
 TEST(Jobs, SupportBallStaysInsideTheCube) {

@@ -681,8 +681,8 @@ class ScheduleRun {
       lv.constraint_seconds += r.constraint_seconds;
     }
     done_ += o.iterations;
-    if (l == 0 && !s_.hold && o.iterations > 0 && lv.bop && o.emission_radius > 0 && !starts_.empty())
-      hold_beyond_ball(con, starts_[0], o.emission_radius);
+    if (l == 0 && !s_.hold && o.iterations > 0 && lv.bop && job_.support_radius > 0 && !starts_.empty())
+      hold_beyond_support(con, starts_[0]);
     report.iterations = o.iterations;
     report.constraint_residual = residual_;
     if (l > 0) {
@@ -698,31 +698,45 @@ class ScheduleRun {
     return report;
   }
 
-  // Without a hold level, FISTA's answer at N is the result, and FISTA keeps
-  // it inside the emission ball. The light that the Earth view has beyond
-  // the ball (the box's corners: sky noise, a faint field, a cluster's glow)
-  // then has no voxel to go to, and the Earth view misses it: a noisy 96²
-  // shell at 64³ was 0.103 from its input as reconstructed, the star
-  // cluster NGC 6025 at 48³ 0.41, where every run with a hold level was
-  // within 0.001. The hold level keeps the inversion beyond the ball and
-  // holds it; so does this: the inversion goes back beyond the ball, and a
-  // last iteration's constraint steps hold the whole to the Earth view.
-  // Test: pipeline_test Jobs.EarthViewHeldBeyondTheEmissionBall.
-  void hold_beyond_ball(const EqualityConstraint& con, const Field& start, double radius) {
-    const std::vector<std::uint8_t> inside = ball_mask(x_, radius);
-    float* x = x_.data();
+  // Without a hold level, FISTA's answer at N is the result. The Earth
+  // view's constraint may put light into empty voxels only inside its
+  // support (the ball, and an axial nebula's outline), and FISTA leaves the
+  // box's corners beyond it empty (a spherical run keeps x inside its
+  // emission ball; an axial one's τ = K·r is largest there). The light
+  // that the Earth view has there (sky noise, a faint field, a cluster's
+  // glow) then had no voxel to go to, and the Earth view missed it: a noisy
+  // 96² shell at 64³ by 0.103 from its input as reconstructed, a noisy
+  // bipolar 64² image by 0.029, the star cluster NGC 6025 at 48³ by 0.41,
+  // where every run with a hold level was within 0.001. The hold level
+  // keeps the inversion beyond the support and holds it; so does this:
+  // beyond the support x becomes the larger of itself and the inversion,
+  // and a last iteration's constraint steps hold the whole to the Earth view.
+  // Where FISTA's answer was the closer (a few 10⁻⁴ either way where
+  // nothing lay beyond the support: the constraint's steps there are not an
+  // exact projection), it stays.
+  // Test: pipeline_test Jobs.EarthViewHeldBeyondTheSupport.
+  void hold_beyond_support(const EqualityConstraint& con, const Field& start) {
+    const std::vector<std::uint8_t> reach = ball_taper(x_, job_.support_radius, job_.support_outline);
+    Field held = x_;
+    float* x = held.data();
     const float* s = start.data();
-    for (std::size_t i = 0; i < inside.size(); ++i)
-      if (!inside[i]) x[i] += s[i];
-    x_.zero_halo();
+    for (std::size_t i = 0; i < reach.size(); ++i)
+      if (!reach[i]) x[i] = std::max(x[i], s[i]);
+    held.zero_halo();
     Field work = x_;
     const auto tc = clock::now();
-    residual_ = enforce_constraint(con, x_, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
+    const double residual =
+        enforce_constraint(con, held, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
     s_.levels[0].constraint_seconds += seconds_since(tc);
-    progress_.message(fmt::format("{}beyond the emission ball, the inversion held to the Earth view: |Bx-c|/|c| = {:.3g}",
-                                  label_, residual_));
-    log_.push_back({{"channel", ch_}, {"level_size", x_.geometry().size.x}, {"beyond_ball", true},
-                    {"constraint_residual", residual_}});
+    const bool kept = residual_ < 0 || residual < residual_;
+    progress_.message(fmt::format("{}beyond the constraint's support, the inversion held to the Earth view: "
+                                  "|Bx-c|/|c| = {:.3g}{}", label_, residual, kept ? "" : " (FISTA's answer kept)"));
+    log_.push_back({{"channel", ch_}, {"level_size", x_.geometry().size.x}, {"beyond_support", true},
+                    {"constraint_residual", residual}, {"kept", kept}});
+    if (kept) {
+      x_ = std::move(held);
+      residual_ = residual;
+    }
   }
 
   // One FISTA iteration's progress line and log entry.
