@@ -728,12 +728,12 @@ class ScheduleRun {
     const double residual =
         enforce_constraint(con, held, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
     s_.levels[0].constraint_seconds += seconds_since(tc);
-    const bool kept = residual_ < 0 || residual < residual_;
+    const bool taken = residual_ < 0 || residual < residual_;
     progress_.message(fmt::format("{}beyond the constraint's support, the inversion held to the Earth view: "
-                                  "|Bx-c|/|c| = {:.3g}{}", label_, residual, kept ? "" : " (FISTA's answer kept)"));
+                                  "|Bx-c|/|c| = {:.3g}{}", label_, residual, taken ? "" : " (FISTA's answer kept)"));
     log_.push_back({{"channel", ch_}, {"level_size", x_.geometry().size.x}, {"beyond_support", true},
-                    {"constraint_residual", residual}, {"kept", kept}});
-    if (kept) {
+                    {"constraint_residual", residual}, {"taken", taken}});
+    if (taken) {
       x_ = std::move(held);
       residual_ = residual;
     }
