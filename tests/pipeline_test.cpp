@@ -72,6 +72,19 @@ void add_star(Image& img, double x, double y, double peak, double sigma = 1.1) {
     }
 }
 
+// The Earth view of a one-channel cube of voxels: its column sums along z,
+// laid out as the prepared image is (row r from the top holds y = m − 1 − r).
+std::vector<double> earth_column_sums(const Volume& v) {
+  const int m = v.geometry.size.x;
+  std::vector<double> sums(std::size_t(m) * m, 0.0);
+  for (int r = 0; r < m; ++r)
+    for (int c = 0; c < m; ++c)
+      for (int k = 0; k < m; ++k)
+        sums[std::size_t(r) * m + std::size_t(c)] +=
+            v.data[std::size_t(c) + std::size_t(m) * (std::size_t(m - 1 - r) + std::size_t(m) * std::size_t(k))];
+  return sums;
+}
+
 // The photograph job of an image file, uncropped, at n³.
 PhotoJob uncropped_photo_job(const std::string& path, int n, Symmetry symmetry) {
   PhotoSetup setup;
@@ -1613,16 +1626,13 @@ TEST(Jobs, KeptCentralStarIsHeldApartAsABall) {
     return double(v.data[std::size_t(i) + std::size_t(m) * (std::size_t(j) + std::size_t(m) * std::size_t(k))]);
   };
   // The Earth view (column sums along z) against the prepared image with its star.
+  const std::vector<double> earth = earth_column_sums(a);
   double d2 = 0, p2 = 0;
-  for (int r = 0; r < m; ++r)
-    for (int c = 0; c < m; ++c) {
-      double sum = 0;
-      for (int k = 0; k < m; ++k) sum += at(a, c, m - 1 - r, k);
-      const std::size_t q = std::size_t(r) * m + std::size_t(c);
-      const double want = with.prepared.image.data[q] + with.prepared.kept_light.data[q];
-      d2 += (sum - want) * (sum - want);
-      p2 += want * want;
-    }
+  for (std::size_t q = 0; q < earth.size(); ++q) {
+    const double want = with.prepared.image.data[q] + with.prepared.kept_light.data[q];
+    d2 += (earth[q] - want) * (earth[q] - want);
+    p2 += want * want;
+  }
   EXPECT_LT(std::sqrt(d2 / p2), 4e-3);
   // From the side (sums along x): the star's light is what the two runs differ by.
   const Vec3 star = with.job.point_sources[0].centre;
@@ -1683,14 +1693,13 @@ TEST(Jobs, EarthViewHeldBeyondTheSupport) {
     const double ball = pj.job.support_radius / pj.job.geometry.voxel_size;
     ASSERT_GT(ball, 0.0);
     const int m = pj.job.geometry.size.x;
+    const std::vector<double> earth = earth_column_sums(a);
     double d2 = 0, p2 = 0, beyond = 0, all = 0;
     for (int r = 0; r < m; ++r)
       for (int c = 0; c < m; ++c) {
-        double sum = 0;
-        for (int k = 0; k < m; ++k)
-          sum += a.data[std::size_t(c) + std::size_t(m) * (std::size_t(m - 1 - r) + std::size_t(m) * std::size_t(k))];
-        const double want = pj.prepared.image.data[std::size_t(r) * m + std::size_t(c)];
-        d2 += (sum - want) * (sum - want);
+        const std::size_t q = std::size_t(r) * m + std::size_t(c);
+        const double want = pj.prepared.image.data[q];
+        d2 += (earth[q] - want) * (earth[q] - want);
         p2 += want * want;
         all += std::abs(want);
         if (std::hypot(c - 0.5 * (m - 1), r - 0.5 * (m - 1)) > ball) beyond += std::abs(want);

@@ -723,7 +723,7 @@ class ScheduleRun {
     for (std::size_t i = 0; i < reach.size(); ++i)
       if (!reach[i]) x[i] = std::max(x[i], s[i]);
     held.zero_halo();
-    Field work = x_;
+    Field work = s_.levels[0].domain();  // scratch, as measure_start's
     const auto tc = clock::now();
     const double residual =
         enforce_constraint(con, held, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
