@@ -8,6 +8,7 @@
 
 #include "bench_setup.h"
 #include "nebula3d/projectors/projection_operator.h"
+#include "nebula3d/schedule/multilevel.h"
 #include "nebula3d/solvers/fista.h"
 
 namespace {
@@ -38,6 +39,26 @@ void BM_FistaIteration(benchmark::State& state) {
 }
 
 BENCHMARK(BM_FistaIteration)->Arg(128)->Arg(256)->Iterations(1)->UseManualTime()->Unit(benchmark::kMillisecond);
+
+// The solve level's correction carried up from 64³ to N³ (the hold level's
+// carry-up, once per channel): plain trilinear weights (0) against side by
+// side within a ball of 0.93 N/2 (1).
+void BM_CarryUp(benchmark::State& state) {
+  const int n = int(state.range(0));
+  const VolumeGeometry f{{n, n, n}, 1.0}, c{{64, 64, 64}, n / 64.0};
+  Field coarse(c, Box3::whole(c)), fine(f, Box3::whole(f));
+  coarse.fill(1.0f);
+  const std::vector<std::uint8_t> cs = ball_taper(coarse, 0.465 * n), fs = ball_taper(fine, 0.465 * n);
+  for (auto _ : state) {
+    if (state.range(1))
+      prolong_by_side(coarse, cs, fine, fs);
+    else
+      prolong_field(coarse, fine, true);
+    benchmark::DoNotOptimize(fine.data());
+  }
+}
+
+BENCHMARK(BM_CarryUp)->Args({256, 0})->Args({256, 1})->Args({512, 0})->Args({512, 1})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

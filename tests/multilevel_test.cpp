@@ -118,6 +118,48 @@ TEST(Multilevel, ProlongationIsExactOnLinearFieldsAndRestrictionOnConstants) {
   for (int k = 0; k < c.size.z; ++k) EXPECT_FLOAT_EQ(back.at(1, 2, k), 3.0f);
 }
 
+// A correction that is a inside a ball and b outside it, carried up 8×
+// (64³ → 512³ in a run, 8³ → 64³ here): each fine voxel gets its own side's
+// value exactly, so the ball's edge is the fine grid's sphere. Plain
+// trilinear weights blend the two across a coarse voxel on a staircase of
+// the coarse grid's voxels, which the finer voxels inside the ball show.
+TEST(Multilevel, ProlongedBySideKeepsEachSidesValues) {
+  const VolumeGeometry g{{64, 64, 64}, 1.0}, c{{8, 8, 8}, 8.0};
+  const double radius = 22.0;
+  const float a = 2.0f, b = -0.5f, s = 1.0f;
+  Field coarse(c, Box3::whole(c));
+  for (int k = 0; k < 8; ++k)
+    for (int j = 0; j < 8; ++j)
+      for (int i = 0; i < 8; ++i) coarse.at(i, j, k) = norm(c.voxel_position(i, j, k)) <= radius ? a : b;
+  const std::vector<std::uint8_t> cs = ball_taper(coarse, radius);
+  Field side(g, Box3::whole(g)), plain(g, Box3::whole(g));
+  side.fill(s);
+  plain.fill(s);
+  const std::vector<std::uint8_t> fs = ball_taper(side, radius);
+  prolong_by_side(coarse, cs, side, fs);
+  prolong_field(coarse, plain, true);
+  int inside = 0, blended = 0;
+  for (int k = 0; k < 64; ++k)
+    for (int j = 0; j < 64; ++j)
+      for (int i = 0; i < 64; ++i) {
+        const bool in = fs[std::size_t(side.index(i, j, k))] != 0;
+        ASSERT_EQ(in, norm(g.voxel_position(i, j, k)) <= radius);
+        // Within the grid's outermost coarse centres (fine 4 … 59), where
+        // the halo takes no weight.
+        if (std::min({i, j, k}) < 4 || std::max({i, j, k}) > 59) continue;
+        EXPECT_NEAR(side.at(i, j, k), in ? s + a : s + b, 1e-5) << i << " " << j << " " << k;
+        inside += in;
+        blended += in && plain.at(i, j, k) < s + a - 0.1f;
+      }
+  EXPECT_GT(inside, 5000);
+  EXPECT_GT(blended, 1000);  // what plain weights do to the rim
+  // The sum is clipped at 0, as a correction on a start is.
+  Field low(g, Box3::whole(g));
+  prolong_by_side(coarse, cs, low, fs);
+  EXPECT_FLOAT_EQ(low.at(32, 32, 60), 0.0f);
+  EXPECT_FLOAT_EQ(low.at(32, 32, 32), a);
+}
+
 TEST(Multilevel, TauKeepsTheBalanceAtTheSameWorldPoint) {
   const VolumeGeometry g{{16, 16, 16}, 1.0};
   const VolumeGeometry c = coarser(g);

@@ -183,59 +183,106 @@ void restrict_field(const Field& fine, Field& coarse) {
   });
 }
 
-void prolong_field(const Field& coarse, Field& fine, bool add) {
-  const Box3 fb = fine.box();
-  const VolumeGeometry& cg = coarse.geometry();
-  const VolumeGeometry& fg = fine.geometry();
-  const Index3 n = cg.size;
-  // Fine voxel i lies at coarse grid coordinate (i − (N−1)/2)·h_f/h_c +
-  // (M−1)/2 ((i − ½)/2 for a ratio of 2): weights of the two coarse samples
-  // around it; a sample beyond the volume reads the halo (0).
-  struct Tap {
-    int i0;
-    float w0, w1;
-  };
-  const double ratio = fg.voxel_size / cg.voxel_size;
-  auto taps = [&](int lo, int hi, int size, int fine_size) {
-    std::vector<Tap> t;
-    for (int i = lo; i < hi; ++i) {
-      const double u = ratio == 0.5 ? (i - 0.5) / 2 : (i - 0.5 * (fine_size - 1)) * ratio + 0.5 * (size - 1);
-      const int i0 = int(std::floor(u));
-      const float f = float(u - i0);
-      if (i0 < -1 || i0 >= size) {
-        t.push_back({-1, 0.0f, 0.0f});  // beyond the coarse field: both taps on the halo
-        continue;
-      }
-      t.push_back({i0, 1 - f, f});
+namespace {
+
+// Fine voxel i lies at coarse grid coordinate (i − (N−1)/2)·h_f/h_c +
+// (M−1)/2 ((i − ½)/2 for a ratio of 2): the weights of the two coarse
+// samples around it; a sample beyond the volume reads the halo (0).
+struct Tap {
+  int i0;
+  float w0, w1;
+};
+
+std::vector<Tap> prolong_taps(int lo, int hi, int size, int fine_size, double ratio) {
+  std::vector<Tap> t;
+  for (int i = lo; i < hi; ++i) {
+    const double u = ratio == 0.5 ? (i - 0.5) / 2 : (i - 0.5 * (fine_size - 1)) * ratio + 0.5 * (size - 1);
+    const int i0 = int(std::floor(u));
+    const float f = float(u - i0);
+    if (i0 < -1 || i0 >= size) {
+      t.push_back({-1, 0.0f, 0.0f});  // beyond the coarse field: both taps on the halo
+      continue;
     }
-    return t;
-  };
-  const auto tx = taps(fb.lo.x, fb.hi.x, n.x, fg.size.x), ty = taps(fb.lo.y, fb.hi.y, n.y, fg.size.y),
-             tz = taps(fb.lo.z, fb.hi.z, n.z, fg.size.z);
-  // Separably: per fine slice the two coarse slices blended in z, per fine
-  // row that slab's two rows blended in y, then two taps per voxel along x
-  // (8 taps per voxel done directly were 7 % of a 512³ run).
-  const int sx = n.x + 2, sy = n.y + 2;  // coarse index −1 … n, the halo included
+    t.push_back({i0, 1 - f, f});
+  }
+  return t;
+}
+
+// The trilinear field of the coarse samples that `value(ci, cj, ck, out)`
+// gives (`width` floats each, the halo included: index −1 … n) at each of
+// fine's voxels, handed to `put(sum, fine voxel)`. Separably: per fine slice
+// the two coarse slices blended in z, per fine row that slab's two rows
+// blended in y, then two taps per voxel along x (8 taps per voxel done
+// directly were 7 % of a 512³ run).
+template <int width, class Value, class Put>
+void prolong_separably(const Field& coarse, Field& fine, Value&& value, Put&& put) {
+  const Box3 fb = fine.box();
+  const Index3 n = coarse.geometry().size;
+  const double ratio = fine.geometry().voxel_size / coarse.geometry().voxel_size;
+  const auto tx = prolong_taps(fb.lo.x, fb.hi.x, n.x, fine.geometry().size.x, ratio),
+             ty = prolong_taps(fb.lo.y, fb.hi.y, n.y, fine.geometry().size.y, ratio),
+             tz = prolong_taps(fb.lo.z, fb.hi.z, n.z, fine.geometry().size.z, ratio);
+  const int sx = n.x + 2, sy = n.y + 2;
   parallel_for(fb.extent().z, [&](std::int64_t kk) {
     const Tap z = tz[std::size_t(kk)];
-    std::vector<float> slab(std::size_t(sx) * sy), row(static_cast<std::size_t>(sx));
+    std::vector<float> slab(std::size_t(sx) * sy * width), row(std::size_t(sx) * width);
+    float a[width], b[width];
     for (int cj = -1; cj <= n.y; ++cj)
-      for (int ci = -1; ci <= n.x; ++ci)
-        slab[std::size_t(cj + 1) * sx + ci + 1] =
-            z.w0 * coarse.at(ci, cj, z.i0) + z.w1 * coarse.at(ci, cj, z.i0 + 1);
+      for (int ci = -1; ci <= n.x; ++ci) {
+        value(ci, cj, z.i0, a);
+        value(ci, cj, z.i0 + 1, b);
+        float* s = &slab[(std::size_t(cj + 1) * sx + ci + 1) * width];
+        for (int c = 0; c < width; ++c) s[c] = z.w0 * a[c] + z.w1 * b[c];
+      }
     for (int jj = 0; jj < fb.extent().y; ++jj) {
       const Tap y = ty[std::size_t(jj)];
-      const float* r0 = &slab[std::size_t(y.i0 + 1) * sx];
-      const float* r1 = r0 + sx;
-      for (int ci = 0; ci < sx; ++ci) row[std::size_t(ci)] = y.w0 * r0[ci] + y.w1 * r1[ci];
-      float* out = &fine.at(fb.lo.x, fb.lo.y + jj, fb.lo.z + int(kk));
+      const float* r0 = &slab[std::size_t(y.i0 + 1) * sx * width];
+      const float* r1 = r0 + std::size_t(sx) * width;
+      for (std::size_t q = 0; q < std::size_t(sx) * width; ++q) row[q] = y.w0 * r0[q] + y.w1 * r1[q];
+      const int j = fb.lo.y + jj, k = fb.lo.z + int(kk);
+      float* out = &fine.at(fb.lo.x, j, k);
       for (int ii = 0; ii < fb.extent().x; ++ii) {
         const Tap x = tx[std::size_t(ii)];
-        const float v = x.w0 * row[std::size_t(x.i0 + 1)] + x.w1 * row[std::size_t(x.i0 + 2)];
-        out[ii] = add ? std::max(0.0f, out[ii] + v) : v;
+        const float* p0 = &row[std::size_t(x.i0 + 1) * width];
+        const float* p1 = p0 + width;
+        float v[width];
+        for (int c = 0; c < width; ++c) v[c] = x.w0 * p0[c] + x.w1 * p1[c];
+        put(v, out[ii], fine.index(fb.lo.x + ii, j, k));
       }
     }
   });
+}
+
+}  // namespace
+
+void prolong_field(const Field& coarse, Field& fine, bool add) {
+  prolong_separably<1>(
+      coarse, fine, [&](int i, int j, int k, float* v) { v[0] = coarse.at(i, j, k); },
+      [add](const float* v, float& out, std::int64_t) { out = add ? std::max(0.0f, out + v[0]) : v[0]; });
+}
+
+void prolong_by_side(const Field& coarse, const std::vector<std::uint8_t>& coarse_side, Field& fine,
+                     const std::vector<std::uint8_t>& fine_side) {
+  require(coarse_side.size() == coarse.storage_size() && fine_side.size() == fine.storage_size(),
+          "prolong_by_side: a side mask is not its field's size");
+  // Per coarse sample: (c·m, m, c·(1 − m), 1 − m), m its side. The halo
+  // (c = 0) is outside, as plain weights read it beyond the grid's edge.
+  prolong_separably<4>(
+      coarse, fine,
+      [&](int i, int j, int k, float* v) {
+        const float c = coarse.at(i, j, k), m = coarse_side[std::size_t(coarse.index(i, j, k))] ? 1.0f : 0.0f;
+        v[0] = c * m;
+        v[1] = m;
+        v[2] = c * (1 - m);
+        v[3] = 1 - m;
+      },
+      [&](const float* v, float& out, std::int64_t at) {
+        const bool in = fine_side[std::size_t(at)] != 0;
+        const float w = in ? v[1] : v[3], sum = in ? v[0] : v[2];
+        // No coarse sample on this side among the eight: no correction.
+        const float c = w == 1.0f ? sum : w > 1e-6f ? sum / w : 0.0f;
+        out = std::max(0.0f, out + c);
+      });
 }
 
 }  // namespace neb

@@ -65,5 +65,16 @@ void restrict_field(const Field& fine, Field& coarse);
 // volume of the same world cube, any ratio) at fine's voxel centres; with
 // `add`, fine = max(0, fine + that field) (a correction on a start).
 void prolong_field(const Field& coarse, Field& fine, bool add = false);
+// fine = max(0, fine + the correction `coarse` prolonged side by side): each
+// fine voxel takes the trilinear weights of only those coarse samples on its
+// own side of a support (side ≠ 0: inside; each mask indexed as its field's
+// storage), renormalised. The support's edge then lies where the fine grid
+// puts it, not on the coarse grid's staircase: FISTA's emission ball at 64³,
+// carried up to 512³ by plain trilinear weights, left steps of 8 voxels on
+// the ball's rim (a frame-filling nebula's side views, docs/gallery.md
+// "The support's edge carried up"). Test: multilevel_test
+// Multilevel.ProlongedBySideKeepsEachSidesValues.
+void prolong_by_side(const Field& coarse, const std::vector<std::uint8_t>& coarse_side, Field& fine,
+                     const std::vector<std::uint8_t>& fine_side);
 
 }  // namespace neb

@@ -410,12 +410,18 @@ ImageStack level_data(const Level& lv, int ch) {
 
 // Carries a level's solution x up to the next finer grid `finer` (a zero
 // field there): the finer start plus this level's correction x − s, or x
-// alone without a start.
-void carry_up(Field& x, const Field* start_here, const Field* start_finer, Field& finer) {
+// alone without a start. With the constraint's supports of both grids
+// (`sides`: nonzero inside), the correction is carried side by side
+// (prolong_by_side), so that the support's edge is the finer grid's.
+void carry_up(Field& x, const Field* start_here, const Field* start_finer, Field& finer,
+              std::pair<const std::vector<std::uint8_t>*, const std::vector<std::uint8_t>*> sides = {}) {
   if (start_here) {
     for (std::size_t i = 0; i < x.storage_size(); ++i) x.data()[i] -= start_here->data()[i];
     if (start_finer != &finer) std::copy(start_finer->data(), start_finer->data() + finer.storage_size(), finer.data());
-    prolong_field(x, finer, true);
+    if (sides.first && sides.second)
+      prolong_by_side(x, *sides.first, finer, *sides.second);
+    else
+      prolong_field(x, finer, true);
     finer.zero_halo();
   } else {
     prolong_field(x, finer);
@@ -690,7 +696,8 @@ class ScheduleRun {
       // level's correction, or this level's solution alone.
       Field finer = s_.levels[l - 1].domain();
       carry_up(x_, starts_.empty() ? nullptr : &starts_[std::size_t(l)],
-               starts_.empty() ? nullptr : &starts_[std::size_t(l) - 1], finer);
+               starts_.empty() ? nullptr : &starts_[std::size_t(l) - 1], finer,
+               {support_of(lv, x_), support_of(s_.levels[l - 1], finer)});
     }
     const double seconds = seconds_since(t_level);
     lv.seconds += seconds;
@@ -739,6 +746,15 @@ class ScheduleRun {
     }
   }
 
+  // The constraint's support on a level's grid (its shared taper, made here
+  // if the constraint has not made it yet), laid out as `like`; null where
+  // the constraint has no support.
+  const std::vector<std::uint8_t>* support_of(Level& lv, const Field& like) const {
+    if (!lv.bop || !lv.taper || job_.support_radius <= 0 || job_.options.inner <= 0) return nullptr;
+    if (lv.taper->size() != like.storage_size()) *lv.taper = ball_taper(like, job_.support_radius, job_.support_outline);
+    return lv.taper.get();
+  }
+
   // One FISTA iteration's progress line and log entry.
   void record(int ch, const Level& lv, const std::string& prefix, int done, const IterationRecord& r) {
     std::string status = std::isfinite(r.objective)
@@ -775,7 +791,8 @@ class ScheduleRun {
       job_.initial(ch, fine);
       fine.zero_halo();
     }
-    carry_up(x_, starts_.empty() ? nullptr : &starts_[0], job_.initial ? &fine : nullptr, fine);
+    carry_up(x_, starts_.empty() ? nullptr : &starts_[0], job_.initial ? &fine : nullptr, fine,
+             {support_of(s_.levels[0], x_), support_of(hv, fine)});
     if (hv.bop) {
       const EqualityConstraint con = level_constraint(hv, ch, job_);
       if (hold_work_.storage_size() == 0) hold_work_ = hv.domain();
