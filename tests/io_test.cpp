@@ -551,7 +551,7 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   ps.columns = {{1, 2, 3, 4}, {0.5, 1, 1.5, 2}};
   s.point_sources = {ps};
   s.support_outline = {{0.6, 0.8, 0}, 0.5, {1, 2.5, 3}};
-  s.schedule = {true, 6, 2, 3, 64, 0, true, 0.25, "axial", 0.125, {1, 2, 3}, {0, 0, 1}};
+  s.schedule = {true, 6, 2, 3, 64, 0, true, 0.25, 4.0, 37.5, "axial", 0.125, {1, 2, 3}, {0, 0, 1}};
   s.solve_start = "start64.nrrd";
   s.pixel_weights = "weights.fits";
   write_views_file(dir + "/views.json", s);
@@ -579,6 +579,8 @@ TEST(ViewsFile, RoundTripAndRejectsBadViews) {
   EXPECT_EQ(back.schedule.final_inner, 0);
   EXPECT_TRUE(back.schedule.probe_power);
   EXPECT_EQ(back.schedule.depth_tilt, 0.25);
+  EXPECT_EQ(back.schedule.streak_guard, 4.0);
+  EXPECT_EQ(back.schedule.guard_radius, 37.5);
   EXPECT_EQ(back.schedule.tau_kind, "axial");
   EXPECT_EQ(back.schedule.tau_value, 0.125);
   EXPECT_EQ(back.schedule.tau_centre.z, 3);

@@ -1709,6 +1709,84 @@ TEST(Jobs, EarthViewHeldBeyondTheSupport) {
   }
 }
 
+// A star cluster's photograph with a planetary nebula off its centre, as
+// stellarium's M46: a faint glow over a disc of sky (0.06, its brightest part
+// above the centre), a ring of 0.5 below and left of it, and 300 stars.
+Image cluster_with_ring_image(int n) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Image img(n, n, 1);
+  const double c = 0.5 * (n - 1);
+  for (int r = 0; r < n; ++r)
+    for (int q = 0; q < n; ++q) {
+      const double x = q - c, y = r - c, ring = std::hypot(x + 0.08 * n, y - 0.12 * n);
+      double v = std::hypot(x, y) < 0.47 * n ? 0.06 * std::exp(-(x * x + (y + 0.1 * n) * (y + 0.1 * n)) / (2 * 0.1225 * n * n)) : 0.0;
+      v += 0.5 * std::exp(-(ring - 0.035 * n) * (ring - 0.035 * n) / (2 * 0.000144 * n * n)) + (ring < 0.035 * n ? 0.25 : 0.0);
+      img.at(q, r) = float(v);
+    }
+  const double sigma = 0.004 * n + 0.6;
+  for (int k = 0; k < 300; ++k) {
+    const double rad = 0.46 * n * std::sqrt(u(rng)), t = 2 * 3.14159265358979 * u(rng), a = std::pow(u(rng), 2);
+    const double sx = c + rad * std::cos(t), sy = c + rad * std::sin(t);
+    for (int r = std::max(0, int(sy) - 5); r < std::min(n, int(sy) + 6); ++r)
+      for (int q = std::max(0, int(sx) - 5); q < std::min(n, int(sx) + 6); ++q)
+        img.at(q, r) += float(a * std::exp(-((q - sx) * (q - sx) + (r - sy) * (r - sy)) / (2 * sigma * sigma)));
+  }
+  // As an 8-bit photograph's values are read (sRGB decoded, CONTRACT §2).
+  for (float& v : img.data) {
+    v = std::min(v, 1.0f);
+    v = v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
+  }
+  return img;
+}
+
+TEST(Jobs, StreakGuardGivesTheHeldPreview) {
+  // Where FISTA's answer streaks (ReconstructJob::streak_guard), the result
+  // is the held preview, value for value. FISTA fits one photograph's 128
+  // copies; a cluster's glow off the centre (the centre goes to the ring)
+  // is inconsistent among them, and its few iterations draw it as spokes
+  // about the ring (M46: 44× the Earth view's angular fine structure, 4.3 %
+  // of a view's rings). Checked with a hold level (96 > the solve size 64)
+  // and without one (64), and from the run's log.
+  const std::string dir = test::test_dir("pipeline_test_files");
+  write_fits_image(dir + "/cluster.fits", cluster_with_ring_image(128));
+  write_fits_image(dir + "/guard_ring.fits", ring_image(48, 14, 2.0, 0.4, 5));
+  const auto run = [&](const std::string& image, const std::string& size, double guard, int iterations) {
+    ReconstructionOptions o;
+    o.image = dir + "/" + image;
+    o.symmetry = "spherical";
+    o.views = 32;
+    o.size = size;
+    o.quiet = true;
+    o.streak_guard = guard;
+    o.iterations = iterations;
+    o.log_json = dir + "/guard_log.json";
+    const Volume v = reconstruct(o, Comm::world(), {}).part.to_volume();
+    std::ifstream in(o.log_json);
+    const nlohmann::json log = nlohmann::json::parse(in);
+    double figure = -1;
+    for (const auto& e : log["iterations"])
+      if (e.contains("streak_guard")) figure = e["streak_guard"].get<double>();
+    return std::pair{v, figure};
+  };
+  for (const std::string size : {"96", "64"}) {
+    const auto [preview, none] = run("cluster.fits", size, -1, 0);
+    const auto [guarded, figure] = run("cluster.fits", size, -1, -1);
+    const auto [plain, unmeasured] = run("cluster.fits", size, 0, -1);
+    EXPECT_EQ(none, -1.0);  // the preview runs no FISTA, and the guard measures nothing
+    EXPECT_GT(figure, 4.0) << size;
+    EXPECT_EQ(unmeasured, -1.0);
+    EXPECT_EQ(guarded.data, preview.data) << size;
+    EXPECT_NE(plain.data, preview.data) << size;  // FISTA's answer, the guard off
+  }
+  // A clean ring: FISTA's novel views have 3.2× the Earth view's angular
+  // fine structure, but 0.1 % of their rings, under the 2 % that counts.
+  const auto [ring, ring_figure] = run("guard_ring.fits", "48", -1, -1);
+  const auto [ring_plain, none] = run("guard_ring.fits", "48", 0, -1);
+  EXPECT_GT(ring_figure, 1.0);
+  EXPECT_EQ(ring.data, ring_plain.data);
+}
+
 TEST(Jobs, SupportBallStaysInsideTheCube) {
   // A nebula framed tightly (its halo reaches the frame's edge). Its support
   // ball, 1.25 R + 4, would reach past the cube's faces (here 1.66 N/2),

@@ -188,6 +188,12 @@ ViewSet read_views_file(const std::string& path) {
                 where + ": 'depth_tilt' must be a number");
         sc.depth_tilt = js["depth_tilt"].get<double>();
       }
+      for (const auto& [key, field] : {std::pair{"streak_guard", &sc.streak_guard}, std::pair{"guard_radius", &sc.guard_radius}})
+        if (js.contains(key)) {
+          require(js[key].is_number() && std::isfinite(js[key].get<double>()) && js[key].get<double>() >= 0,
+                  where + ": '" + key + "' must be a non-negative number");
+          *field = js[key].get<double>();
+        }
       if (js.contains("tau")) {
         const json& jt = js["tau"];
         const std::string bad = where + ": 'tau' must be {kind: constant, radial or axial, value ≥ 0, centre, axis}";
@@ -280,6 +286,10 @@ void write_views_file(const std::string& path, const ViewSet& set) {
                {"coarse_iterations", sc.coarse_iterations}, {"solve_size", sc.solve_size},
                {"final_inner", sc.final_inner}, {"probe_power", sc.probe_power}};
     if (sc.depth_tilt != 0) js["depth_tilt"] = sc.depth_tilt;
+    if (sc.streak_guard > 0) {
+      js["streak_guard"] = sc.streak_guard;
+      js["guard_radius"] = sc.guard_radius;
+    }
     if (!sc.tau_kind.empty())
       js["tau"] = {{"kind", sc.tau_kind},
                    {"value", sc.tau_value},

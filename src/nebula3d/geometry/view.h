@@ -106,6 +106,9 @@ struct ViewSet {
     int iterations = 1, levels = 1, coarse_iterations = 6, solve_size = 0, final_inner = 2;
     bool probe_power = false;
     double depth_tilt = 0;
+    // The streak guard and its radius (world units; ReconstructJob::
+    // streak_guard, guard_radius); 0: none.
+    double streak_guard = 0, guard_radius = 0;
     // The run's τ as resolved ("auto" measures it where FISTA runs):
     // "constant", "radial" (value·|p − centre|) or "axial" (value·distance
     // from the axis through centre); empty: not recorded (a τ volume).

@@ -315,6 +315,8 @@ void save_photo_views(const PhotoSetup& s, const ReconstructJob& job, const Imag
   sc.final_inner = job.options.final_inner;
   sc.probe_power = job.probe_power;
   sc.depth_tilt = job.depth_tilt;
+  sc.streak_guard = job.streak_guard;
+  sc.guard_radius = job.guard_radius;
   using K = TauField::Kind;
   if (job.tau.kind != K::volume) {
     sc.tau_kind = job.tau.kind == K::constant ? "constant" : job.tau.kind == K::radial ? "radial" : "axial";
@@ -441,6 +443,9 @@ PhotoJob photo_job(const PhotoSetup& s, bool talk, const Comm& comm) {
   // the shell: worst clutter M57 1.64 → 0.70 %, Helix 0.73 → 0.51 %, with
   // the Earth-view error as low or lower (docs/gallery.md).
   job.options.emission_radius = !axial && prep.nebula_radius > 0 ? 1.06 * prep.nebula_radius + 3.4 : 0.0;
+  // The rings on which the streak guard measures the novel views: compare's
+  // (its nebula radius, 1.5 voxels wider).
+  job.guard_radius = prep.nebula_radius > 0 ? (prep.nebula_radius + 1.5) * job.geometry.voxel_size : 0.0;
   // With the exact Earth-view steps at N (projectors/earth_columns.h) the
   // whole residual of the photograph's outskirts is placed, so a spherical
   // nebula's constraint keeps to the emission ball too: Jones–Emberson 1's

@@ -44,6 +44,10 @@ const std::vector<OptionSpec>& reconstruction_option_specs() {
       {"--init",
        "FISTA's start: abel (the symmetric inversion, swept about an inclined axis), zero, or auto (abel)",
        &O::init},
+      {"--streak-guard",
+       "FISTA's answer gives way to the held preview where its novel views have this many times the angular fine "
+       "structure of its Earth view (default 4 for a photograph, or a views file's saved one; 0: never)",
+       &O::streak_guard, false},
       {"--inner", "Earth-view constraint iterations (0: none)", &O::inner},
       {"--final-inner",
        "extra Earth-view constraint iterations after the last one (default 2 for a photograph, 8 for a views file)",

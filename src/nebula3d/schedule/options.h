@@ -22,7 +22,7 @@ struct ReconstructionOptions {
   std::string centre, mask, crop = "auto", init = "auto", levels = "auto", backend = "auto", size = "auto";
   int views = 128, max_size = 512, solve_size = -1, iterations = -1, inner = 2, checkpoint_every = 5, cg_steps = 4;
   int coarse_iterations = -1, final_inner = -1, ensemble = 0;
-  double jitter = -1, tolerance = 0, tau_scale = 0.02, saturation = 0, inclination = 0;
+  double jitter = -1, tolerance = 0, tau_scale = 0.02, saturation = 0, inclination = 0, streak_guard = -1;
   std::uint64_t seed = 1;
   bool compress = false, keep_stars = false, linear = false, no_background = false, resume = false, quiet = false;
   // Not flags: an ensemble member's depth prior and the weight of its

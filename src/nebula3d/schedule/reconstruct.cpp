@@ -18,6 +18,9 @@
 #include "nebula3d/core/progress.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
+#include "nebula3d/photo/photo_metrics.h"
+#include "nebula3d/projectors/projector.h"
+#include "nebula3d/render/render.h"
 #include "nebula3d/schedule/jobs.h"
 #include "nebula3d/schedule/multilevel.h"
 
@@ -680,6 +683,9 @@ class ScheduleRun {
       record(ch, lv, label_ + where, done_, r);
       if (r.constraint_residual >= 0) residual_ = r.constraint_residual;
     };
+    // The first channel's FISTA answer gave way to the preview: so do the others'.
+    const bool dropped = guarded_ && ch_ > 0;
+    if (dropped) o.iterations = 0;
     if (o.iterations > 0) {
       const FistaResult r = fista(*lv.a, b, lv.tau, lv.bop ? &con : nullptr, x_, o);
       lv.lipschitz = r.lipschitz;
@@ -687,8 +693,16 @@ class ScheduleRun {
       lv.constraint_seconds += r.constraint_seconds;
     }
     done_ += o.iterations;
-    if (l == 0 && !s_.hold && o.iterations > 0 && lv.bop && job_.support_radius > 0 && !starts_.empty())
+    if (l == 0 && !starts_.empty() && (dropped || (o.iterations > 0 && streaks_guarded(lv)))) {
+      // The preview instead: the start at N (its correction 0), or here, held.
+      x_ = starts_[0];
+      if (!s_.hold && lv.bop) {
+        Field work = lv.domain();
+        residual_ = enforce_constraint(con, x_, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
+      }
+    } else if (l == 0 && !s_.hold && o.iterations > 0 && lv.bop && job_.support_radius > 0 && !starts_.empty()) {
       hold_beyond_support(con, starts_[0]);
+    }
     report.iterations = o.iterations;
     report.constraint_residual = residual_;
     if (l > 0) {
@@ -744,6 +758,68 @@ class ScheduleRun {
       x_ = std::move(held);
       residual_ = residual;
     }
+  }
+
+  // The streak guard (ReconstructJob::streak_guard): true where FISTA's
+  // answer at the solve level is to be dropped for the held preview. FISTA
+  // fits 128 copies of one photograph; light off the symmetry's centre (M46's
+  // glow about the planetary nebula in front of the cluster) is
+  // inconsistent among them, and a few iterations leave its back-projections
+  // as lines, which novel views show as spokes: M46's at 36–44× the angular
+  // fine structure of its Earth view at 64³ and 4.3 % of a view's rings,
+  // where the gallery's thirteen are at most 1.8× and 1.0 % (docs/gallery.md
+  // "Spokes of an off-centre knot"). The figure is `compare`'s streak
+  // figure on its three novel directions, projected at the solve level.
+  // Test: pipeline_test Jobs.StreakGuardGivesTheHeldPreview.
+  bool streaks_guarded(const Level& lv) {
+    if (job_.streak_guard <= 0) return false;
+    if (ch_ > 0) return guarded_;
+    constexpr double kDirections[4][2] = {{0, 0}, {90, 0}, {45, 30}, {0, 90}};
+    std::vector<View> views;
+    for (const auto& d : kDirections) {
+      Camera c;
+      c.azimuth = d[0];
+      c.elevation = d[1];
+      views.push_back(camera_view(lv.geometry, c));
+    }
+    const Projector p(lv.geometry, x_.box(), views);
+    std::vector<float> images(std::size_t(p.range_size()));
+    p.forward(x_, images.data());
+    if (x_.box().count() != lv.geometry.voxel_count()) {  // a brick: the ranks' parts summed
+      std::vector<double> sum(images.begin(), images.end());
+      comm_.sum_in_place(sum.data(), int(sum.size()));
+      std::copy(sum.begin(), sum.end(), images.begin());
+    }
+    // A views file without a photograph's radius: 0.9 of the half cube.
+    const double radius = job_.guard_radius > 0 ? job_.guard_radius / lv.geometry.voxel_size : 0.45 * lv.geometry.size.x;
+    double earth = 0, worst = 0, worst_share = 0;
+    for (std::size_t k = 0; k < views.size(); ++k) {
+      Image img(views[k].width, views[k].height, 1);
+      std::copy_n(images.begin() + p.image_offset(int(k)), img.data.size(), img.data.begin());
+      const double fine = angular_fine_structure(img, radius);
+      if (k == 0)
+        earth = fine;
+      else {
+        worst = std::max(worst, fine / std::max(1e-12, earth));
+        worst_share = std::max(worst_share, fine);
+      }
+    }
+    // And the streaks must be a visible share of the view: on a clean ring the
+    // Earth view has almost no angular fine structure, and FISTA's 0.1 %
+    // share was 3.2× it.
+    constexpr double kVisible = 0.02;
+    guarded_ = comm_.max(worst > job_.streak_guard && worst_share > kVisible ? 1.0 : 0.0) > 0;
+    progress_.message(fmt::format("{}novel views of FISTA's answer: streaks {:.2f}× the Earth view's ({:.1f} % of a "
+                                  "view's rings){}",
+                                  label_, worst, 100 * worst_share,
+                                  guarded_ ? fmt::format(": over {:g}×, the held preview is the result", job_.streak_guard)
+                                           : ""));
+    log_.push_back({{"channel", ch_},
+                    {"level_size", lv.geometry.size.x},
+                    {"streak_guard", worst},
+                    {"streak_share", worst_share},
+                    {"preview", guarded_}});
+    return guarded_;
   }
 
   // The constraint's support on a level's grid (its shared taper, made here
@@ -843,6 +919,7 @@ class ScheduleRun {
   // The channel in progress.
   int ch_ = 0, steps_done_ = 0;
   bool begun_ = false, held_ = false;
+  bool guarded_ = false;  // the streak guard's decision, made on the first channel
   std::string label_;
   FistaOptions fine_options_;
   int first_ = 0, next_level_ = -1, done_ = 0;  // done_: its FISTA iterations so far, over all levels

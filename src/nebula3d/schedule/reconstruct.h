@@ -59,6 +59,15 @@ struct ReconstructJob {
   // too (EqualityConstraint::support_outline; an axial photograph's).
   AxialOutline support_outline{};
   double depth_tilt = 0;  // EqualityConstraint::depth_tilt (an ensemble member's depth prior)
+  // > 0 (photographs): where FISTA's answer at the solve size draws novel
+  // views with more than this many times the angular fine structure of its
+  // own Earth view (photo_metrics.h angular_fine_structure, the streak
+  // figure of `compare`, on rings out to `guard_radius` world units), its
+  // correction is dropped and the result is the held preview (--iterations
+  // 0). Decided on the first channel, for all. 0: never. guard_radius 0:
+  // 0.9 of the half cube.
+  double streak_guard = 0;
+  double guard_radius = 0;
   int constraint_power = 1;  // EqualityConstraint::weight_power (photographs: 2)
   double constraint_fine_sigma = 0;  // EqualityConstraint::fine_sigma (photographs: 1.5)
   // Balls added to each channel of the result (a kept central star,

@@ -103,6 +103,11 @@ void configure(ReconstructJob& job, const ReconstructionOptions& o, bool photo,
   job.quiet = o.quiet;
   job.log_json = o.log_json;
   job.depth_tilt = o.depth_tilt != 0 || !saved ? o.depth_tilt : saved->depth_tilt;
+  // A photograph's FISTA answer gives way to the held preview where its
+  // novel views streak 4× more finely than its Earth view (the gallery's
+  // are at most 1.8×, M46's 36–44×; ReconstructJob::streak_guard).
+  job.streak_guard = o.streak_guard >= 0 ? o.streak_guard : saved ? saved->streak_guard : photo ? 4.0 : 0.0;
+  if (saved) job.guard_radius = saved->guard_radius;
   if (o.constraint_power > 0) job.constraint_power = o.constraint_power;
   job.ensemble_members = o.ensemble;
   job.options.iterations = o.iterations >= 0 ? o.iterations : saved ? saved->iterations : photo ? 6 : 1;
