@@ -675,6 +675,7 @@ TEST(Cli, BadInputOneLineErrorNoOutput) {
       "reconstruct DIR/blob.png -o OUT --symmetry cylindrical",
       "reconstruct DIR/blob.png -o /no/such/dir/x.nrrd --symmetry axial",
       "reconstruct DIR/blob.png -o OUT --symmetry axial --tau banana",
+      "reconstruct DIR/blob.png -o OUT --symmetry axial --streak-guard -2",
       "reconstruct DIR/blob.png -o OUT --symmetry axial --bogus-flag",
       "reconstruct DIR/photo.png -o OUT --symmetry axial --crop 10,10,10,40",
       "reconstruct DIR/photo.png -o OUT --symmetry axial --crop 200,10,300,100",

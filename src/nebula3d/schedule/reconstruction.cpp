@@ -178,6 +178,8 @@ Reconstruction::Reconstruction(const ReconstructionOptions& o, const Comm& comm,
   require(o.iterations != 0 || (resolved_init(o) == "abel" && o.views_file.empty()),
           "--iterations 0 writes the symmetric inversion (the preview): it needs an IMAGE and --init abel");
   require(o.inner >= 0, "--inner must not be negative");
+  require(o.streak_guard == -1 || (o.streak_guard >= 0 && std::isfinite(o.streak_guard)),
+          "--streak-guard must be 0 (never) or more");
   require(o.final_inner >= -1, "--final-inner must not be negative");
   require(o.coarse_iterations >= -1, "--coarse-iterations must not be negative");
   require(o.channels == "auto" || o.channels == "rgb" || o.channels == "luma", "--channels must be rgb or luma");
