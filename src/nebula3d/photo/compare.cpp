@@ -42,8 +42,6 @@ double photo_display_scale(const std::string& path, const Image& box_image) {
   return white > 0 ? 1.0 / white : 1.0;
 }
 
-// The novel views that compare scores and shows (azimuth, elevation).
-constexpr double kNovelViews[3][2] = {{90, 0}, {45, 30}, {0, 90}};
 constexpr int kJudgedSize = 256;
 
 }  // namespace
@@ -215,7 +213,7 @@ Comparison compare_with_photograph(const std::string& image_path, const Volume& 
   const double line_length = 0.7 * judged_radius;
   const LineEnergy earth_lines = line_energy(earth_judged, judged_radius, line_length);
   c.earth_outside = outside_flux_fraction(earth, c.nebula_radius);
-  for (const auto& nv : kNovelViews) {
+  for (const auto& nv : kCompareNovelViews) {
     ro.camera.azimuth = nv[0];
     ro.camera.elevation = nv[1];
     const Image view = renderer.render(ro);

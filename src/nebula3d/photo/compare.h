@@ -19,6 +19,11 @@
 
 namespace neb {
 
+// The novel views that compare scores and shows (azimuth, elevation), and on
+// which a reconstruction's streak guard measures FISTA's answer
+// (ReconstructJob::streak_guard).
+inline constexpr double kCompareNovelViews[3][2] = {{90, 0}, {45, 30}, {0, 90}};
+
 struct CompareOptions {
   // For volumes that do not record their preparation (those that do say it
   // themselves): the sky was kept; 8/16-bit values were taken as linear.

@@ -18,6 +18,7 @@
 #include "nebula3d/core/progress.h"
 #include "nebula3d/io/atomic_file.h"
 #include "nebula3d/io/image.h"
+#include "nebula3d/photo/compare.h"
 #include "nebula3d/photo/photo_metrics.h"
 #include "nebula3d/projectors/projector.h"
 #include "nebula3d/render/render.h"
@@ -627,6 +628,17 @@ class ScheduleRun {
     begun_ = true;
   }
 
+  // x held to the Earth view by a last iteration's constraint steps (inner +
+  // final_inner) at a level without a hold level after it (the preview, the
+  // beyond-support hold, the streak guard's preview); `work` is scratch.
+  double held_to_earth(const EqualityConstraint& con, Field& x, Field& work) {
+    const auto t_hold = clock::now();
+    const double held =
+        enforce_constraint(con, x, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
+    s_.levels[0].constraint_seconds += seconds_since(t_hold);
+    return held;
+  }
+
   // How far the start is from the Earth view, before any iteration (the
   // constraint with no steps only measures ‖Bx − c‖/‖c‖); the preview (no
   // FISTA iteration) is held to it here.
@@ -648,10 +660,7 @@ class ScheduleRun {
       // docs/validation.md). A FISTA run starts from the inversion itself:
       // holding that start gained nothing after the first iteration and
       // brought back a line through Abell 39's central star.
-      const auto t_hold = clock::now();
-      const double held =
-          enforce_constraint(con, x, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
-      s_.levels[0].constraint_seconds += seconds_since(t_hold);
+      const double held = held_to_earth(con, x, work);
       progress_.message(fmt::format("{}the symmetric inversion, |Bx-c|/|c| = {:.3g}; held to the Earth view: {:.3g}",
                                     label_, residual, held));
       entry["inversion_residual"] = residual;
@@ -698,7 +707,7 @@ class ScheduleRun {
       x_ = starts_[0];
       if (!s_.hold && lv.bop) {
         Field work = lv.domain();
-        residual_ = enforce_constraint(con, x_, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
+        residual_ = held_to_earth(con, x_, work);
       }
     } else if (l == 0 && !s_.hold && o.iterations > 0 && lv.bop && job_.support_radius > 0 && !starts_.empty()) {
       hold_beyond_support(con, starts_[0]);
@@ -737,7 +746,12 @@ class ScheduleRun {
   // exact projection), it stays.
   // Test: pipeline_test Jobs.EarthViewHeldBeyondTheSupport.
   void hold_beyond_support(const EqualityConstraint& con, const Field& start) {
-    const std::vector<std::uint8_t> reach = ball_taper(x_, job_.support_radius, job_.support_outline);
+    // The level's shared taper (made by FISTA's constraint steps); its own
+    // where those steps had none (--inner 0).
+    std::vector<std::uint8_t> own;
+    const std::vector<std::uint8_t>* shared = support_of(s_.levels[0], x_);
+    const std::vector<std::uint8_t>& reach =
+        shared ? *shared : (own = ball_taper(x_, job_.support_radius, job_.support_outline));
     Field held = x_;
     float* x = held.data();
     const float* s = start.data();
@@ -745,10 +759,7 @@ class ScheduleRun {
       if (!reach[i]) x[i] = std::max(x[i], s[i]);
     held.zero_halo();
     Field work = s_.levels[0].domain();  // scratch, as measure_start's
-    const auto tc = clock::now();
-    const double residual =
-        enforce_constraint(con, held, work, job_.options.inner + job_.options.final_inner, job_.options.cg_steps);
-    s_.levels[0].constraint_seconds += seconds_since(tc);
+    const double residual = held_to_earth(con, held, work);
     const bool taken = residual_ < 0 || residual < residual_;
     progress_.message(fmt::format("{}beyond the constraint's support, the inversion held to the Earth view: "
                                   "|Bx-c|/|c| = {:.3g}{}", label_, residual, taken ? "" : " (FISTA's answer kept)"));
@@ -774,9 +785,8 @@ class ScheduleRun {
   bool streaks_guarded(const Level& lv) {
     if (job_.streak_guard <= 0) return false;
     if (ch_ > 0) return guarded_;
-    constexpr double kDirections[4][2] = {{0, 0}, {90, 0}, {45, 30}, {0, 90}};
-    std::vector<View> views;
-    for (const auto& d : kDirections) {
+    std::vector<View> views = {camera_view(lv.geometry, Camera{})};  // the Earth view, then compare's
+    for (const auto& d : kCompareNovelViews) {
       Camera c;
       c.azimuth = d[0];
       c.elevation = d[1];
