@@ -39,7 +39,6 @@ void subtract_background(Image& img, const std::vector<float>& level);
 // regions of at least 3 % of its flux (detached lobes).
 struct NebulaRegion {
   double cx = 0, cy = 0;           // flux centroid, pixels (column, row from the top)
-  double radius = 0;               // largest distance of the region from (cx, cy), pixels
   double flux = 0;                 // luminance summed over the region
   std::vector<std::uint8_t> mask;  // 1 inside the region
 };
