@@ -1055,6 +1055,46 @@ TEST(Stars, MirrorPairsAreNebula) {
   EXPECT_NEAR(pair.stars[0].x, 40, 1.0);
 }
 
+// A dense field (600 stars at peaks of 0.01–0.2) with four bright stars
+// (0.5–0.8), two of them placed through the centre. Counted per class of
+// like brightness (within a factor 2), a chance pair of the four was rare
+// (0.0005 expected), and the two were kept as knots. Over the field's
+// classes chance pairs are not rare (0.07), and they stay stars: Barnard's
+// Loop's tile 2 (636 detections) kept its brightest star and one of half its
+// flux, 1.2 px from its mirror point, whose shell drew a ring through every
+// novel view. The same four among 30 faint stars keep the pair.
+TEST(Stars, ChancePairsInADenseFieldAreStars) {
+  const std::pair<double, double> a{150, 200}, b{511 - 150, 511 - 200};
+  const auto bright_four = [&](Image& img) {
+    add_star(img, a.first, a.second, 0.8);
+    add_star(img, b.first, b.second, 0.5);
+    add_star(img, 420, 60, 0.6);
+    add_star(img, 60, 430, 0.7);
+  };
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> where(10, 502), decades(0, 1.3);
+  Image field(512, 512, 1);
+  for (float& v : field.data) v = 0.01f;
+  for (int k = 0; k < 600; ++k) {
+    const double x = std::round(where(rng)), y = std::round(where(rng));
+    add_star(field, x, y, 0.2 * std::pow(10.0, -decades(rng)));
+  }
+  bright_four(field);
+  StarField sf = detect_stars(field);
+  ASSERT_EQ(stars_found_near(sf, {a, b}, 1.5), 2);
+  EXPECT_GE(sf.stars.size(), 400u);
+  EXPECT_EQ(keep_mirror_pairs(sf, field, 255.5, 255.5, std::nullopt), 0);
+  EXPECT_EQ(stars_found_near(sf, {a, b}, 1.5), 2);
+  Image sky(512, 512, 1);
+  for (float& v : sky.data) v = 0.01f;
+  for (int k = 0; k < 30; ++k) add_star(sky, 30 + 15 * k, 470 - 3 * k, 0.05);
+  bright_four(sky);
+  StarField sparse = detect_stars(sky);
+  ASSERT_EQ(stars_found_near(sparse, {a, b}, 1.5), 2);
+  EXPECT_EQ(keep_mirror_pairs(sparse, sky, 255.5, 255.5, std::nullopt), 2);
+  EXPECT_EQ(stars_found_near(sparse, {a, b}, 1.5), 0);
+}
+
 TEST(Prepare, CropBoxesParsedAndRefused) {
   const CropBox b = parse_crop_box("10,20,110,70", 200, 100);
   EXPECT_EQ(b.as_array(), (std::array<int, 4>{10, 20, 110, 70}));

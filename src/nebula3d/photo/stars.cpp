@@ -1115,11 +1115,20 @@ int keep_mirror_pairs(StarField& field, const Image& img, double cx, double cy, 
     const double tol = tol0 + 0.005 * std::hypot(a.x - cx, a.y - cy);
     // n detections scattered at random over the image make about
     // n² π tol² (reflections) / area such pairs by chance; n counts those as
-    // bright as this one (within a factor 2), and a pair is taken only where
-    // that is under 1/20.
+    // bright as this one (within a factor 2). The field's N detections hold
+    // about N / n such classes of brightness, each tested, so the pairs that
+    // chance makes over the whole field number about n N π tol² (reflections)
+    // / area, and a pair is taken only where that is under 1/20. Counted per
+    // class alone (n² …), a dense field kept chance pairs: Barnard's Loop's
+    // tile 2 (636 detections) kept its brightest star and a star of half its
+    // flux, 1.2 px from its mirror point about the centre, whose shell drew
+    // a bright ring through every novel view; 13 more star fields and
+    // galaxies among the 555 photographs kept 1–2 such pairs. NGC 6891's
+    // knots and the Red Rectangle's keep theirs (at most 0.026).
+    // Test: Stars.ChancePairsInADenseFieldAreStars.
     const auto n = double(std::upper_bound(fluxes.begin(), fluxes.end(), 2 * a.flux) -
                           std::lower_bound(fluxes.begin(), fluxes.end(), 0.5 * a.flux));
-    if (n * n * kPi * tol * tol * double(maps.size()) / area > 0.05) continue;
+    if (n * double(field.stars.size()) * kPi * tol * tol * double(maps.size()) / area > 0.05) continue;
     std::optional<Window> own;  // the detection's top-hat window, made once for all the reflections
     for (const auto& m : maps) {
       const auto [px, py] = mirror(m, a.x, a.y);
