@@ -1767,16 +1767,10 @@ Image cluster_with_ring_image(int n) {
   const double sigma = 0.004 * n + 0.6;
   for (int k = 0; k < 300; ++k) {
     const double rad = 0.46 * n * std::sqrt(u(rng)), t = 2 * 3.14159265358979 * u(rng), a = std::pow(u(rng), 2);
-    const double sx = c + rad * std::cos(t), sy = c + rad * std::sin(t);
-    for (int r = std::max(0, int(sy) - 5); r < std::min(n, int(sy) + 6); ++r)
-      for (int q = std::max(0, int(sx) - 5); q < std::min(n, int(sx) + 6); ++q)
-        img.at(q, r) += float(a * std::exp(-((q - sx) * (q - sx) + (r - sy) * (r - sy)) / (2 * sigma * sigma)));
+    add_star(img, c + rad * std::cos(t), c + rad * std::sin(t), a, sigma);
   }
   // As an 8-bit photograph's values are read (sRGB decoded, CONTRACT §2).
-  for (float& v : img.data) {
-    v = std::min(v, 1.0f);
-    v = v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
-  }
+  for (float& v : img.data) v = srgb_to_linear(std::min(v, 1.0f));
   return img;
 }
 
