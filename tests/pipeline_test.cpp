@@ -553,6 +553,71 @@ TEST(Stars, NebulaBesideASaturatedStarIsNotItsSpikes) {
   EXPECT_GT(after, 0.97 * before) << "the nebula was taken for the star's spikes";
 }
 
+TEST(Stars, HaloOfABrightStarOnDarkSkyGoesDownToTheSky) {
+  // M58 in stellarium's 512² image (vasey): a clipped field star whose halo
+  // falls by a third every 2 px in linear light, from the clip down to the
+  // sky 30 px out, with four spikes 100 px long. Its footprint stopped at
+  // 6.6 px, where the displayed (sRGB) profile first looks flat, and its
+  // spikes were not followed: the level under a star was the top-hat's
+  // opening at its peak, and a halo wider than the top-hat's disc is there
+  // itself (0.3 of the saturation), so the star seemed to sit on nebula. A
+  // disc 40 px across and the spikes stayed, a shell in every novel view.
+  // Here a halo that the displayed walk follows to its cap as well, so that
+  // what this proves is the second half: a halo followed down to a dark sky
+  // is on dark sky, and its spikes go. (The first half, the walk judged in
+  // linear light while the halo stays round, is measured on the photographs
+  // in docs/gallery.md "A bright star's halo on dark sky".)
+  const int n = 384;
+  std::mt19937 rng(11);
+  std::normal_distribution<float> noise(0.0f, 0.0004f);
+  Image clean(n, n, 1);
+  for (float& v : clean.data) v = 0.004f + noise(rng);
+  const double nx = 140, ny = 250, sx = 260.3, sy = 120.6;
+  auto nebula_at = [&](int c, int r) { return 0.25 * std::exp(-(std::pow(c - nx, 2) + std::pow(r - ny, 2)) / (2 * 18.0 * 18.0)); };
+  auto halo_at = [&](int c, int r) {
+    const double rho = std::hypot(c - sx, r - sy);
+    double v = 0.6 * std::exp(-rho / 5.0);
+    // The spikes: 2 px wide, along the rows and columns, fading over 100 px.
+    const double along = std::max(std::abs(c - sx), std::abs(r - sy)), across = std::min(std::abs(c - sx), std::abs(r - sy));
+    if (along > 3 && along < 100) v += 0.25 * (1 - along / 100) * std::exp(-across * across / (2 * 0.8 * 0.8));
+    return v;
+  };
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) clean.at(c, r) += float(nebula_at(c, r));
+  for (int k = 0; k < 12; ++k) add_star(clean, 20 + 29 * k, 350 - 5 * (k % 3), 0.3, 1.0);  // they set the PSF
+  Image img = clean;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) img.at(c, r) += float(halo_at(c, r));
+  add_star(img, sx, sy, 8.0, 1.4);
+  for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
+  Image cleaned = img;
+  EXPECT_GE(remove_stars(cleaned), 13);
+  // The star's light left within 105 px of it, beyond its core: measured
+  // 8.1 %, nearly all of it 10–40 px out (the halo beyond the footprint's
+  // cap, 0.06 of the image's side, and the fill's level from the halo at
+  // its rim), and 0.9 % beyond 40 px (the spikes' ends); 42 % and 21 % when
+  // the opening at the peak alone said whether the sky was dark.
+  double star = 0, left = 0, spikes_left = 0;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double rho = std::hypot(c - sx, r - sy);
+      if (rho < 4 || rho > 105) continue;
+      star += img.at(c, r) - clean.at(c, r);
+      left += cleaned.at(c, r) - clean.at(c, r);
+      if (rho > 40) spikes_left += cleaned.at(c, r) - clean.at(c, r);
+    }
+  EXPECT_LT(left, 0.12 * star) << "the halo and spikes stay";
+  EXPECT_LT(spikes_left, 0.03 * star) << "the spikes beyond 40 px stay";
+  double before = 0, after = 0;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      if (nebula_at(c, r) > 0.01) {
+        before += clean.at(c, r);
+        after += cleaned.at(c, r);
+      }
+  EXPECT_NEAR(after / before, 1.0, 0.01) << "the nebula's flux";
+}
+
 TEST(Stars, FillFollowsItsRimNotAShellNearby) {
   // A crowd of stars (one hole 28 px across) on a dark interior at 0.05,
   // 8 px inside a bright shell at 1.0 (issue #23 item 3): the fill is the

@@ -442,12 +442,70 @@ class StarDetector {
                                    : 3 * core + 1;
     const float sky = ring_median(D_, p.x, p.y, r_max);
     const double level = std::max(2 * sigma, 0.02);
+    // A saturated star's halo on dark sky falls by a third every 2 px in
+    // linear light all the way down (M58's spiked star, 512²: 0.22 at 8 px,
+    // 0.021 at 20, 0.0065 at 30 over a sky of 0.0045). As displayed it is
+    // clipped at the white out to 5 px and then falls by under 15 % per
+    // 1.5 px (the sRGB curve flattens it), so the displayed test stopped at
+    // 6.6 px and left a disc 40 px across, a shell in every novel view.
+    // There the profile must look flat in linear light too
+    // (Stars.HaloOfABrightStarOnDarkSkyGoesDownToTheSky, docs/gallery.md
+    // "A bright star's halo on dark sky").
+    // A star's halo is round; a galaxy's core (the Mice's, an elliptical's in
+    // the Virgo cluster) and a reflection nebula about its star (NGC 6726)
+    // also fall all the way in linear light, but unevenly about the peak:
+    // the halo is followed while the faintest of its ring's eight 45°
+    // sectors (their medians, so that spikes do not count) keeps half the
+    // brightest's excess over the sky, less the faintest step seen (the
+    // displayed `level` over the sky, in linear light: where the halo is
+    // that faint, noise and faint stars decide the sectors). Stars' halos
+    // keep 0.5–0.9 out to 20 px; those three fall below it within 4–12 px.
+    // Where the ring stops being round beyond the point at which the
+    // displayed test alone would have stopped, the footprint ends there.
+    const float sky_linear = ring_median(L_, p.x, p.y, r_max);
+    const float slack = float(white_) * (srgb_to_linear(float(sky + level)) - srgb_to_linear(sky));
+    bool halo_on_dark = saturated && under < 0 && sky_linear < 0.05 * saturation_;
+    const auto round = [&](double rho) {
+      const std::vector<float> v = ring(L_, p.x, p.y, rho);
+      float lo = 1e30f, hi = -1e30f;
+      for (int k = 0; k < 32; k += 4) {
+        std::array<float, 4> sector{v[k], v[k + 1], v[k + 2], v[k + 3]};
+        std::sort(sector.begin(), sector.end());
+        const float m = 0.5f * (sector[1] + sector[2]) - sky_linear;
+        lo = std::min(lo, m);
+        hi = std::max(hi, m);
+      }
+      return hi > 0 && lo >= 0.5f * hi - slack;
+    };
     double radius = r_max;
+    bool faded = false, past_flat = false;  // the halo followed down to dark sky; past the displayed stop
     for (double rho = std::max(1.0, core); rho <= r_max; rho += 0.5) {
       // A star's profile falls faster and faster; the nebula's slope under
       // it falls by a small fraction over 1.5 pixels.
       const float here = ring_median(D_, p.x, p.y, rho), next = ring_median(D_, p.x, p.y, rho + 1.5);
-      if (here - sky < level || (rho >= 1.5 * core && here - next < std::max(0.5 * sigma, 0.15 * (here - sky)))) {
+      if (here - sky < level) {
+        radius = rho;
+        faded = faded || halo_on_dark;
+        break;
+      }
+      bool flat = here - next < std::max(0.5 * sigma, 0.15 * (here - sky));
+      if (halo_on_dark && !round(rho)) {
+        // A halo that has faded to under 0.05 of the saturation (the Coma
+        // cluster's star: 0.017 at 22 px) ends on dark sky; a galaxy's core
+        // or a reflection nebula is still bright there (0.18–0.40).
+        halo_on_dark = false;
+        faded = ring_median(L_, p.x, p.y, rho) - sky_linear < 0.05 * saturation_;
+        if (past_flat) {
+          radius = rho;
+          break;
+        }
+      }
+      past_flat = past_flat || (rho >= 1.5 * core && flat);
+      if (halo_on_dark) {
+        const float here_linear = ring_median(L_, p.x, p.y, rho), next_linear = ring_median(L_, p.x, p.y, rho + 1.5);
+        flat = flat && (here - next < 0.5 * sigma || here_linear - next_linear < 0.15 * (here_linear - sky_linear));
+      }
+      if (rho >= 1.5 * core && flat) {
         radius = rho;
         break;
       }
@@ -463,8 +521,12 @@ class StarDetector {
     // on dark sky (on a nebula that structure is the nebula's), reached
     // from the core without climbing (spikes_from). About a broad core the
     // level is its ring's median, 2.5 radii out, where its halo still adds
-    // (Sh2-136's spiked star: 0.058 of the saturation).
-    const bool dark = under < 0 ? L_.at<float>(p.y, p.x) - t_linear_.at<float>(p.y, p.x) < 0.05 * saturation_
+    // (Sh2-136's spiked star: 0.058 of the saturation). Elsewhere it is the
+    // opening at the peak, what the top-hat leaves; a halo wider than the
+    // top-hat's disc leaves itself there (M58's star: 0.3 of the
+    // saturation), so a halo followed down to a dark sky is on dark sky too.
+    const bool dark = under < 0 ? L_.at<float>(p.y, p.x) - t_linear_.at<float>(p.y, p.x) < 0.05 * saturation_ ||
+                                      faded
                                 : under < 0.1 * saturation_;
     const bool spikes = saturated && dark;
     const double reach = spikes ? 4 * radius : radius;

@@ -17,10 +17,13 @@
 //     fraction of the peak (a filament or a ridge crossing the ring is not);
 //     on bright nebula its 90th percentile (a knot on a sharp rim is not).
 //  3. Its footprint grows with its brightness: the radius where its radial
-//     profile has come down to the local sky, plus, for saturated stars, the
-//     top-hat pixels near it (halo and diffraction spikes) where the top-hat
-//     is at least half the light and that the star reaches without climbing
-//     (a nebula's texture is neither).
+//     profile has come down to the local sky (or flattens onto the nebula
+//     under it; for a saturated star on dark sky, flat in linear light as
+//     well as displayed, since the sRGB curve flattens a halo's wing), plus,
+//     for saturated stars on dark sky, the top-hat pixels near it (halo and
+//     diffraction spikes) where the top-hat is at least half the light and
+//     that the star reaches without climbing (a nebula's texture is
+//     neither).
 //  4. Saturated stars wider than the disc (a flat core the top-hat misses)
 //     are the round saturated blobs.
 //  5. Colour: a detection whose excess over its surroundings is red line
@@ -34,7 +37,8 @@
 //
 // Tests: pipeline_test Stars.* (planted stars of known flux on a known
 // nebula, bright stars with spikes, the central star kept, knots on a sharp
-// rim kept, emission knots kept by their colour).
+// rim kept, emission knots kept by their colour, a bright star's halo and
+// spikes on dark sky).
 #pragma once
 #include <cstdint>
 #include <optional>
