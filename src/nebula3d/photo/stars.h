@@ -18,8 +18,9 @@
 //     on bright nebula its 90th percentile (a knot on a sharp rim is not).
 //  3. Its footprint grows with its brightness: the radius where its radial
 //     profile has come down to the local sky (or flattens onto the nebula
-//     under it; for a saturated star on dark sky, flat in linear light as
-//     well as displayed, since the sRGB curve flattens a halo's wing), plus,
+//     under it; for a saturated star on dark sky, while its ring stays
+//     round, flat in linear light as well as displayed, since the sRGB
+//     curve flattens a halo's wing), plus,
 //     for saturated stars on dark sky, the top-hat pixels near it (halo and
 //     diffraction spikes) where the top-hat is at least half the light and
 //     that the star reaches without climbing (a nebula's texture is
