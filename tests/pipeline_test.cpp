@@ -618,6 +618,53 @@ TEST(Stars, HaloOfABrightStarOnDarkSkyGoesDownToTheSky) {
   EXPECT_NEAR(after / before, 1.0, 0.01) << "the nebula's flux";
 }
 
+TEST(Stars, HaloWiderThanTheCapGoesDownToTheSky) {
+  // NGC 3077 in stellarium's 256² image: the field's brightest star is
+  // clipped out to 8 px and its halo reaches the sky only 35 px out, beyond
+  // the footprint's cap (0.06 of the side, 15 px), where the ring is still
+  // at 0.13 of the saturation. The halo outside the cap stayed about a fill
+  // disc at the halo's level there, a grey disc in the Earth view. Here a
+  // halo at 0.1 of the saturation at the cap and under 0.001 at 38 px, on a
+  // dark sky beside a faint nebula.
+  const int n = 256;
+  std::mt19937 rng(12);
+  std::normal_distribution<float> noise(0.0f, 0.0004f);
+  Image clean(n, n, 1);
+  for (float& v : clean.data) v = 0.004f + noise(rng);
+  const double nx = 100, ny = 160, sx = 170.4, sy = 60.7;
+  auto nebula_at = [&](int c, int r) { return 0.2 * std::exp(-(std::pow(c - nx, 2) + std::pow(r - ny, 2)) / (2 * 25.0 * 25.0)); };
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) clean.at(c, r) += float(nebula_at(c, r));
+  for (int k = 0; k < 10; ++k) add_star(clean, 15 + 24 * k, 235 - 5 * (k % 3), 0.3, 1.0);  // they set the PSF
+  Image img = clean;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) img.at(c, r) += float(3.0 * std::exp(-std::hypot(c - sx, r - sy) / 4.5));
+  add_star(img, sx, sy, 8.0, 1.4);
+  for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
+  Image cleaned = img;
+  EXPECT_GE(remove_stars(cleaned), 11);
+  // The halo's light left 16–45 px out: measured 10.4 %, nearly all of it
+  // the fill's level from the halo at its rim (33 px, where the halo is
+  // one displayed step over the sky); 91 % with the walk held to the cap.
+  double halo = 0, left = 0;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      const double rho = std::hypot(c - sx, r - sy);
+      if (rho < 16 || rho > 45) continue;
+      halo += img.at(c, r) - clean.at(c, r);
+      left += cleaned.at(c, r) - clean.at(c, r);
+    }
+  EXPECT_LT(left, 0.15 * halo) << "the halo beyond the cap stays";
+  double before = 0, after = 0;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      if (nebula_at(c, r) > 0.01) {
+        before += clean.at(c, r);
+        after += cleaned.at(c, r);
+      }
+  EXPECT_NEAR(after / before, 1.0, 0.01) << "the nebula's flux";
+}
+
 TEST(Stars, FillFollowsItsRimNotAShellNearby) {
   // A crowd of stars (one hole 28 px across) on a dark interior at 0.05,
   // 8 px inside a bright shell at 1.0 (issue #23 item 3): the fill is the

@@ -438,9 +438,9 @@ class StarDetector {
     StarField& field = *field_;
     const double fwhm = fwhm_, sigma = sigma_;
     const int w = w_, h = h_;
-    const double r_max = saturated ? std::max(6.0, std::min(10 * fwhm + 4 * core, 0.06 * std::max(w, h)))
-                                   : 3 * core + 1;
-    const float sky = ring_median(D_, p.x, p.y, r_max);
+    double r_max = saturated ? std::max(6.0, std::min(10 * fwhm + 4 * core, 0.06 * std::max(w, h)))
+                             : 3 * core + 1;
+    float sky = ring_median(D_, p.x, p.y, r_max);
     const double level = std::max(2 * sigma, 0.02);
     // A saturated star's halo on dark sky falls by a third every 2 px in
     // linear light all the way down (M58's spiked star, 512²: 0.22 at 8 px,
@@ -462,9 +462,8 @@ class StarDetector {
     // keep 0.5–0.9 out to 20 px; those three fall below it within 4–12 px.
     // Where the ring stops being round beyond the point at which the
     // displayed test alone would have stopped, the footprint ends there.
-    const float sky_linear = ring_median(L_, p.x, p.y, r_max);
-    const float slack = float(white_) * (srgb_to_linear(float(sky + level)) - srgb_to_linear(sky));
-    bool halo_on_dark = saturated && under < 0 && sky_linear < 0.05 * saturation_;
+    float sky_linear = ring_median(L_, p.x, p.y, r_max);
+    float slack = float(white_) * (srgb_to_linear(float(sky + level)) - srgb_to_linear(sky));
     const auto round = [&](double rho) {
       const std::vector<float> v = ring(L_, p.x, p.y, rho);
       float lo = 1e30f, hi = -1e30f;
@@ -477,6 +476,45 @@ class StarDetector {
       }
       return hi > 0 && lo >= 0.5f * hi - slack;
     };
+    // A halo wider than the cap: in a small image the cap (0.06 of the side)
+    // may still lie on the halo of the field's brightest star. NGC 3077's
+    // (256²) is clipped out to 8 px and reaches the sky only at 35 px; the
+    // ring at the cap, 15 px, was at 0.13 of the saturation, so the halo
+    // beyond it stayed about a fill disc at the halo's level there, a grey
+    // disc in the Earth view and a smear in every novel one. The walk goes on
+    // to a ring three times as far (at most 0.15 of the side) where that ring
+    // is dark sky and the profile out to it is a star's halo: falling by
+    // half from half the cap to the cap, and from the cap to midway by 4×
+    // and by e for every 0.8 core radii (NGC 3077's star: 26× over 11.5 px
+    // with an 8 px core), and round at the cap. The clipped cores of
+    // elliptical galaxies fall as far but more slowly (NGC 1407, 3923, 6868:
+    // 7–10× over 11.5–23 px, e-folds of 0.9–1.4 core radii), and so do the
+    // rings of small stars on nebulae, which the midway ring also finds
+    // lower than the far one (Barnard 72, 207, NGC 2244). Test:
+    // Stars.HaloWiderThanTheCapGoesDownToTheSky.
+    if (saturated && under < 0 && sky_linear >= 0.05 * saturation_) {
+      const double r_far = std::min(3 * r_max, 0.15 * std::max(w, h));
+      const float far_linear = ring_median(L_, p.x, p.y, r_far);
+      const float inner_linear = ring_median(L_, p.x, p.y, 0.5 * r_max);
+      const float mid_linear = ring_median(L_, p.x, p.y, 0.5 * (r_max + r_far));
+      if (r_far > r_max && far_linear < 0.05 * saturation_ && inner_linear - far_linear > 2 * (sky_linear - far_linear) &&
+          mid_linear >= far_linear &&
+          sky_linear - far_linear >
+              (mid_linear - far_linear) * std::max(4.0, std::exp(0.5 * (r_far - r_max) / (0.8 * core)))) {
+        const float near[3] = {sky, sky_linear, slack};
+        sky = ring_median(D_, p.x, p.y, r_far);
+        sky_linear = far_linear;
+        slack = float(white_) * (srgb_to_linear(float(sky + level)) - srgb_to_linear(sky));
+        if (round(r_max)) {
+          r_max = r_far;
+        } else {
+          sky = near[0];
+          sky_linear = near[1];
+          slack = near[2];
+        }
+      }
+    }
+    bool halo_on_dark = saturated && under < 0 && sky_linear < 0.05 * saturation_;
     double radius = r_max;
     bool faded = false, past_flat = false;  // the halo followed down to dark sky; past the displayed stop
     for (double rho = std::max(1.0, core); rho <= r_max; rho += 0.5) {
