@@ -553,6 +553,29 @@ TEST(Stars, NebulaBesideASaturatedStarIsNotItsSpikes) {
   EXPECT_GT(after, 0.97 * before) << "the nebula was taken for the star's spikes";
 }
 
+// The two halo tests' scene: a processed photograph's dark sky (0.004, σ
+// 0.0004), and the share of a nebula's flux (where nebula_at > 0.01) that a
+// star removal keeps.
+Image dark_sky(int n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> noise(0.0f, 0.0004f);
+  Image img(n, n, 1);
+  for (float& v : img.data) v = 0.004f + noise(rng);
+  return img;
+}
+
+template <class Nebula>
+double nebula_flux_kept(const Image& clean, const Image& cleaned, Nebula nebula_at) {
+  double before = 0, after = 0;
+  for (int r = 0; r < clean.height; ++r)
+    for (int c = 0; c < clean.width; ++c)
+      if (nebula_at(c, r) > 0.01) {
+        before += clean.at(c, r);
+        after += cleaned.at(c, r);
+      }
+  return after / before;
+}
+
 TEST(Stars, HaloOfABrightStarOnDarkSkyGoesDownToTheSky) {
   // M58 in stellarium's 512² image (vasey): a clipped field star whose halo
   // falls by a third every 2 px in linear light, from the clip down to the
@@ -568,10 +591,7 @@ TEST(Stars, HaloOfABrightStarOnDarkSkyGoesDownToTheSky) {
   // linear light while the halo stays round, is measured on the photographs
   // in docs/gallery.md "A bright star's halo on dark sky".)
   const int n = 384;
-  std::mt19937 rng(11);
-  std::normal_distribution<float> noise(0.0f, 0.0004f);
-  Image clean(n, n, 1);
-  for (float& v : clean.data) v = 0.004f + noise(rng);
+  Image clean = dark_sky(n, 11);
   const double nx = 140, ny = 250, sx = 260.3, sy = 120.6;
   auto nebula_at = [&](int c, int r) { return 0.25 * std::exp(-(std::pow(c - nx, 2) + std::pow(r - ny, 2)) / (2 * 18.0 * 18.0)); };
   auto halo_at = [&](int c, int r) {
@@ -608,14 +628,7 @@ TEST(Stars, HaloOfABrightStarOnDarkSkyGoesDownToTheSky) {
     }
   EXPECT_LT(left, 0.12 * star) << "the halo and spikes stay";
   EXPECT_LT(spikes_left, 0.03 * star) << "the spikes beyond 40 px stay";
-  double before = 0, after = 0;
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c)
-      if (nebula_at(c, r) > 0.01) {
-        before += clean.at(c, r);
-        after += cleaned.at(c, r);
-      }
-  EXPECT_NEAR(after / before, 1.0, 0.01) << "the nebula's flux";
+  EXPECT_NEAR(nebula_flux_kept(clean, cleaned, nebula_at), 1.0, 0.01) << "the nebula's flux";
 }
 
 TEST(Stars, HaloWiderThanTheCapGoesDownToTheSky) {
@@ -627,10 +640,7 @@ TEST(Stars, HaloWiderThanTheCapGoesDownToTheSky) {
   // halo at 0.1 of the saturation at the cap and under 0.001 at 38 px, on a
   // dark sky beside a faint nebula.
   const int n = 256;
-  std::mt19937 rng(12);
-  std::normal_distribution<float> noise(0.0f, 0.0004f);
-  Image clean(n, n, 1);
-  for (float& v : clean.data) v = 0.004f + noise(rng);
+  Image clean = dark_sky(n, 12);
   const double nx = 100, ny = 160, sx = 170.4, sy = 60.7;
   auto nebula_at = [&](int c, int r) { return 0.2 * std::exp(-(std::pow(c - nx, 2) + std::pow(r - ny, 2)) / (2 * 25.0 * 25.0)); };
   for (int r = 0; r < n; ++r)
@@ -655,14 +665,7 @@ TEST(Stars, HaloWiderThanTheCapGoesDownToTheSky) {
       left += cleaned.at(c, r) - clean.at(c, r);
     }
   EXPECT_LT(left, 0.15 * halo) << "the halo beyond the cap stays";
-  double before = 0, after = 0;
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c)
-      if (nebula_at(c, r) > 0.01) {
-        before += clean.at(c, r);
-        after += cleaned.at(c, r);
-      }
-  EXPECT_NEAR(after / before, 1.0, 0.01) << "the nebula's flux";
+  EXPECT_NEAR(nebula_flux_kept(clean, cleaned, nebula_at), 1.0, 0.01) << "the nebula's flux";
 }
 
 TEST(Stars, FillFollowsItsRimNotAShellNearby) {
