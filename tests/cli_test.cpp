@@ -660,6 +660,38 @@ TEST(Cli, PhotographFramedAndTheBoxRecorded) {
   EXPECT_FALSE(std::filesystem::exists(dir + "/big.nrrd"));
 }
 
+// Two nebulae side by side in one frame (the whole image, --crop none): the
+// spherical symmetry about their common centre explains little of the
+// photograph (|Bx − c|/|c| 0.94 after the inversion, against 0.15 for one
+// nebula there alone: the log's `symmetry_fit`), and `reconstruct` says so
+// once; the one nebula draws no warning.
+TEST(Cli, SaysWhenTheSymmetryExplainsLittle) {
+  const std::string dir = test_dir();
+  for (const bool pair : {false, true}) {
+    Image img(120, 80, 1);
+    for (int r = 0; r < 80; ++r)
+      for (int c = 0; c < 120; ++c) {
+        for (const double x : pair ? std::vector<double>{28, 92} : std::vector<double>{60})
+          img.at(c, r) += float(0.6 * std::exp(-((c - x) * (c - x) + (r - 40.0) * (r - 40.0)) / (2 * 36.0)));
+      }
+    const std::string name = dir + (pair ? "/pair" : "/single");
+    write_png(name + ".png", img, 16);
+    const Result r = run("reconstruct " + name + ".png --symmetry spherical --crop none --size 32 --iterations 0 -o " + name +
+                         ".nrrd --log-json " + name + ".json");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const std::string said = "warning: the symmetry explains little of this photograph";
+    EXPECT_EQ(r.err.find(said) != std::string::npos, pair) << r.err;
+    if (pair) {
+      EXPECT_EQ(r.err.find(said), r.err.rfind(said)) << "said more than once";
+    }
+    double fit = -1;
+    const nlohmann::json log = nlohmann::json::parse(std::ifstream(name + ".json"));
+    for (const auto& entry : log.at("iterations"))
+      if (entry.contains("symmetry_fit")) fit = entry.at("symmetry_fit").get<double>();
+    EXPECT_NEAR(fit, pair ? 0.94 : 0.15, 0.02) << "the log's symmetry_fit";
+  }
+}
+
 TEST(Cli, BadInputOneLineErrorNoOutput) {
   const std::string dir = test_dir();
   write_png(dir + "/blob.png", Image(8, 8, 1), 8);

@@ -650,6 +650,23 @@ class ScheduleRun {
     const double residual = enforce_constraint(con, x, work, 0, 0);
     residual_ = residual;
     nlohmann::json entry = {{"channel", ch}, {"iteration", 0}, {"constraint_residual", residual}, {"start", "abel"}};
+    // A photograph that its symmetry barely explains, said after the last
+    // channel: the colour image's ‖Bx − c‖/‖c‖ over all channels (a faint
+    // channel's own figure is mostly its noise and stars: IC 1295's red one
+    // is 0.87, its green nebula 0.23), in the log as `symmetry_fit`. Over
+    // 0.8 are several objects in one frame (NGC 5363's five galaxies), an
+    // interacting pair (NGC 3808), one filament of a shell (NGC 6960,
+    // spherical), a reflection nebula's field (ρ Oph), a cluster whose stars
+    // were its light (M11); the gallery's 13 are at 0.14–0.73 (docs/guide.md
+    // "When the symmetry does not fit").
+    double c2 = 0;
+    for (float v : con.data) c2 += double(v) * v;
+    fit_c2_ += c2;
+    fit_r2_ += residual * residual * c2;
+    const bool last = ch + 1 == int(job_.channel_images.size());
+    const double fit = fit_c2_ > 0 ? std::sqrt(fit_r2_ / fit_c2_) : 0.0;
+    const bool poor_fit = last && fit > kPoorFit;
+    if (last) entry["symmetry_fit"] = fit;
     if (job_.options.iterations == 0) {
       // The preview is held to the Earth view by the constraint's steps of
       // a last iteration (inner + final_inner), as every run's result is:
@@ -669,6 +686,13 @@ class ScheduleRun {
     } else {
       progress_.message(fmt::format("{}start: the symmetric inversion, |Bx-c|/|c| = {:.3g}", label_, residual));
     }
+    if (poor_fit)
+      progress_.message(fmt::format(
+          "warning: the symmetry explains little of this photograph (|Bx-c|/|c| = {:.2f} over its channels after "
+          "the symmetric inversion; nebulae that suit it are under {}): it may hold several objects, or one far "
+          "from this symmetry, and the novel views are guesses; the other --symmetry, or --crop X0,Y0,X1,Y1 about "
+          "one object, may fit better",
+          fit, kPoorFit));
     log_.push_back(entry);
   }
 
@@ -936,6 +960,8 @@ class ScheduleRun {
   std::vector<Field> starts_;
   Field x_;
   double residual_ = -1;  // ‖Bx − c‖/‖c‖ of its iterate, when measured
+  double fit_c2_ = 0, fit_r2_ = 0;  // ‖c‖² and ‖Bx − c‖² of the inversion, over the channels so far
+  static constexpr double kPoorFit = 0.8;  // measure_start's warning
 };
 
 }  // namespace
