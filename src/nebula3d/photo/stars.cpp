@@ -497,8 +497,8 @@ class StarDetector {
       const float far_linear = ring_median(L_, p.x, p.y, r_far);
       const float inner_linear = ring_median(L_, p.x, p.y, 0.5 * r_max);
       const float mid_linear = ring_median(L_, p.x, p.y, 0.5 * (r_max + r_far));
-      if (r_far > r_max && far_linear < 0.05 * saturation_ && inner_linear - far_linear > 2 * (sky_linear - far_linear) &&
-          mid_linear >= far_linear &&
+      if (r_far > r_max && far_linear < 0.05 * saturation_ &&
+          inner_linear - far_linear > 2 * (sky_linear - far_linear) && mid_linear >= far_linear &&
           sky_linear - far_linear >
               (mid_linear - far_linear) * std::max(4.0, std::exp(0.5 * (r_far - r_max) / (0.8 * core)))) {
         const float near[3] = {sky, sky_linear, slack};
