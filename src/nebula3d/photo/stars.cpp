@@ -463,14 +463,15 @@ class StarDetector {
     // Where the ring stops being round beyond the point at which the
     // displayed test alone would have stopped, the footprint ends there.
     float sky_linear = ring_median(L_, p.x, p.y, r_max);
-    float slack = float(white_) * (srgb_to_linear(float(sky + level)) - srgb_to_linear(sky));
-    const auto round = [&](double rho) {
-      const std::vector<float> v = ring(L_, p.x, p.y, rho);
+    // Whether the linear ring v (32 samples) is round about a sky of
+    // `shown` as displayed and `linear` in linear light.
+    const auto round = [&](const std::vector<float>& v, float shown, float linear) {
+      const float slack = float(white_) * (srgb_to_linear(float(shown + level)) - srgb_to_linear(shown));
       float lo = 1e30f, hi = -1e30f;
       for (int k = 0; k < 32; k += 4) {
         std::array<float, 4> sector{v[k], v[k + 1], v[k + 2], v[k + 3]};
         std::sort(sector.begin(), sector.end());
-        const float m = 0.5f * (sector[1] + sector[2]) - sky_linear;
+        const float m = 0.5f * (sector[1] + sector[2]) - linear;
         lo = std::min(lo, m);
         hi = std::max(hi, m);
       }
@@ -501,16 +502,11 @@ class StarDetector {
           inner_linear - far_linear > 2 * (sky_linear - far_linear) && mid_linear >= far_linear &&
           sky_linear - far_linear >
               (mid_linear - far_linear) * std::max(4.0, std::exp(0.5 * (r_far - r_max) / (0.8 * core)))) {
-        const float near[3] = {sky, sky_linear, slack};
-        sky = ring_median(D_, p.x, p.y, r_far);
-        sky_linear = far_linear;
-        slack = float(white_) * (srgb_to_linear(float(sky + level)) - srgb_to_linear(sky));
-        if (round(r_max)) {
+        const float far = ring_median(D_, p.x, p.y, r_far);
+        if (round(ring(L_, p.x, p.y, r_max), far, far_linear)) {
           r_max = r_far;
-        } else {
-          sky = near[0];
-          sky_linear = near[1];
-          slack = near[2];
+          sky = far;
+          sky_linear = far_linear;
         }
       }
     }
@@ -527,12 +523,15 @@ class StarDetector {
         break;
       }
       bool flat = here - next < std::max(0.5 * sigma, 0.15 * (here - sky));
-      if (halo_on_dark && !round(rho)) {
+      // The linear ring, while the halo is followed on dark sky.
+      const std::vector<float> linear = halo_on_dark ? ring(L_, p.x, p.y, rho) : std::vector<float>();
+      const float here_linear = halo_on_dark ? float(median_of(linear)) : 0.0f;
+      if (halo_on_dark && !round(linear, sky, sky_linear)) {
         // A halo that has faded to under 0.05 of the saturation (the Coma
         // cluster's star: 0.017 at 22 px) ends on dark sky; a galaxy's core
         // or a reflection nebula is still bright there (0.18–0.40).
         halo_on_dark = false;
-        faded = ring_median(L_, p.x, p.y, rho) - sky_linear < 0.05 * saturation_;
+        faded = here_linear - sky_linear < 0.05 * saturation_;
         if (past_flat) {
           radius = rho;
           break;
@@ -540,7 +539,7 @@ class StarDetector {
       }
       past_flat = past_flat || (rho >= 1.5 * core && flat);
       if (halo_on_dark) {
-        const float here_linear = ring_median(L_, p.x, p.y, rho), next_linear = ring_median(L_, p.x, p.y, rho + 1.5);
+        const float next_linear = ring_median(L_, p.x, p.y, rho + 1.5);
         flat = flat && (here - next < 0.5 * sigma || here_linear - next_linear < 0.15 * (here_linear - sky_linear));
       }
       if (rho >= 1.5 * core && flat) {
