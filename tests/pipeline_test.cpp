@@ -576,6 +576,17 @@ double nebula_flux_kept(const Image& clean, const Image& cleaned, Nebula nebula_
   return after / before;
 }
 
+// The light of `img` over `clean` within the ring r0 ≤ ρ ≤ r1 about (x, y).
+double excess_within(const Image& img, const Image& clean, double x, double y, double r0, double r1) {
+  double sum = 0;
+  for (int r = 0; r < clean.height; ++r)
+    for (int c = 0; c < clean.width; ++c) {
+      const double rho = std::hypot(c - x, r - y);
+      if (rho >= r0 && rho <= r1) sum += img.at(c, r) - clean.at(c, r);
+    }
+  return sum;
+}
+
 TEST(Stars, HaloOfABrightStarOnDarkSkyGoesDownToTheSky) {
   // M58 in stellarium's 512² image (vasey): a clipped field star whose halo
   // falls by a third every 2 px in linear light, from the clip down to the
@@ -617,17 +628,9 @@ TEST(Stars, HaloOfABrightStarOnDarkSkyGoesDownToTheSky) {
   // cap, 0.06 of the image's side, and the fill's level from the halo at
   // its rim), and 0.9 % beyond 40 px (the spikes' ends); 42 % and 21 % when
   // the opening at the peak alone said whether the sky was dark.
-  double star = 0, left = 0, spikes_left = 0;
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c) {
-      const double rho = std::hypot(c - sx, r - sy);
-      if (rho < 4 || rho > 105) continue;
-      star += img.at(c, r) - clean.at(c, r);
-      left += cleaned.at(c, r) - clean.at(c, r);
-      if (rho > 40) spikes_left += cleaned.at(c, r) - clean.at(c, r);
-    }
-  EXPECT_LT(left, 0.12 * star) << "the halo and spikes stay";
-  EXPECT_LT(spikes_left, 0.03 * star) << "the spikes beyond 40 px stay";
+  const double star = excess_within(img, clean, sx, sy, 4, 105);
+  EXPECT_LT(excess_within(cleaned, clean, sx, sy, 4, 105), 0.12 * star) << "the halo and spikes stay";
+  EXPECT_LT(excess_within(cleaned, clean, sx, sy, 40, 105), 0.03 * star) << "the spikes beyond 40 px stay";
   EXPECT_NEAR(nebula_flux_kept(clean, cleaned, nebula_at), 1.0, 0.01) << "the nebula's flux";
 }
 
@@ -656,15 +659,8 @@ TEST(Stars, HaloWiderThanTheCapGoesDownToTheSky) {
   // The halo's light left 16–45 px out: measured 10.4 %, nearly all of it
   // the fill's level from the halo at its rim (33 px, where the halo is
   // one displayed step over the sky); 91 % with the walk held to the cap.
-  double halo = 0, left = 0;
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c) {
-      const double rho = std::hypot(c - sx, r - sy);
-      if (rho < 16 || rho > 45) continue;
-      halo += img.at(c, r) - clean.at(c, r);
-      left += cleaned.at(c, r) - clean.at(c, r);
-    }
-  EXPECT_LT(left, 0.15 * halo) << "the halo beyond the cap stays";
+  EXPECT_LT(excess_within(cleaned, clean, sx, sy, 16, 45), 0.15 * excess_within(img, clean, sx, sy, 16, 45))
+      << "the halo beyond the cap stays";
   EXPECT_NEAR(nebula_flux_kept(clean, cleaned, nebula_at), 1.0, 0.01) << "the nebula's flux";
 }
 
