@@ -664,6 +664,46 @@ TEST(Stars, HaloWiderThanTheCapGoesDownToTheSky) {
   EXPECT_NEAR(nebula_flux_kept(clean, cleaned, nebula_at), 1.0, 0.01) << "the nebula's flux";
 }
 
+TEST(Stars, HaloBesideANebulaIsTakenOffBeyondTheFootprint) {
+  // The Cat's Eye in stellarium's 512² image: a clipped field star 145 px
+  // from the nebula, on its faint outer halo. The footprint ends at 21 px,
+  // where the star's halo is still 0.10 as displayed against 0.03 about
+  // it; the fill took that level, a smooth patch in the Earth view. Here a
+  // halo falling as ρ⁻³ from a 4 px clipped core (0.004 at the 25 px rim,
+  // 0.0005 at 50 px), beside a nebula whose faint outskirts reach it.
+  const int n = 512;
+  Image clean = dark_sky(n, 13);
+  for (float& v : clean.data) v -= 0.003f;  // the sky near black, as after background subtraction
+  const double nx = 200, ny = 300, sx = 391, sy = 206;
+  auto nebula_at = [&](int c, int r) {
+    const double d2 = std::pow(c - nx, 2) + std::pow(r - ny, 2);
+    return 0.5 * std::exp(-d2 / (2 * 30.0 * 30.0)) + 0.012 * std::exp(-d2 / (2 * 90.0 * 90.0));
+  };
+  auto halo_at = [&](int c, int r) { return std::pow(std::max(1.0, std::hypot(c - sx, r - sy)) / 4, -3.0); };
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) clean.at(c, r) += float(nebula_at(c, r));
+  for (int k = 0; k < 14; ++k) add_star(clean, 20 + 34 * k, 470 - 5 * (k % 3), 0.3, 1.0);  // they set the PSF
+  Image img = clean;
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) img.at(c, r) += float(halo_at(c, r));
+  add_star(img, sx, sy, 8.0, 1.4);
+  for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
+  Image cleaned = img;
+  EXPECT_GE(remove_stars(cleaned), 15);
+  // The halo's light left 25–70 px out (beyond the 25 px footprint):
+  // measured 39 %, the part of its wing within the ring whose mean is the
+  // sky (51–75 px, where the halo is still 0.0003–0.0005); 98 % with the
+  // fill alone. Nearer, 10–70 px: 14 % against 44 %.
+  EXPECT_LT(excess_within(cleaned, clean, sx, sy, 25, 70), 0.5 * excess_within(img, clean, sx, sy, 25, 70))
+      << "the halo beyond the footprint stays";
+  EXPECT_LT(excess_within(cleaned, clean, sx, sy, 10, 70), 0.2 * excess_within(img, clean, sx, sy, 10, 70));
+  // Nothing under the sky: the nebula's faint outskirts about the star
+  // (0.0005–0.004 there, their ring means falling away from the nebula)
+  // are not taken for the halo.
+  EXPECT_GT(excess_within(cleaned, clean, sx, sy, 25, 70), 0) << "taken below the sky";
+  EXPECT_NEAR(nebula_flux_kept(clean, cleaned, nebula_at), 1.0, 0.01) << "the nebula's flux";
+}
+
 TEST(Stars, FillFollowsItsRimNotAShellNearby) {
   // A crowd of stars (one hole 28 px across) on a dark interior at 0.05,
   // 8 px inside a bright shell at 1.0 (issue #23 item 3): the fill is the

@@ -449,8 +449,14 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   StarField stars = detect_stars(img);
   out.fwhm = stars.fwhm;
   out.stars_found = int(stars.stars.size());
-  Image starless = img;
-  inpaint(starless, stars.mask(), true);
+  // The image less the halos of `field`'s stars, filled over `mask`.
+  const auto without_stars = [&img](const StarField& field, const std::vector<std::uint8_t>& mask) {
+    Image out = img;
+    subtract_halos(out, field);
+    inpaint(out, mask, true);
+    return out;
+  };
+  Image starless = without_stars(stars, stars.mask());
   // A lone compact nebula on black sky (a small planetary's Gaussian
   // blob) can be the only source, and so star-like: its own width sets the
   // PSF. Removed, it left a black image, refused as "black after background
@@ -541,8 +547,7 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
   // region is found again with them (a bipolar nebula's ansae reach beyond
   // its lobes, and the frame must hold them).
   if (keep_mirror_pairs(stars, img, cx, cy, o.axial ? std::optional<double>(theta) : std::nullopt) > 0) {
-    starless = img;
-    inpaint(starless, stars.mask(), true);
+    starless = without_stars(stars, stars.mask());
     region = find_nebula(starless);
   }
 
@@ -566,8 +571,7 @@ PreparedImage prepare_photograph(const Image& photo, const PrepareOptions& o) {
     out.stars_removed = int(stars.stars.size());
     // The starless image serves unless a central star stays; the fills
     // then take their surroundings' grain.
-    Image filled = out.stars_removed == out.stars_found ? starless : img;
-    if (out.stars_removed != out.stars_found) inpaint(filled, mask, true);
+    Image filled = out.stars_removed == out.stars_found ? starless : without_stars(stars, mask);
     match_texture(filled, img, mask);
     img = std::move(filled);
   }

@@ -547,6 +547,24 @@ class StarDetector {
         break;
       }
     }
+    // A halo followed down to dark sky whose rim is still a displayed step
+    // over the ring three footprint radii out (within 3 caps and 0.15 of
+    // the side), where the sky is dark (under 0.5 % of the saturation in
+    // linear light): the Antennae's field star (512²) stops at 19 px, where
+    // its ring is 0.08 as displayed, and reaches the sky only at 45 px.
+    // Beyond the footprint it is taken off by subtract_halos. The far rings
+    // of the Antennae's, M58's and the Cat's Eye's stars are at 0.0001,
+    // 0.0014 and 0.0026; on nebulae and in dense star fields (IC 10, the
+    // Pleiades, Sh2-263, RCW 49) at 0.007–0.05, where a ring's fall is the
+    // field's as much as the star's, and the fills came out darker than
+    // what is about them.
+    double halo = 0;
+    if (faded) {
+      const double r_far = std::min({3 * r_max, 0.15 * std::max(w, h), 3 * (radius + 1)});
+      if (r_far > radius + 3 && ring_median(L_, p.x, p.y, r_far) < 0.005 * saturation_ &&
+          ring_median(D_, p.x, p.y, radius) - ring_median(D_, p.x, p.y, r_far) >= level)
+        halo = r_far;
+    }
     radius += 1;
     if (!saturated && outshone(p, radius)) return;
     Star s;
@@ -554,6 +572,7 @@ class StarDetector {
     s.y = p.y;
     s.peak = peak;
     s.radius = radius;
+    s.halo = halo;
     // Diffraction spikes: halo structure within 4 radii of a saturated star
     // on dark sky (on a nebula that structure is the nebula's), reached
     // from the core without climbing (spikes_from). About a broad core the
@@ -1261,11 +1280,93 @@ std::vector<std::uint8_t> keep_central_star(StarField& field, const Image& img, 
   return mask;
 }
 
+// See stars.h. The profile is taken in rings 1 px wide (clear of every
+// footprint) and linearly interpolated between their centres.
+void subtract_halos(Image& img, const StarField& field) {
+  const int w = img.width, h = img.height, nc = img.channels;
+  for (const Star& s : field.stars) {
+    if (s.halo <= s.radius) continue;
+    const double r0 = s.radius, r1 = s.halo;
+    const int bins = int(std::ceil(r1 - r0)), reach = int(std::ceil(r1 + 3));
+    // The clear pixels of each 1 px ring, 45° sector and channel; bin `bins` is the sky, r1 to r1 + 3.
+    constexpr int kSectors = 8;
+    const auto slot = [&](int b, int k, int c) { return (std::size_t(b) * kSectors + k) * nc + c; };
+    std::vector<std::vector<float>> rings(std::size_t(bins + 1) * kSectors * nc);
+    // f(x, y, ρ) for the pixels at ρ < r1 + 3.
+    const auto each = [&](auto&& f) {
+      for (int y = std::max(0, int(s.y) - reach); y <= std::min(h - 1, int(s.y) + reach); ++y)
+        for (int x = std::max(0, int(s.x) - reach); x <= std::min(w - 1, int(s.x) + reach); ++x) {
+          const double d = std::hypot(x - s.x, y - s.y);
+          if (d < r1 + 3) f(x, y, d);
+        }
+    };
+    each([&](int x, int y, double d) {
+      if (d < r0) return;
+      if (field.owner[std::size_t(y) * w + x]) return;
+      const int b = d >= r1 ? bins : std::min(bins - 1, int(d - r0));
+      const int k = std::min(kSectors - 1, int((std::atan2(y - s.y, x - s.x) + kPi) / (2 * kPi) * kSectors));
+      for (int c = 0; c < nc; ++c) rings[slot(b, k, c)].push_back(img.at(x, y, c));
+    });
+    std::vector<float> halo(std::size_t(bins + 1) * nc, 0.0f);  // bin `bins`: 0
+    std::vector<float> sky(nc), floor(nc);
+    for (int c = 0; c < nc; ++c) {
+      // The ring means, of 8 sector medians (so that a neighbour's wing or
+      // a knot in one sector moves it by an eighth at most).
+      std::vector<float> mean(std::size_t(bins + 1), 0.0f);
+      for (int b = 0; b <= bins; ++b) {
+        int n = 0;
+        for (int k = 0; k < kSectors; ++k) {
+          const auto& v = rings[slot(b, k, c)];
+          if (v.empty()) continue;
+          mean[b] += float(median_of(v));
+          ++n;
+        }
+        mean[b] = n == kSectors ? mean[b] / n : 1e30f;
+      }
+      sky[c] = *std::min_element(mean.begin() + bins / 2, mean.end());
+      // Never under the sky less its spread (the far ring's robust σ):
+      // where the ring mean is lifted by nebula in a few sectors, the
+      // darker ones would otherwise go black (a dark lane beside a star of
+      // the Pleiades).
+      std::vector<float> far;
+      for (int k = 0; k < kSectors; ++k) far.insert(far.end(), rings[slot(bins, k, c)].begin(), rings[slot(bins, k, c)].end());
+      floor[c] = sky[c] - float(mad_sigma_of(far, median_of(far)));
+      float running = 1e30f;
+      for (int b = 0; b < bins; ++b) {
+        if (mean[b] < 1e29f && sky[c] < 1e29f) running = std::min(running, std::max(0.0f, mean[b] - sky[c]));
+        halo[std::size_t(b) * nc + c] = running < 1e29f ? running : 0.0f;
+      }
+    }
+    const auto excess = [&](int b) { return luminance_of(&halo[std::size_t(b) * nc], nc); };
+    double inside = 0, outside = 0;
+    each([&](int x, int y, double d) {
+      if (d < r0) {
+        inside += luminance_of(&img.at(x, y), nc) - luminance_of(sky.data(), nc);
+      } else if (d < r1) {
+        outside += excess(std::min(bins - 1, int(d - r0)));
+      }
+    });
+    if (!(excess(0) > 0 && excess(0) >= 4 * excess(bins / 2) && outside < 0.2 * inside)) continue;
+    each([&](int x, int y, double d) {
+      if (d < r0 || d >= r1) return;
+      const double t = std::max(0.0, d - r0 - 0.5);
+      const int b = std::min(bins - 1, int(t));
+      const float f = float(t - b);
+      for (int c = 0; c < nc; ++c) {
+        float& v = img.at(x, y, c);
+        v = std::max(v - ((1 - f) * halo[std::size_t(b) * nc + c] + f * halo[std::size_t(b + 1) * nc + c]),
+                     std::min(v, floor[c]));
+      }
+    });
+  }
+}
+
 int remove_stars(Image& img, const StarOptions& options, std::optional<std::pair<double, double>> keep_centre) {
   StarField field = detect_stars(img, options);
   const std::vector<std::uint8_t> mask =
       keep_centre ? keep_central_star(field, img, keep_centre->first, keep_centre->second) : field.mask();
   Image filled = img;
+  subtract_halos(filled, field);
   inpaint(filled, mask, true);
   match_texture(filled, img, mask);
   img = std::move(filled);

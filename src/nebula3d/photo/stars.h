@@ -55,6 +55,10 @@ struct Star {
   double peak = 0;      // top-hat peak above the local sky (displayed luminance)
   double flux = 0;      // top-hat flux inside the footprint (linear luminance)
   double radius = 0;    // footprint radius, pixels
+  // A saturated star's halo followed down to dark sky may still stand a
+  // displayed step over the sky at the footprint's rim: the outer radius
+  // out to which subtract_halos looks for it (0: none).
+  double halo = 0;
   // Found by a broad bright core that does not clip (stars.cpp step 5); such
   // a core inside the nebula's region that holds over a quarter of its
   // light is the nebula's and is not a star (detect_stars).
@@ -143,6 +147,23 @@ void inpaint(Image& img, const std::vector<std::uint8_t>& mask, bool under_the_i
 // (the image before the fill, its largest value within 1 px), as the fill
 // does. Test: Stars.FillTakesTheTextureOfItsSurroundings.
 void match_texture(Image& filled, const Image& photo, const std::vector<std::uint8_t>& mask);
+
+// Takes off each star's halo beyond its footprint (Star::halo), before the
+// footprints are filled, so that a fill takes the sky's level at its rim
+// and not the halo's (issue #23 item 3: the Antennae's and M58's field
+// stars, 512², left grey discs 40–50 px across; the Cat's Eye's, on the
+// nebula's faint outer halo, a smooth patch). The halo is radial: per
+// channel, the mean over eight 45° sectors of each sector's median in
+// each 1 px ring, less the least such mean in the outer half of the
+// reach, held non-increasing outward. A smooth background's ring mean does
+// not fall with the radius where it is harmonic, and rises where it is
+// convex (a nebula's outskirts), so the nebula about a star is not taken
+// for its halo. Taken off only where it looks like a star's: it falls by
+// 4× from the rim to midway, and holds under a fifth of the light within
+// the footprint (stars' halos 0.05–0.15; a galaxy's clipped core, a
+// reflection nebula about its star or a filament through a small star
+// 0.3–4). Test: Stars.HaloBesideANebulaIsTakenOffBeyondTheFootprint.
+void subtract_halos(Image& img, const StarField& field);
 
 // Detects and removes the stars; returns the number removed.
 int remove_stars(Image& img, const StarOptions& options = {},
