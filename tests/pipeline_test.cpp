@@ -587,6 +587,18 @@ double excess_within(const Image& img, const Image& clean, double x, double y, d
   return sum;
 }
 
+// A clipped star at (sx, sy) with the halo `halo_at` added to `clean`,
+// held in [0, 1] as a photograph holds it.
+template <class Halo>
+Image with_clipped_star(const Image& clean, double sx, double sy, Halo halo_at) {
+  Image img = clean;
+  for (int r = 0; r < img.height; ++r)
+    for (int c = 0; c < img.width; ++c) img.at(c, r) += float(halo_at(c, r));
+  add_star(img, sx, sy, 8.0, 1.4);
+  for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
+  return img;
+}
+
 TEST(Stars, HaloOfABrightStarOnDarkSkyGoesDownToTheSky) {
   // M58 in stellarium's 512² image (vasey): a clipped field star whose halo
   // falls by a third every 2 px in linear light, from the clip down to the
@@ -616,11 +628,7 @@ TEST(Stars, HaloOfABrightStarOnDarkSkyGoesDownToTheSky) {
   for (int r = 0; r < n; ++r)
     for (int c = 0; c < n; ++c) clean.at(c, r) += float(nebula_at(c, r));
   for (int k = 0; k < 12; ++k) add_star(clean, 20 + 29 * k, 350 - 5 * (k % 3), 0.3, 1.0);  // they set the PSF
-  Image img = clean;
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c) img.at(c, r) += float(halo_at(c, r));
-  add_star(img, sx, sy, 8.0, 1.4);
-  for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
+  const Image img = with_clipped_star(clean, sx, sy, halo_at);
   Image cleaned = img;
   EXPECT_GE(remove_stars(cleaned), 13);
   // The star's light left within 105 px of it, beyond its core: measured
@@ -649,11 +657,8 @@ TEST(Stars, HaloWiderThanTheCapGoesDownToTheSky) {
   for (int r = 0; r < n; ++r)
     for (int c = 0; c < n; ++c) clean.at(c, r) += float(nebula_at(c, r));
   for (int k = 0; k < 10; ++k) add_star(clean, 15 + 24 * k, 235 - 5 * (k % 3), 0.3, 1.0);  // they set the PSF
-  Image img = clean;
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c) img.at(c, r) += float(3.0 * std::exp(-std::hypot(c - sx, r - sy) / 4.5));
-  add_star(img, sx, sy, 8.0, 1.4);
-  for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
+  const Image img =
+      with_clipped_star(clean, sx, sy, [&](int c, int r) { return 3.0 * std::exp(-std::hypot(c - sx, r - sy) / 4.5); });
   Image cleaned = img;
   EXPECT_GE(remove_stars(cleaned), 11);
   // The halo's light left 16–45 px out: measured 10.4 %, nearly all of it
@@ -683,11 +688,7 @@ TEST(Stars, HaloBesideANebulaIsTakenOffBeyondTheFootprint) {
   for (int r = 0; r < n; ++r)
     for (int c = 0; c < n; ++c) clean.at(c, r) += float(nebula_at(c, r));
   for (int k = 0; k < 14; ++k) add_star(clean, 20 + 34 * k, 470 - 5 * (k % 3), 0.3, 1.0);  // they set the PSF
-  Image img = clean;
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c) img.at(c, r) += float(halo_at(c, r));
-  add_star(img, sx, sy, 8.0, 1.4);
-  for (float& v : img.data) v = std::clamp(v, 0.0f, 1.0f);
+  const Image img = with_clipped_star(clean, sx, sy, halo_at);
   Image cleaned = img;
   EXPECT_GE(remove_stars(cleaned), 15);
   // The halo's light left 25–70 px out (beyond the 25 px footprint):
