@@ -699,8 +699,7 @@ TEST(Stars, HaloBesideANebulaIsTakenOffBeyondTheFootprint) {
       << "the halo beyond the footprint stays";
   EXPECT_LT(excess_within(cleaned, clean, sx, sy, 10, 70), 0.2 * excess_within(img, clean, sx, sy, 10, 70));
   // Nothing under the sky: the nebula's faint outskirts about the star
-  // (0.0005–0.004 there, their ring means falling away from the nebula)
-  // are not taken for the halo.
+  // (0.0001–0.003 within 70 px of it) are not taken for the halo.
   EXPECT_GT(excess_within(cleaned, clean, sx, sy, 25, 70), 0) << "taken below the sky";
   EXPECT_NEAR(nebula_flux_kept(clean, cleaned, nebula_at), 1.0, 0.01) << "the nebula's flux";
 }

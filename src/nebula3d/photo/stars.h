@@ -158,11 +158,13 @@ void match_texture(Image& filled, const Image& photo, const std::vector<std::uin
 // reach, held non-increasing outward. A smooth background's ring mean does
 // not fall with the radius where it is harmonic, and rises where it is
 // convex (a nebula's outskirts), so the nebula about a star is not taken
-// for its halo. Taken off only where it looks like a star's: it falls by
+// for its halo. Taken off only where it looks like a star's (Star::halo is
+// set only where the sky three footprint radii out is dark): it falls by
 // 4× from the rim to midway, and holds under a fifth of the light within
-// the footprint (stars' halos 0.05–0.15; a galaxy's clipped core, a
+// the footprint (stars' halos 0.04–0.13; a galaxy's clipped core, a
 // reflection nebula about its star or a filament through a small star
-// 0.3–4). Test: Stars.HaloBesideANebulaIsTakenOffBeyondTheFootprint.
+// 0.3–4), and no pixel goes under the sky less its spread. Test:
+// Stars.HaloBesideANebulaIsTakenOffBeyondTheFootprint.
 void subtract_halos(Image& img, const StarField& field);
 
 // Detects and removes the stars; returns the number removed.
